@@ -1,0 +1,1 @@
+"""Built-in map files, installed as package data of qrnav_prob.maps."""

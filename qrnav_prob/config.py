@@ -1,0 +1,233 @@
+"""Strict YAML reading: typed dataclasses, unknown keys refused with a suggestion.
+
+Everything read from a file is validated once here, at the edge; the core
+then trusts its typed records.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from .errors import ConfigError, QrnavError
+
+T = TypeVar("T")
+
+
+def load_yaml(path: str | Path, error: type[QrnavError] = ConfigError) -> Any:
+    """Read a YAML file, turning I/O and syntax problems into one-line errors."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(str(path), "no such file") from None
+    except OSError as exc:
+        raise error(str(path), f"cannot read: {exc.strerror}") from None
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        if root is not None:
+            _refuse_duplicate_keys(root, "", str(path), error)
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or "invalid YAML"
+        raise error(str(path), f"YAML syntax error{line}: {problem}") from None
+
+
+def _refuse_duplicate_keys(node: yaml.Node, path: str, file: str, error: type[QrnavError]) -> None:
+    """PyYAML silently keeps the last of two equal keys; we refuse the file instead."""
+    if isinstance(node, yaml.MappingNode):
+        seen = set()
+        for key_node, value_node in node.value:
+            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else str(key_node)
+            child = f"{path}.{key}" if path else str(key)
+            if key in seen:
+                raise error(f"{file}: {child}", f"duplicate key '{key}' (line {key_node.start_mark.line + 1})")
+            seen.add(key)
+            _refuse_duplicate_keys(value_node, child, file, error)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _refuse_duplicate_keys(item, f"{path}[{i}]", file, error)
+
+
+def suggest(key: str, valid: typing.Iterable[str]) -> str:
+    """' (did you mean X?)' for the closest valid key, or ''."""
+    close = difflib.get_close_matches(str(key), list(valid), n=1, cutoff=0.5)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+class Node:
+    """A position inside a parsed YAML document, for precise error messages."""
+
+    def __init__(self, value: Any, file: str, path: str, error: type[QrnavError] = ConfigError):
+        self.value = value
+        self.file = file
+        self.path = path
+        self.error = error
+
+    def fail(self, what: str) -> typing.NoReturn:
+        where = f"{self.file}: {self.path}" if self.path else self.file
+        raise self.error(where, what)
+
+    def child(self, key: str | int) -> Node:
+        sep = "" if isinstance(key, int) or not self.path else "."
+        part = f"[{key}]" if isinstance(key, int) else str(key)
+        return Node(None, self.file, f"{self.path}{sep}{part}", self.error)
+
+    # -- structure -------------------------------------------------------
+    def mapping(self, required: typing.Iterable[str] = (), optional: typing.Iterable[str] = ()) -> dict:
+        """The value as a dict of child Nodes, refusing missing and unknown keys."""
+        if not isinstance(self.value, dict):
+            self.fail(f"expected a mapping, got {_kind(self.value)}")
+        required, optional = list(required), list(optional)
+        valid = required + optional
+        out = {}
+        for key, val in self.value.items():
+            if not isinstance(key, str):
+                self.fail(f"key {key!r} is not a string")
+            if valid and key not in valid:
+                self.child(key).fail(f"unknown key '{key}'{suggest(key, valid)}")
+            node = self.child(key)
+            node.value = val
+            out[key] = node
+        for key in required:
+            if key not in out:
+                self.fail(f"missing key '{key}'")
+        return out
+
+    def items(self) -> list[tuple[str, Node]]:
+        """Free-form mapping (keys are names, e.g. nodes); keys must be strings."""
+        if not isinstance(self.value, dict):
+            self.fail(f"expected a mapping, got {_kind(self.value)}")
+        out = []
+        for key, val in self.value.items():
+            if not isinstance(key, str):
+                self.fail(f"key {key!r} is not a string")
+            node = self.child(key)
+            node.value = val
+            out.append((key, node))
+        return out
+
+    def sequence(self, length: int | None = None) -> list[Node]:
+        if not isinstance(self.value, list):
+            self.fail(f"expected a list, got {_kind(self.value)}")
+        if length is not None and len(self.value) != length:
+            self.fail(f"expected {length} items, got {len(self.value)}")
+        out = []
+        for i, val in enumerate(self.value):
+            node = self.child(i)
+            node.value = val
+            out.append(node)
+        return out
+
+    # -- scalars ---------------------------------------------------------
+    def number(self, minimum: float | None = None, positive: bool = False) -> float:
+        v = self.value
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            self.fail(f"expected a number, got {_kind(v)} {v!r}")
+        v = float(v)
+        if not math.isfinite(v):
+            self.fail(f"expected a finite number, got {v!r}")
+        if positive and v <= 0:
+            self.fail(f"must be > 0, got {v!r}")
+        if minimum is not None and v < minimum:
+            self.fail(f"must be >= {minimum}, got {v!r}")
+        return v
+
+    def integer(self, minimum: int | None = None) -> int:
+        v = self.value
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.fail(f"expected an integer, got {_kind(v)} {v!r}")
+        if minimum is not None and v < minimum:
+            self.fail(f"must be >= {minimum}, got {v!r}")
+        return int(v)
+
+    def string(self, choices: typing.Iterable[str] | None = None) -> str:
+        v = self.value
+        if not isinstance(v, str) or not v:
+            self.fail(f"expected a non-empty string, got {_kind(v)} {v!r}")
+        if choices is not None:
+            choices = list(choices)
+            if v not in choices:
+                self.fail(f"unknown value '{v}'{suggest(v, choices)}; expected one of {', '.join(choices)}")
+        return v
+
+    def boolean(self) -> bool:
+        if not isinstance(self.value, bool):
+            self.fail(f"expected true or false, got {_kind(self.value)} {self.value!r}")
+        return self.value
+
+    def point(self) -> tuple[float, float]:
+        a, b = self.sequence(2)
+        return a.number(), b.number()
+
+
+def _kind(v: Any) -> str:
+    if v is None:
+        return "nothing"
+    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean"}.get(
+        type(v), type(v).__name__
+    )
+
+
+# -- typed dataclass configs ---------------------------------------------------------
+
+
+def dataclass_from_mapping(cls: type[T], data: Any, where: str) -> T:
+    """Build config dataclass ``cls`` from a mapping, every field typed and checked.
+
+    Unknown keys are refused with a suggestion; numbers must be finite; the
+    dataclass's own ``__post_init__`` may add range checks.
+    """
+    node = Node({} if data is None else data, where, "")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    given = node.mapping(optional=fields)
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for name, child in given.items():
+        kwargs[name] = _coerce(child, hints[name])
+    try:
+        return cls(**kwargs)
+    except QrnavError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(where, str(exc)) from None
+
+
+def _coerce(node: Node, hint: Any) -> Any:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if node.value is None:
+            return None
+        return _coerce(node, args[0])
+    if hint is bool:
+        return node.boolean()
+    if hint is int:
+        return node.integer()
+    if hint is float:
+        return node.number()
+    if hint is str:
+        return node.string()
+    if origin is tuple:
+        args = typing.get_args(hint)
+        items = node.sequence(None if args[-1] is Ellipsis else len(args))
+        inner = args[0]
+        return tuple(_coerce(item, inner) for item in items)
+    if dataclasses.is_dataclass(hint):
+        return dataclass_from_mapping(hint, node.value, f"{node.file}: {node.path}")
+    return node.value
+
+
+def require(owner: str, field: str, value: Any, ok: bool, rule: str) -> None:
+    """Raise a one-line ConfigError naming the field, its value and the rule it breaks."""
+    if not ok:
+        raise ConfigError(owner, f"{field}={value!r}: {rule}")

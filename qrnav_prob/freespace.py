@@ -1,0 +1,85 @@
+"""Corridor free space as a union of polygons, rasterised for vectorised look-ups.
+
+The polygons in the map file are the truth; the raster (default 5 cm) makes
+"is this pose in free space", "sample a free pose" and "is there a wall between
+these two points" cheap numpy indexing for thousands of particles at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Corridor:
+    """One free-space polygon (metres, map frame), counter- or clockwise."""
+
+    name: str
+    polygon: np.ndarray  # (K, 2)
+
+
+class FreeSpace:
+    def __init__(self, corridors: list[Corridor], resolution_m: float = 0.05, margin_m: float = 1.0):
+        self.corridors = list(corridors)
+        self.resolution = float(resolution_m)
+        pts = np.concatenate([c.polygon for c in corridors])
+        self.x_min, self.y_min = pts.min(0) - margin_m
+        self.x_max, self.y_max = pts.max(0) + margin_m
+        self.width = int(np.ceil((self.x_max - self.x_min) / self.resolution))
+        self.height = int(np.ceil((self.y_max - self.y_min) / self.resolution))
+        raster = np.zeros((self.height, self.width), np.uint8)
+        for c in corridors:
+            cells = np.round((c.polygon - [self.x_min, self.y_min]) / self.resolution - 0.5).astype(np.int32)
+            cv2.fillPoly(raster, [cells.reshape(-1, 1, 2)], 1)
+        self.raster = raster.astype(bool)  # raster[row=iy, col=ix]
+        iy, ix = np.nonzero(self.raster)
+        self._free_cells = np.stack([ix, iy], 1)
+        self.area_m2 = float(len(ix)) * self.resolution**2
+
+    # -- indexing ----------------------------------------------------------------
+    def cell_of(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ix, iy, inside_raster) for arrays of points."""
+        ix = np.floor((np.asarray(x) - self.x_min) / self.resolution).astype(np.int64)
+        iy = np.floor((np.asarray(y) - self.y_min) / self.resolution).astype(np.int64)
+        inside = (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height)
+        return np.clip(ix, 0, self.width - 1), np.clip(iy, 0, self.height - 1), inside
+
+    def cell_centres(self, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.x_min + (ix + 0.5) * self.resolution, self.y_min + (iy + 0.5) * self.resolution
+
+    def contains(self, x, y) -> np.ndarray:
+        """Boolean array: which points lie in free space (NaN counts as outside)."""
+        x = np.asarray(x, float)
+        y = np.asarray(y, float)
+        finite = np.isfinite(x) & np.isfinite(y)
+        ix, iy, inside = self.cell_of(np.where(finite, x, self.x_min - 1), np.where(finite, y, self.y_min - 1))
+        return self.raster[iy, ix] & inside & finite
+
+    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n points uniform over free space, (n, 2)."""
+        pick = self._free_cells[rng.integers(0, len(self._free_cells), n)]
+        jitter = rng.random((n, 2))
+        return np.stack(
+            [self.x_min + (pick[:, 0] + jitter[:, 0]) * self.resolution,
+             self.y_min + (pick[:, 1] + jitter[:, 1]) * self.resolution], 1)
+
+    def segment_clear(self, a: np.ndarray, b: np.ndarray, step_m: float | None = None) -> np.ndarray:
+        """For (N,2) start and end points, True where every point of the segment is free."""
+        a = np.atleast_2d(np.asarray(a, float))
+        b = np.atleast_2d(np.asarray(b, float))
+        step = step_m or self.resolution
+        length = np.linalg.norm(b - a, axis=1)
+        k = int(np.ceil(np.max(length, initial=0.0) / step)) + 1
+        t = np.linspace(0.0, 1.0, max(k, 2))
+        pts = a[:, None, :] + (b - a)[:, None, :] * t[None, :, None]
+        return self.contains(pts[..., 0], pts[..., 1]).all(axis=1)
+
+    def clearance(self, x: float, y: float, direction_rad: float, max_m: float = 5.0) -> float:
+        """Free distance from (x, y) along a direction, up to max_m."""
+        d = np.arange(0.0, max_m, self.resolution / 2)
+        ok = self.contains(x + d * np.cos(direction_rad), y + d * np.sin(direction_rad))
+        bad = np.nonzero(~ok)[0]
+        return float(d[bad[0]]) if len(bad) else float(max_m)

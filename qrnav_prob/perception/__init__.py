@@ -1,0 +1,1 @@
+"""Perception: QR decoding, sign payload grammar, sign geometry, debounce, rendering."""

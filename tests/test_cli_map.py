@@ -1,0 +1,63 @@
+import subprocess
+import sys
+
+import yaml
+from conftest import MAPS
+
+
+def qrnav(*args):
+    return subprocess.run([sys.executable, "-m", "qrnav_prob.cli", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_check_both_maps():
+    for name in ("diem.yaml", "grid3.yaml"):
+        r = qrnav("map", "check", str(MAPS / name))
+        assert r.returncode == 0, r.stderr
+        assert "ok" in r.stdout
+
+
+def test_builtin_name_resolves():
+    r = qrnav("map", "check", "diem")
+    assert r.returncode == 0 and "DIEM" in r.stdout
+
+
+def test_next():
+    r = qrnav("map", "next", str(MAPS / "diem.yaml"), "A", "NORTH", "STRAIGHTON")
+    assert (r.returncode, r.stdout) == (0, "C NORTH\n")
+    r = qrnav("map", "next", str(MAPS / "diem.yaml"), "I", "NORTH", "STRAIGHTON")
+    assert (r.returncode, r.stdout) == (0, "none\n")
+
+
+def test_next_bad_arguments_exit_2():
+    for args in (("Q", "NORTH", "LEFT"), ("A", "UP", "LEFT"), ("A", "NORTH", "JUMP")):
+        r = qrnav("map", "next", str(MAPS / "diem.yaml"), *args)
+        assert r.returncode == 2, r
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_bad_map_exits_2_with_one_line(tmp_path):
+    data = yaml.safe_load((MAPS / "diem.yaml").read_text())
+    data["nodes"]["B"]["centre"] = ["x", 1]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    for sub in ("check", "show"):
+        r = qrnav("map", sub, str(bad))
+        assert r.returncode == 2
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(bad) in lines[0] and "nodes.B.centre[0]" in lines[0]
+
+
+def test_show_table_and_png(tmp_path):
+    out = tmp_path / "diem.png"
+    r = qrnav("map", "show", str(MAPS / "diem.yaml"), "--png", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "C/DOWN" in r.stdout and "--NORTH--> C" in r.stdout
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
+
+
+def test_layout_prints_loadable_signs():
+    r = qrnav("map", "layout", str(MAPS / "grid3.yaml"), "--stop", "A", "--ids")
+    assert r.returncode == 0, r.stderr
+    doc = yaml.safe_load(r.stdout)
+    assert doc["stop_node"] == "A" and all(":" in s["payload"] for s in doc["signs"])

@@ -1,0 +1,181 @@
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from qrnav_prob.errors import MapError
+from qrnav_prob.headings import Command, Heading
+from qrnav_prob.layout import route_commands
+from qrnav_prob.mapmodel import load_map, parse_map
+
+DATA = Path(__file__).parent / "data"
+
+
+def seed_rows():
+    lines = [ln for ln in (DATA / "diem_seed_transitions.csv").read_text().splitlines() if not ln.startswith("#")]
+    return list(csv.DictReader(lines))
+
+
+def test_all_160_seed_entries_match_the_derivation(diem):
+    rows = seed_rows()
+    assert len(rows) == 160
+    for r in rows:
+        got = diem.next_state(r["node"], Heading[r["heading"]], Command(r["command"]))
+        want = None if r["next_node"] == "-" else (r["next_node"], Heading[r["next_heading"]])
+        assert got == want, r
+
+
+def test_examples_from_the_mission(diem):
+    assert diem.next_state("A", Heading.NORTH, Command.STRAIGHTON) == ("C", Heading.NORTH)
+    assert diem.next_state("C", Heading.NORTH, Command.RIGHT) == ("D", Heading.EAST)
+    assert diem.next_state("I", Heading.NORTH, Command.STRAIGHTON) is None
+    assert diem.next_state("A", Heading.NORTH, Command.STOP) is None
+
+
+def test_approach_points_follow_the_arrival_side(diem):
+    assert diem.approach_point("C", Heading.SOUTH) == (0.05, -0.03)  # UP
+    assert diem.approach_point("C", Heading.WEST) == (-2.99, -1.33)  # DX
+    assert diem.approach_point("C", Heading.NORTH) == (-6.14, 0.04)  # DOWN
+
+
+def test_frame_convention(diem, grid3):
+    assert diem.heading_yaw(Heading.NORTH) == pytest.approx(0.0)
+    assert diem.heading_yaw(Heading.EAST) == pytest.approx(-math.pi / 2)
+    assert grid3.heading_yaw(Heading.NORTH) == pytest.approx(math.pi / 2)
+    assert grid3.heading_yaw(Heading.EAST) == pytest.approx(0.0)
+    yaws = np.array([0.1, -1.5, 3.1, -3.1, 1.6])
+    assert diem.heading_of_yaw(yaws).tolist() == [0, 1, 2, 2, 3]
+
+
+def test_state_of_poses_at_and_between_nodes(diem):
+    # at the DOWN approach of C heading NORTH: (C, NORTH)
+    s = diem.state_index(np.array([-6.14]), np.array([0.04]), np.array([0.0]))[0]
+    assert diem.state_name(s) == ("C", Heading.NORTH)
+    # mid corridor A-C: going NORTH the next node is C, going SOUTH it is A
+    s = diem.state_index(np.array([-13.0, -13.0]), np.array([0.3, 0.3]), np.array([0.0, math.pi]))
+    assert [diem.state_name(i) for i in s] == [("C", Heading.NORTH), ("A", Heading.SOUTH)]
+    assert diem.state_index(np.array([-13.0]), np.array([-5.0]), np.array([0.0]))[0] == -1  # in a wall
+
+
+def test_both_maps_route_every_arrival_to_stop(any_map):
+    commands = route_commands(any_map, any_map.stop_node)
+    for state in any_map.arrival_states():
+        node, heading = state
+        for _ in range(50):
+            c = commands[(node, heading)]
+            if c == Command.STOP:
+                break
+            node, heading = any_map.next_state(node, heading, c)
+        assert node == any_map.stop_node
+
+
+def test_signs_cover_every_arrival_and_payloads_repeat(any_map):
+    sides = {(s.node, s.side) for s in any_map.signs}
+    for node, heading in any_map.arrival_states():
+        assert (node, any_map.arrival_sides[heading]) in sides
+    payloads = [s.payload for s in any_map.signs]
+    assert len(set(payloads)) < len(payloads)
+
+
+def test_grid3_differs_in_shape(grid3, diem):
+    assert len(grid3.nodes) == 9 and grid3.neighbour("E", Heading.NORTH) == "H"
+    assert grid3.n_states == 36 and diem.n_states == 40
+
+
+# ---- bad maps are refused at load with one line -------------------------------------------
+
+
+def refuse(data, tmp_path, *needles):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(MapError) as err:
+        load_map(path)
+    msg = str(err.value)
+    assert "\n" not in msg and str(path) in msg, msg
+    for n in needles:
+        assert n in msg, msg
+    return msg
+
+
+def test_unknown_node_in_edge(diem_data, tmp_path):
+    diem_data["adjacency"][0] = ["A", "NORTH", "Q"]
+    refuse(diem_data, tmp_path, "adjacency[0][2]", "unknown node 'Q'")
+
+
+def test_unknown_heading(diem_data, tmp_path):
+    diem_data["adjacency"][1] = ["C", "NORHT", "E"]
+    refuse(diem_data, tmp_path, "adjacency[1][1]", "'NORHT'", "did you mean 'NORTH'")
+
+
+def test_missing_approach_point(diem_data, tmp_path):
+    del diem_data["nodes"]["C"]["approach"]["DOWN"]
+    refuse(diem_data, tmp_path, "nodes.C.approach", "missing approach point 'DOWN'", "heading NORTH")
+
+
+def test_sign_outside_free_space(diem_data, tmp_path):
+    diem_data["signs"][3]["pose"] = [-13.0, -5.0, 0.0]
+    refuse(diem_data, tmp_path, "signs[3].pose", "outside the corridors' free space")
+
+
+def test_sign_facing_a_wall(diem_data, tmp_path):
+    sign = diem_data["signs"][0]  # A/UP, near the corridor's south-west wall
+    sign["pose"] = [-10.0, 0.8, 90.0]
+    refuse(diem_data, tmp_path, "signs[0].pose", "faces a wall")
+
+
+@pytest.mark.parametrize("value, what", [("abc", "expected a number"), (float("nan"), "finite"),
+                                         (float("inf"), "finite"), (None, "expected a number")])
+def test_bad_coordinate(diem_data, tmp_path, value, what):
+    diem_data["nodes"]["E"]["centre"] = [value, 0.0]
+    refuse(diem_data, tmp_path, "nodes.E.centre[0]", what)
+
+
+def test_duplicate_node(tmp_path):
+    text = (Path(__file__).parent.parent / "maps" / "diem.yaml").read_text()
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("C: {centre"))
+    text = text.replace(line, line + "\n" + line, 1)
+    path = tmp_path / "dup.yaml"
+    path.write_text(text)
+    with pytest.raises(MapError, match=r"nodes\.C: duplicate key 'C'"):
+        load_map(path)
+
+
+def test_unknown_key_suggests(diem_data, tmp_path):
+    diem_data["corridor"] = diem_data.pop("corridors")
+    msg = refuse(diem_data, tmp_path, "unknown key 'corridor'", "did you mean 'corridors'")
+    assert msg.count("\n") == 0
+
+
+def test_table_contradicting_adjacency(diem_data, tmp_path):
+    diem_data["tables"] = {"NORTH": {"STRAIGHTON": {"A": "C", "B": "F"}}}
+    refuse(diem_data, tmp_path, "tables.NORTH.STRAIGHTON.B", "table says F but the adjacency gives D")
+
+
+def test_table_agreeing_with_adjacency_is_accepted(diem_data):
+    diem_data["tables"] = {"NORTH": {"STRAIGHTON": {"A": "C", "I": None}}, "EAST": {"RIGHT": {"C": "A"}}}
+    assert parse_map(diem_data, "inline").name == "DIEM"
+
+
+def test_inconsistent_edges(diem_data, tmp_path):
+    diem_data["adjacency"].append(["A", "NORTH", "E"])
+    refuse(diem_data, tmp_path, "already has neighbour 'C'")
+
+
+def test_approach_point_in_a_wall(diem_data, tmp_path):
+    diem_data["nodes"]["A"]["approach"]["UP"] = [-13.0, -5.0]
+    refuse(diem_data, tmp_path, "nodes.A.approach.UP", "outside")
+
+
+def test_bad_yaml_syntax(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("name: [unclosed\n")
+    with pytest.raises(MapError, match="YAML syntax error"):
+        load_map(path)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(MapError, match="no such file"):
+        load_map(tmp_path / "nope.yaml")
