@@ -1,12 +1,12 @@
 # A 3x3 grid of corridors (10 m apart, 2.4 m wide) with a ring and a centre cross.
 # NORTH is +y here (the DIEM map uses +x): a map declares its own frame.
-# Signs route toward the centre E; payloads repeat, so one sighting is ambiguous.
+# Signs route toward the corner C (a centre stop would make the layout 4-fold symmetric: never resolvable); payloads repeat, so one sighting is ambiguous.
 name: GRID3
-description: Nine intersections on a 10 m grid, stop at the centre.
+description: Nine intersections on a 10 m grid, stop at a corner.
 frame: {id: map, north: "+y", east: "+x"}
 arrival_sides: {NORTH: S, EAST: W, SOUTH: N, WEST: E}
 node_radius_m: 1.8
-stop_node: E
+stop_node: C
 nodes:
   A: {centre: [0.00, 0.00], approach: {N: [0.00, 1.40], E: [1.40, 0.00]}}
   B: {centre: [10.00, 0.00], approach: {N: [10.00, 1.40], W: [8.60, 0.00], E: [11.40, 0.00]}}
@@ -37,7 +37,7 @@ corridors:
   - {name: col1, polygon: [[8.8, -1.2], [11.2, -1.2], [11.2, 21.2], [8.8, 21.2]]}
   - {name: row2, polygon: [[-1.2, 18.8], [21.2, 18.8], [21.2, 21.2], [-1.2, 21.2]]}
   - {name: col2, polygon: [[18.8, -1.2], [21.2, -1.2], [21.2, 21.2], [18.8, 21.2]]}
-# from `qrnav map layout maps/grid3.yaml --stop E`
+# from `qrnav map layout maps/grid3.yaml --stop C`
 signs:
 - node: A
   side: N
@@ -46,32 +46,32 @@ signs:
   size_m: 0.2
 - node: A
   side: E
-  payload: RIGHT
+  payload: GOBACK
   pose: [-0.2, -0.7, 23.63]
   size_m: 0.2
 - node: B
   side: W
-  payload: LEFT
+  payload: STRAIGHTON
   pose: [10.2, 0.7, -156.37]
   size_m: 0.2
 - node: B
   side: N
-  payload: GOBACK
+  payload: LEFT
   pose: [10.7, -0.2, 113.63]
   size_m: 0.2
 - node: B
   side: E
-  payload: RIGHT
+  payload: GOBACK
   pose: [9.8, -0.7, 23.63]
   size_m: 0.2
 - node: C
   side: W
-  payload: LEFT
+  payload: STOP
   pose: [20.2, 0.7, -156.37]
   size_m: 0.2
 - node: C
   side: N
-  payload: RIGHT
+  payload: STOP
   pose: [20.7, -0.2, 113.63]
   size_m: 0.2
 - node: D
@@ -81,47 +81,47 @@ signs:
   size_m: 0.2
 - node: D
   side: N
-  payload: LEFT
+  payload: STRAIGHTON
   pose: [0.7, 9.8, 113.63]
   size_m: 0.2
 - node: D
   side: E
-  payload: GOBACK
+  payload: LEFT
   pose: [-0.2, 9.3, 23.63]
   size_m: 0.2
 - node: E
   side: S
-  payload: STOP
+  payload: RIGHT
   pose: [9.3, 10.2, -66.37]
   size_m: 0.2
 - node: E
   side: W
-  payload: STOP
+  payload: STRAIGHTON
   pose: [10.2, 10.7, -156.37]
   size_m: 0.2
 - node: E
   side: N
-  payload: STOP
+  payload: STRAIGHTON
   pose: [10.7, 9.8, 113.63]
   size_m: 0.2
 - node: E
   side: E
-  payload: STOP
+  payload: LEFT
   pose: [9.8, 9.3, 23.63]
   size_m: 0.2
 - node: F
   side: S
-  payload: LEFT
+  payload: GOBACK
   pose: [19.3, 10.2, -66.37]
   size_m: 0.2
 - node: F
   side: W
-  payload: GOBACK
+  payload: RIGHT
   pose: [20.2, 10.7, -156.37]
   size_m: 0.2
 - node: F
   side: N
-  payload: RIGHT
+  payload: STRAIGHTON
   pose: [20.7, 9.8, 113.63]
   size_m: 0.2
 - node: G
@@ -136,12 +136,12 @@ signs:
   size_m: 0.2
 - node: H
   side: S
-  payload: GOBACK
+  payload: RIGHT
   pose: [9.3, 20.2, -66.37]
   size_m: 0.2
 - node: H
   side: W
-  payload: RIGHT
+  payload: STRAIGHTON
   pose: [10.2, 20.7, -156.37]
   size_m: 0.2
 - node: H
@@ -151,7 +151,7 @@ signs:
   size_m: 0.2
 - node: I
   side: S
-  payload: LEFT
+  payload: GOBACK
   pose: [19.3, 20.2, -66.37]
   size_m: 0.2
 - node: I

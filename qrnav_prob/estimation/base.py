@@ -1,0 +1,226 @@
+"""The one interface every estimator implements, and the logic they share.
+
+The navigator, the ROS node and the experiments only talk to ``Estimator``:
+``predict`` (wheel odometry), ``update`` (a QR sighting), ``kidnapped`` /
+``released`` (the Create3's lift and put-down), ``set_pose`` (an operator's
+initial pose) and ``belief``. They pick an implementation by name through
+``make_estimator('pf' | 'exact' | 'fg', ...)``.
+
+Shared here: input validation (a bad record raises InputError and leaves the
+belief untouched), the kidnap state (odometry is not trusted while lifted),
+and AMCL's update_min_d / update_min_a: odometry is accumulated and applied
+only once the robot has moved or turned enough, or before a sighting.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import require
+from ..errors import InputError
+from ..headings import Heading
+from ..mapmodel import MapModel
+from ..perception.payload import parse_payload
+from .models import MotionModelConfig, SightingModel, SightingModelConfig
+from .records import Belief, OdometryIncrement, Pose2D, Sighting
+
+
+class SightingOutcome(enum.Enum):
+    USED = "used"
+    NOT_A_SIGN = "not a sign"  # garbage payload: never a landmark
+    UNKNOWN_SIGN = "no such sign in the map"  # a command no sign in the map carries
+    LIFTED = "ignored while lifted"
+    REPEATED = "already fused since the robot last moved"  # AMCL's update_min_d / update_min_a
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Settings every estimator shares."""
+
+    motion: MotionModelConfig = field(default_factory=MotionModelConfig)
+    sighting: SightingModelConfig = field(default_factory=SightingModelConfig)
+    update_min_d: float = 0.10  # [m] apply accumulated odometry after this much travel (AMCL: 0.25)
+    update_min_a: float = 0.10  # [rad] ... or this much rotation (AMCL: 0.2)
+    converged_probability: float = 0.90  # belief is 'converged' when the top (node, heading) has this mass
+    converged_std_m: float = 1.0  # ... and the mode's position std is below this
+    kidnap_prior_mass: float = 0.0  # after put-down: mass kept near the lift point (0: fully global)
+    kidnap_prior_sigma_m: float = 2.0
+
+    def __post_init__(self):
+        require("estimator", "update_min_d", self.update_min_d, self.update_min_d >= 0, "must be >= 0")
+        require("estimator", "update_min_a", self.update_min_a, self.update_min_a >= 0, "must be >= 0")
+        require("estimator", "converged_probability", self.converged_probability,
+                0 < self.converged_probability <= 1, "must be in (0, 1]")
+        require("estimator", "kidnap_prior_mass", self.kidnap_prior_mass, 0 <= self.kidnap_prior_mass < 1,
+                "must be in [0, 1)")
+        require("estimator", "kidnap_prior_sigma_m", self.kidnap_prior_sigma_m, self.kidnap_prior_sigma_m > 0,
+                "must be > 0")
+
+
+class Estimator(ABC):
+    """Belief over the robot's pose and its (node, heading) on a map."""
+
+    name = "base"
+
+    def __init__(self, model: MapModel, rng: np.random.Generator, config: EstimatorConfig | None = None):
+        self.map = model
+        self.rng = rng
+        self.config = config or EstimatorConfig()
+        self.sensor = SightingModel(model, self.config.sighting)
+        self.lifted = False
+        self.lift_pose: np.ndarray | None = None
+        self._pending = np.zeros(3)  # accumulated (rot1, trans, rot2)-free increment: dx, dy, dyaw in robot frame
+        self._pending_moved = (0.0, 0.0)
+        self._since_sighting = (0.0, 0.0)  # travel and turn since sightings were last fused
+        self._fused_here: set[str] = set()  # payloads fused since the robot last moved enough
+        self.stats = {"predicts": 0, "updates": 0, "refused": 0, "unknown_payloads": 0}
+
+    # -- public interface ------------------------------------------------------------
+    def predict(self, odom: OdometryIncrement) -> None:
+        """Integrate wheel odometry; applied once update_min_d / update_min_a is reached."""
+        if not isinstance(odom, OdometryIncrement):
+            raise InputError("odometry", f"expected an OdometryIncrement, got {type(odom).__name__}")
+        if self.lifted:
+            return
+        rot1, trans, rot2 = odom.deltas()
+        # compose into the pending increment (robot frame of the last applied pose)
+        px, py, pyaw = self._pending
+        heading = pyaw + rot1
+        self._pending = np.array([px + trans * math.cos(heading), py + trans * math.sin(heading),
+                                  pyaw + rot1 + rot2])
+        d, a = self._pending_moved
+        self._pending_moved = (d + abs(trans), a + abs(rot1) + abs(rot2))
+        d, a = self._since_sighting
+        self._since_sighting = (d + abs(trans), a + abs(rot1) + abs(rot2))
+        if self._since_sighting[0] >= self.config.update_min_d or self._since_sighting[1] >= self.config.update_min_a:
+            self._fused_here.clear()
+            self._since_sighting = (0.0, 0.0)
+        if self._pending_moved[0] >= self.config.update_min_d or self._pending_moved[1] >= self.config.update_min_a:
+            self._flush_motion()
+
+    def update(self, z: Sighting) -> SightingOutcome:
+        """Fuse one sighting; a payload that is not a sign, or names no sign here, moves nothing."""
+        if not isinstance(z, Sighting):
+            raise InputError("sighting", f"expected a Sighting, got {type(z).__name__}")
+        if self.lifted:
+            return SightingOutcome.LIFTED
+        parsed = parse_payload(z.payload)
+        if parsed is None:
+            self.stats["refused"] += 1
+            return SightingOutcome.NOT_A_SIGN
+        idx = self.sensor.matching(parsed.command, parsed.sign_id)
+        if len(idx) == 0:
+            self.stats["unknown_payloads"] += 1
+            return SightingOutcome.UNKNOWN_SIGN
+        if parsed.text in self._fused_here:
+            return SightingOutcome.REPEATED
+        self._fused_here.add(parsed.text)
+        self._flush_motion()
+        self._apply_sighting(z, idx)
+        self.stats["updates"] += 1
+        return SightingOutcome.USED
+
+    def kidnapped(self) -> None:
+        """The robot is lifted: stop trusting odometry until it is put down."""
+        if not self.lifted:
+            self.lift_pose = self.belief().mean.copy()
+        self.lifted = True
+        self._pending = np.zeros(3)
+        self._pending_moved = (0.0, 0.0)
+
+    def released(self) -> None:
+        """Put down somewhere: the belief becomes global (never a reset to the old node)."""
+        self.lifted = False
+        self._fused_here.clear()
+        self._pending = np.zeros(3)
+        self._pending_moved = (0.0, 0.0)
+        self._go_global(self.lift_pose if self.config.kidnap_prior_mass > 0 else None)
+
+    def reset_global(self) -> None:
+        """Forget everything: uniform over free space and headings."""
+        self._go_global(None)
+
+    def set_pose(self, pose: Pose2D, covariance: np.ndarray) -> None:
+        """An operator's initial pose (initialpose), as a Gaussian prior."""
+        cov = np.asarray(covariance, float)
+        if cov.shape != (3, 3) or not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) < -1e-12):
+            raise InputError("initial pose", "covariance must be a finite, positive semi-definite 3x3 matrix")
+        self._pending = np.zeros(3)
+        self._set_gaussian(pose.as_array(), cov)
+
+    @abstractmethod
+    def belief(self) -> Belief: ...
+
+    # -- for subclasses ------------------------------------------------------------------
+    def _flush_motion(self) -> None:
+        if self._pending_moved == (0.0, 0.0):
+            return
+        dx, dy, dyaw = self._pending
+        trans = math.hypot(dx, dy)
+        rot1 = math.atan2(dy, dx) if trans > 1e-6 else 0.0
+        if abs(rot1) > math.pi / 2 and trans > 1e-6:
+            rot1 = _wrap(rot1 - math.pi)
+            trans = -trans
+        rot2 = _wrap(dyaw - rot1)
+        self._pending = np.zeros(3)
+        self._pending_moved = (0.0, 0.0)
+        self._apply_motion(rot1, trans, rot2)
+        self.stats["predicts"] += 1
+
+    @abstractmethod
+    def _apply_motion(self, rot1: float, trans: float, rot2: float) -> None: ...
+
+    @abstractmethod
+    def _apply_sighting(self, z: Sighting, idx: np.ndarray) -> None: ...
+
+    @abstractmethod
+    def _go_global(self, lift_pose: np.ndarray | None) -> None: ...
+
+    @abstractmethod
+    def _set_gaussian(self, mean: np.ndarray, cov: np.ndarray) -> None: ...
+
+    # -- helpers ---------------------------------------------------------------------------
+    def prior_density(self, poses: np.ndarray, lift_pose: np.ndarray | None) -> np.ndarray:
+        """Density of the put-down prior: uniform over free space and heading, plus mass near the lift."""
+        free = self.map.free.contains(poses[:, 0], poses[:, 1])
+        dens = np.full(len(poses), 1.0 / (self.map.free.area_m2 * 2 * math.pi))
+        m = self.config.kidnap_prior_mass if lift_pose is not None else 0.0
+        if m > 0:
+            s = self.config.kidnap_prior_sigma_m
+            d2 = (poses[:, 0] - lift_pose[0]) ** 2 + (poses[:, 1] - lift_pose[1]) ** 2
+            dens = (1 - m) * dens + m * np.exp(-0.5 * d2 / s**2) / (2 * math.pi * s**2) / (2 * math.pi)
+        return np.where(free, dens, 0.0)
+
+    def _belief_from(self, dist: np.ndarray, mean: np.ndarray, cov: np.ndarray, ess: float,
+                     global_uncertainty: bool) -> Belief:
+        best = int(np.argmax(dist))
+        node, heading = self.map.state_name(best)
+        p = float(dist[best])
+        pos_std = math.sqrt(max(cov[0, 0], cov[1, 1], 0.0))
+        converged = p >= self.config.converged_probability and pos_std <= self.config.converged_std_m
+        names = [f"{n}/{Heading(h).name}" for n in self.map.node_names for h in range(4)]
+        return Belief(node, heading.name, p, dist, names, mean, cov, ess, bool(converged and not self.lifted),
+                      global_uncertainty)
+
+
+def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted mean (circular in yaw) and covariance of (N, 3) poses."""
+    w = w / w.sum()
+    mx, my = w @ poses[:, 0], w @ poses[:, 1]
+    myaw = math.atan2(w @ np.sin(poses[:, 2]), w @ np.cos(poses[:, 2]))
+    d = np.stack([poses[:, 0] - mx, poses[:, 1] - my, _wrap_arr(poses[:, 2] - myaw)], 1)
+    cov = (d * w[:, None]).T @ d
+    return np.array([mx, my, myaw]), cov
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _wrap_arr(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi

@@ -1,0 +1,221 @@
+"""The exact reference: a histogram (grid Bayes) filter, Markov localisation without sampling.
+
+State: a probability per (heading bin, cell) over the free space, 0.1 m cells
+and 5 degree bins by default. The same motion and sighting models as the
+particle filter, evaluated on the grid:
+
+- motion shifts each heading slice by its own translation. Sub-cell remainders
+  are carried per slice (and the rotation remainder globally) instead of being
+  interpolated, so repeated small steps do not smear the belief; the motion
+  noise is applied as Gaussian blur once its accumulated variance is worth half
+  a cell (or half a bin);
+- a sighting multiplies every state by the exact likelihood, computed only near
+  the candidate signs (elsewhere it is the misread floor, a constant).
+
+Costly (tens of ms per update) but free of sampling error: the oracle in tests
+and the limit in experiments.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..config import require
+from .base import Estimator, EstimatorConfig, weighted_pose_stats
+from .records import Belief, Sighting
+
+
+@dataclass(frozen=True)
+class GridFilterConfig:
+    cell_m: float = 0.1
+    heading_bins: int = 72
+
+    def __post_init__(self):
+        require("grid_filter", "cell_m", self.cell_m, 0.02 <= self.cell_m <= 1.0, "must be in [0.02, 1]")
+        require("grid_filter", "heading_bins", self.heading_bins, self.heading_bins >= 8 and
+                self.heading_bins % 4 == 0, "must be a multiple of 4, >= 8")
+
+
+class GridBayesFilter(Estimator):
+    name = "exact"
+
+    def __init__(self, model, rng, config: EstimatorConfig | None = None, grid_config: GridFilterConfig | None = None):
+        super().__init__(model, rng, config)
+        self.grid = grid_config or GridFilterConfig()
+        c = self.grid.cell_m
+        free = model.free
+        self.nx = int(math.ceil((free.x_max - free.x_min) / c))
+        self.ny = int(math.ceil((free.y_max - free.y_min) / c))
+        self.K = self.grid.heading_bins
+        self.dtheta = 2 * math.pi / self.K
+        xs = free.x_min + (np.arange(self.nx) + 0.5) * c
+        ys = free.y_min + (np.arange(self.ny) + 0.5) * c
+        self.cx, self.cy = np.meshgrid(xs, ys)  # (ny, nx)
+        self.free_mask = free.contains(self.cx, self.cy)
+        self.free_flat = np.nonzero(self.free_mask.ravel())[0]
+        self.offsets = np.zeros((self.K, 2))  # sub-cell position of each slice [m]
+        self.heading_offset = 0.0
+        self._var_xy = 0.0  # accumulated, not yet applied, motion variance [m^2]
+        self._var_h = 0.0  # [rad^2]
+        # cells near each sign (where its likelihood can be non-zero)
+        rad = self.config.sighting.max_range_m + c
+        fx = self.cx.ravel()[self.free_flat]
+        fy = self.cy.ravel()[self.free_flat]
+        self._near = [self.free_flat[np.hypot(fx - s.x, fy - s.y) <= rad] for s in model.signs]
+        # node index of each free cell for each cardinal heading
+        self._node_of = np.stack([model.state_index(fx, fy, np.full(len(fx), model.heading_yaw(h))) // 4
+                                  for h in range(4)])
+        self.P = np.zeros((self.K, self.ny * self.nx))
+        self._go_global(None)
+
+    # -- helpers -----------------------------------------------------------------------------
+    def headings(self) -> np.ndarray:
+        return (np.arange(self.K) * self.dtheta + self.heading_offset + np.pi) % (2 * np.pi) - np.pi
+
+    def _normalise(self):
+        total = self.P.sum()
+        if total <= 0 or not np.isfinite(total):
+            self._go_global(None)
+            return
+        self.P /= total
+
+    def _poses_of(self, flat_cells: np.ndarray) -> np.ndarray:
+        """(K * n, 3) poses of every (bin, cell) pair, bin-major."""
+        th = self.headings()
+        x = self.cx.ravel()[flat_cells][None, :] + self.offsets[:, 0:1]
+        y = self.cy.ravel()[flat_cells][None, :] + self.offsets[:, 1:2]
+        t = np.broadcast_to(th[:, None], x.shape)
+        return np.stack([x.ravel(), y.ravel(), t.ravel()], 1)
+
+    # -- priors --------------------------------------------------------------------------------
+    def _go_global(self, lift_pose):
+        poses = self._poses_of(self.free_flat)
+        dens = self.prior_density(poses, lift_pose).reshape(self.K, -1)
+        self.P[:] = 0.0
+        self.P[:, self.free_flat] = dens
+        self._global_prior = True
+        self._normalise()
+
+    def _set_gaussian(self, mean, cov):
+        poses = self._poses_of(self.free_flat)
+        d = poses - mean
+        d[:, 2] = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        cov = cov + np.diag([1e-4, 1e-4, 1e-4])
+        m = np.einsum("ni,ij,nj->n", d, np.linalg.inv(cov), d)
+        self.P[:] = 0.0
+        self.P[:, self.free_flat] = np.exp(-0.5 * m).reshape(self.K, -1)
+        self._global_prior = False
+        self._normalise()
+
+    # -- motion -----------------------------------------------------------------------------------
+    def _apply_motion(self, rot1, trans, rot2):
+        cfg = self.config.motion
+        c = self.grid.cell_m
+        var_rot1 = cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2
+        var_trans = cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2)
+        var_rot2 = cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2
+        grid = self.P.reshape(self.K, self.ny, self.nx)
+        th = self.headings()
+        for k in range(self.K):
+            move = trans * np.array([math.cos(th[k] + rot1), math.sin(th[k] + rot1)])
+            off = self.offsets[k] + move
+            shift = np.round(off / c).astype(int)
+            self.offsets[k] = off - shift * c
+            if shift.any():
+                grid[k] = _shifted(grid[k], int(shift[0]), int(shift[1]))
+        self.heading_offset += rot1 + rot2
+        roll = int(round(self.heading_offset / self.dtheta))
+        if roll:
+            grid[:] = np.roll(grid, roll, axis=0)
+            self.offsets = np.roll(self.offsets, roll, axis=0)
+            self.heading_offset -= roll * self.dtheta
+        self._var_xy += var_trans + trans**2 * var_rot1
+        self._var_h += var_rot1 + var_rot2
+        if self._var_xy >= (0.5 * c) ** 2:
+            sigma = math.sqrt(self._var_xy) / c
+            for k in range(self.K):
+                grid[k] = cv2.GaussianBlur(grid[k], (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
+            self._var_xy = 0.0
+        if self._var_h >= (0.5 * self.dtheta) ** 2:
+            grid[:] = _circular_blur(grid, math.sqrt(self._var_h) / self.dtheta)
+            self._var_h = 0.0
+        grid *= self.free_mask[None, :, :]
+        self._normalise()
+
+    # -- sightings ---------------------------------------------------------------------------------
+    def _apply_sighting(self, z: Sighting, idx: np.ndarray):
+        floor = self.sensor.floor(z)
+        near = [self._near[i] for i in idx]
+        union = np.unique(np.concatenate(near))
+        extra = np.zeros((self.K, len(union)))
+        for sign_i, cells in zip(idx, near, strict=True):
+            if len(cells) == 0:
+                continue
+            poses = self._poses_of(cells)
+            l_s = self.sensor.per_sign_likelihood(poses, z, np.array([sign_i]))[:, 0].reshape(self.K, -1)
+            extra[:, np.searchsorted(union, cells)] += l_s
+        self.P *= floor
+        self.P[:, union] += self.P[:, union] * (extra / floor)
+        self._global_prior = False
+        self._normalise()
+
+    # -- belief --------------------------------------------------------------------------------------
+    def state_distribution(self) -> np.ndarray:
+        pf = self.P[:, self.free_flat]
+        card = self.map.heading_of_yaw(self.headings())
+        dist = np.zeros(self.map.n_states)
+        for h in range(4):
+            mass = pf[card == h].sum(0)
+            nodes = self._node_of[h]
+            ok = nodes >= 0
+            dist += np.bincount(nodes[ok] * 4 + h, weights=mass[ok], minlength=self.map.n_states)
+        total = dist.sum()
+        return dist / total if total > 0 else dist
+
+    def belief(self) -> Belief:
+        dist = self.state_distribution()
+        best = int(np.argmax(dist))
+        node_i, h = divmod(best, 4)
+        card = self.map.heading_of_yaw(self.headings())
+        bins = np.nonzero(card == h)[0]
+        cells = self.free_flat[self._node_of[h] == node_i]
+        w = self.P[np.ix_(bins, cells)]
+        if w.sum() > 0:
+            th = self.headings()[bins]
+            x = self.cx.ravel()[cells][None, :] + self.offsets[bins, 0:1]
+            y = self.cy.ravel()[cells][None, :] + self.offsets[bins, 1:2]
+            poses = np.stack([x.ravel(), y.ravel(), np.broadcast_to(th[:, None], x.shape).ravel()], 1)
+            mean, cov = weighted_pose_stats(poses, w.ravel())
+        else:
+            mean, cov = np.zeros(3), np.eye(3) * 1e6
+        return self._belief_from(dist, mean, cov, float("inf"), self._global_prior)
+
+
+def _shifted(a: np.ndarray, dx: int, dy: int) -> np.ndarray:
+    """a moved by (dx, dy) cells (x = columns, y = rows), zero fill."""
+    out = np.zeros_like(a)
+    h, w = a.shape
+    if abs(dx) >= w or abs(dy) >= h:
+        return out
+    src_x = slice(max(0, -dx), w - max(0, dx))
+    dst_x = slice(max(0, dx), w - max(0, -dx))
+    src_y = slice(max(0, -dy), h - max(0, dy))
+    dst_y = slice(max(0, dy), h - max(0, -dy))
+    out[dst_y, dst_x] = a[src_y, src_x]
+    return out
+
+
+def _circular_blur(grid: np.ndarray, sigma_bins: float) -> np.ndarray:
+    """Gaussian blur along the (circular) heading axis 0."""
+    half = int(math.ceil(3 * sigma_bins))
+    offs = np.arange(-half, half + 1)
+    kernel = np.exp(-0.5 * (offs / sigma_bins) ** 2)
+    kernel /= kernel.sum()
+    out = np.zeros_like(grid)
+    for o, kv in zip(offs, kernel, strict=True):
+        out += kv * np.roll(grid, int(o), axis=0)
+    return out

@@ -1,0 +1,134 @@
+"""Typed records the estimators take and give. Validated on construction.
+
+Frames: poses are (x, y, yaw) in the map frame [m, m, rad]. A sighting is in
+the camera frame: ``range_m`` to the sign centre, ``bearing_rad`` positive to
+the left of the optical axis, ``sign_yaw_rad`` the sign's facing direction
+relative to the reverse optical axis (0 = the sign looks straight back at the
+camera, positive = its face turned to the camera's left).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+MAX_ODOM_SPEED_M_S = 3.0  # a Create3 drives at most 0.46 m/s; beyond this the message is absurd
+MAX_ODOM_STEP_M = 2.0  # one increment longer than this is refused whatever its duration
+MAX_SIGHTING_RANGE_M = 50.0
+
+
+def _finite(where: str, **values: float) -> None:
+    for name, v in values.items():
+        if v is None or not isinstance(v, int | float | np.floating | np.integer) or not math.isfinite(v):
+            raise InputError(where, f"{name}={v!r} is not a finite number")
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    x: float
+    y: float
+    yaw: float
+
+    def __post_init__(self):
+        _finite("pose", x=self.x, y=self.y, yaw=self.yaw)
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.yaw])
+
+
+@dataclass(frozen=True)
+class OdometryIncrement:
+    """Wheel odometry between two odometry poses (in the odometry frame), with their stamps [s]."""
+
+    previous: Pose2D
+    current: Pose2D
+    t_previous: float
+    t_current: float
+
+    def __post_init__(self):
+        _finite("odometry", t_previous=self.t_previous, t_current=self.t_current)
+        dt = self.t_current - self.t_previous
+        if dt < 0:
+            raise InputError("odometry", f"time goes backwards ({self.t_previous:.3f} -> {self.t_current:.3f} s)")
+        step = math.hypot(self.current.x - self.previous.x, self.current.y - self.previous.y)
+        if step > MAX_ODOM_STEP_M or step > MAX_ODOM_SPEED_M_S * max(dt, 0.05):
+            raise InputError("odometry", f"absurd increment: {step:.2f} m in {dt:.3f} s")
+
+    def deltas(self) -> tuple[float, float, float]:
+        """(rot1, trans, rot2) of Probabilistic Robotics' odometry motion model (Table 5.6)."""
+        dx = self.current.x - self.previous.x
+        dy = self.current.y - self.previous.y
+        trans = math.hypot(dx, dy)
+        rot1 = _wrap(math.atan2(dy, dx) - self.previous.yaw) if trans > 1e-6 else 0.0
+        if abs(rot1) > math.pi / 2 and trans > 1e-6:  # driving backwards: keep rot1 small
+            rot1 = _wrap(rot1 - math.pi)
+            trans = -trans
+        rot2 = _wrap(self.current.yaw - self.previous.yaw - rot1)
+        return rot1, trans, rot2
+
+
+@dataclass(frozen=True)
+class Sighting:
+    """One QR sign read by the camera, with the noise of each measured quantity."""
+
+    payload: str
+    range_m: float
+    bearing_rad: float
+    range_sigma_m: float
+    bearing_sigma_rad: float
+    sign_yaw_rad: float | None = None
+    sign_yaw_sigma_rad: float = math.radians(10.0)
+    yaw_ambiguous: bool = True
+    stamp: float = 0.0
+
+    def __post_init__(self):
+        where = f"sighting '{self.payload}'" if isinstance(self.payload, str) else "sighting"
+        if not isinstance(self.payload, str):
+            raise InputError("sighting", f"payload {self.payload!r} is not text")
+        _finite(where, range_m=self.range_m, bearing_rad=self.bearing_rad, range_sigma_m=self.range_sigma_m,
+                bearing_sigma_rad=self.bearing_sigma_rad, sign_yaw_sigma_rad=self.sign_yaw_sigma_rad,
+                stamp=self.stamp)
+        if self.sign_yaw_rad is not None:
+            _finite(where, sign_yaw_rad=self.sign_yaw_rad)
+        if not 0.0 < self.range_m <= MAX_SIGHTING_RANGE_M:
+            raise InputError(where, f"range_m={self.range_m} outside (0, {MAX_SIGHTING_RANGE_M}]")
+        if abs(self.bearing_rad) > math.pi:
+            raise InputError(where, f"bearing_rad={self.bearing_rad} outside [-pi, pi]")
+        for name in ("range_sigma_m", "bearing_sigma_rad", "sign_yaw_sigma_rad"):
+            if getattr(self, name) <= 0:
+                raise InputError(where, f"{name}={getattr(self, name)} must be > 0")
+
+
+@dataclass
+class Belief:
+    """What an estimator believes: the most likely (node, heading) and everything around it."""
+
+    node: str
+    heading: str
+    probability: float
+    distribution: np.ndarray  # over states, index = node_index * 4 + heading
+    state_names: list[str]  # "C/NORTH" per index
+    mean: np.ndarray  # (x, y, yaw) of the most likely mode
+    covariance: np.ndarray  # 3x3
+    effective_sample_size: float
+    converged: bool
+    global_uncertainty: bool = field(default=False)  # after a put-down, before evidence
+
+    def as_dict(self, top: int = 5) -> dict:
+        order = np.argsort(-self.distribution)[:top]
+        return {
+            "node": self.node, "heading": self.heading, "probability": round(float(self.probability), 4),
+            "converged": bool(self.converged), "ess": round(float(self.effective_sample_size), 1),
+            "mean": [round(float(v), 3) for v in self.mean],
+            "std": [round(float(math.sqrt(max(v, 0.0))), 3) for v in np.diag(self.covariance)],
+            "top": {self.state_names[i]: round(float(self.distribution[i]), 4) for i in order
+                    if self.distribution[i] > 0},
+        }
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
