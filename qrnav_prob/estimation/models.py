@@ -154,6 +154,12 @@ class SightingModel:
     def uses_yaw(self, z: Sighting) -> bool:
         return self.cfg.use_sign_yaw and z.sign_yaw_rad is not None
 
+    def peak_density(self, z: Sighting) -> float:
+        """The likelihood of a perfectly predicted sighting: scales likelihoods to [0, ~1] across sightings."""
+        sr, sb, sy = self.sigmas(z)
+        peak = 1.0 / (TWO_PI * sr * sb)
+        return peak / (math.sqrt(TWO_PI) * sy) if self.uses_yaw(z) else peak
+
     def floor(self, z: Sighting) -> float:
         return self._floor_yaw if self.uses_yaw(z) else self._floor_no_yaw
 
@@ -179,17 +185,31 @@ class SightingModel:
         return rng_, bearing, rel_yaw, visible
 
     def per_sign_likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
-        """(N, S) visible-gated Gaussian density of the sighting for each pose and candidate sign.
+        """(N, S) visible-gated Gaussian density of the sighting for each pose and candidate sign."""
+        return self.per_sign_terms(poses, z, idx)[0]
+
+    def per_sign_terms(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(likelihood, visible), each (N, S), for each pose and candidate sign.
 
         Only (pose, sign) pairs within max range are evaluated: a tracked cloud
         is near one sign, so this is ~S times cheaper than the dense product.
         """
         out = np.zeros((len(poses), len(idx)))
-        dx = self._sign_xy[idx, 0][None, :] - poses[:, 0:1]
-        dy = self._sign_xy[idx, 1][None, :] - poses[:, 1:2]
+        seen = np.zeros((len(poses), len(idx)), bool)
+        if len(poses) == 0:
+            return out, seen
+        # cull signs out of range of the whole cloud's bounding box first (a tracked cloud is compact)
+        lo, hi = poses[:, :2].min(0), poses[:, :2].max(0)
+        gap = np.maximum(np.maximum(lo - self._sign_xy[idx], self._sign_xy[idx] - hi), 0.0)
+        near = np.nonzero((gap**2).sum(1) <= self.cfg.max_range_m**2)[0]
+        if len(near) == 0:
+            return out, seen
+        dx = self._sign_xy[idx[near], 0][None, :] - poses[:, 0:1]
+        dy = self._sign_xy[idx[near], 1][None, :] - poses[:, 1:2]
         pi, si = np.nonzero(dx * dx + dy * dy <= self.cfg.max_range_m**2)
+        si = near[si]
         if len(pi) == 0:
-            return out
+            return out, seen
         sr, sb, sy = self.sigmas(z)
         r, b, yaw, vis = self._expected_pairs(poses[pi], idx[si])
         log_l = -0.5 * (((r - z.range_m) / sr) ** 2 + (wrap(b - z.bearing_rad) / sb) ** 2)
@@ -205,7 +225,42 @@ class SightingModel:
         else:
             lik = norm * np.exp(log_l)
         out[pi, si] = np.where(vis, lik, 0.0)
-        return out
+        seen[pi, si] = vis
+        return out, seen
+
+    def gaussian_predictive(self, mean: np.ndarray, cov: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
+        """Per candidate sign, N(z; h(mean), H cov H^T + R): the sighting's density for a Gaussian pose.
+
+        The linearised marginal likelihood of a compact mode: smooth in the
+        mode's mean and covariance, so equally consistent modes keep equal mass
+        instead of drifting apart with the luck of their particles.
+        """
+        sr, sb, sy = self.sigmas(z)
+        dx = self._sign_xy[idx, 0] - mean[0]
+        dy = self._sign_xy[idx, 1] - mean[1]
+        r2 = np.maximum(dx * dx + dy * dy, 1e-9)
+        r = np.sqrt(r2)
+        b = wrap(np.arctan2(dy, dx) - mean[2])
+        rel_yaw = wrap(self._sign_yaw[idx] - mean[2] - np.pi)
+        n = len(idx)
+        H = np.zeros((n, 3, 3))
+        H[:, 0, 0], H[:, 0, 1] = -dx / r, -dy / r
+        H[:, 1, 0], H[:, 1, 1], H[:, 1, 2] = dy / r2, -dx / r2, -1.0
+        H[:, 2, 2] = -1.0
+        use_yaw = self.uses_yaw(z)
+        k = 3 if use_yaw else 2
+        H = H[:, :k, :]
+        S = H @ cov @ H.transpose(0, 2, 1) + np.diag([sr * sr, sb * sb, sy * sy][:k])[None]
+        S_inv = np.linalg.inv(S)
+        norm = 1.0 / np.sqrt((2 * np.pi) ** k * np.linalg.det(S))
+
+        def density(yaw_meas):
+            e = np.stack([z.range_m - r, wrap(z.bearing_rad - b)] + ([wrap(yaw_meas - rel_yaw)] if use_yaw else []), 1)
+            return norm * np.exp(-0.5 * np.einsum("ni,nij,nj->n", e, S_inv, e))
+
+        if use_yaw and z.yaw_ambiguous:
+            return 0.5 * (density(z.sign_yaw_rad) + density(-z.sign_yaw_rad))
+        return density(z.sign_yaw_rad if use_yaw else 0.0)
 
     def likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """p(z | pose) for (N, 3) poses: floor + sum over candidate signs."""
@@ -224,11 +279,12 @@ class SightingModel:
         with yaw psi + pi - b.
         """
         sr, sb, sy = self.sigmas(z)
-        which = idx[rng.integers(0, len(idx), n)]
+        strata = np.arange(n)
+        which = idx[strata % len(idx)]  # stratified: equal share per candidate sign
         r = np.abs(z.range_m + sr * rng.standard_normal(n))
         b = z.bearing_rad + sb * rng.standard_normal(n)
         if self.uses_yaw(z):
-            flip = np.where(rng.random(n) < 0.5, -1.0, 1.0) if z.yaw_ambiguous else 1.0
+            flip = np.where((strata // len(idx)) % 2 == 0, 1.0, -1.0) if z.yaw_ambiguous else 1.0
             rel_yaw = flip * z.sign_yaw_rad + sy * rng.standard_normal(n)
             psi = self._sign_yaw[which] - b - rel_yaw
         else:

@@ -30,6 +30,10 @@ from .records import Belief, Sighting
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
 
 MAX_HISTORY = 3000  # motion increments kept after a put-down for the first sighting's prior
+MIN_MODE_PARTICLES = 20  # modes with fewer particles keep the plain particle update
+COMPACT_STD_M = 0.5  # a mode this compact (position and heading std) gets the Gaussian mass update
+COMPACT_STD_RAD = 0.25
+MIN_INJECTION = 0.01  # resample (and inject) whenever augmented MCL asks for more than this share
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,11 @@ class ParticleFilterConfig:
     recovery_alpha_fast: float = 0.1
     defensive_fraction: float = 0.1  # share of the put-down proposal drawn from the prior
     resampler: str = "state_stratified"  # or "systematic", "filterpy"
+    mode_mass: str = "particles"  # or "gaussian": how a compact mode's mass follows a sighting
+    first_sighting_oversample: int = 8  # proposal draws per particle for the first sighting after a put-down
+    regularise: bool = True  # kernel jitter after resampling (regularised PF)
+    refine_factor: int = 8  # kernel upsampling for a sighting much sharper than the cloud (1: off)
+    refine_ess_fraction: float = 0.1  # ... when the update would leave ESS below this share of N
 
     def __post_init__(self):
         require("particle_filter", "n_particles", self.n_particles, self.n_particles >= 10, "must be >= 10")
@@ -49,6 +58,8 @@ class ParticleFilterConfig:
         require("particle_filter", "recovery_alpha_slow", self.recovery_alpha_slow,
                 0 <= self.recovery_alpha_slow < self.recovery_alpha_fast <= 1,
                 "need 0 <= alpha_slow < alpha_fast <= 1")
+        require("particle_filter", "mode_mass", self.mode_mass, self.mode_mass in ("gaussian", "particles"),
+                "one of gaussian, particles")
         require("particle_filter", "defensive_fraction", self.defensive_fraction,
                 0 < self.defensive_fraction < 1, "must be in (0, 1)")
         require("particle_filter", "resampler", self.resampler,
@@ -125,25 +136,94 @@ class ParticleFilter(Estimator):
         if self._global_prior:
             self._fuse_first_sighting(z, idx)
             return
+        per_sign, visible = self.sensor.per_sign_terms(self.poses, z, idx)
+        lik = self.sensor.floor(z) + per_sign.sum(1)
+        w_avg = float(self.weights @ lik) / self.sensor.peak_density(z)  # scale-free for augmented MCL
+        w = self.weights * lik
+        if self.pf.refine_factor > 1 and effective_sample_size(w) < self.pf.refine_ess_fraction * self.n:
+            self._refined_update(z, idx, w_avg)
+            return
+        if self.pf.mode_mass == "gaussian":
+            w = self._rebalance_modes(w, lik, visible, z, idx)
+        self.weights = w / w.sum()
+        self._update_recovery_averages(w_avg)
+        if (effective_sample_size(self.weights) < self.pf.resample_ess_fraction * self.n
+                or self._injection_probability() > MIN_INJECTION):
+            self._resample_with_recovery(z, idx)
+
+    def _refined_update(self, z: Sighting, idx: np.ndarray, w_avg: float) -> None:
+        """A sighting much sharper than the cloud: fuse it on a kernel-upsampled cloud, then resample.
+
+        With few particles where the likelihood is, a mode's mass factor is a
+        Poisson-like guess that later sightings cannot undo; evaluating it on
+        refine_factor jittered copies of each particle (the regularised PF's
+        kernel density of the prior) cuts that variance, and state-stratified
+        resampling brings the count back to n with every mode's mass kept.
+        """
+        k = self.pf.refine_factor
+        old_poses, old_w = self.poses, self.weights
+        self.poses = np.repeat(old_poses, k, axis=0)
+        self.weights = np.repeat(old_w, k) / k
+        self._jitter_modes(old_poses, old_w, np.arange(len(self.poses)) // k, bandwidth_n=len(old_poses))
         lik = self.sensor.likelihood(self.poses, z, idx)
-        w_avg = float(self.weights @ lik)
         w = self.weights * lik
         self.weights = w / w.sum()
-        if self.pf.recovery_enabled:
-            if self.w_slow == 0.0:
-                self.w_slow = self.w_fast = w_avg
-            else:
-                self.w_slow += self.pf.recovery_alpha_slow * (w_avg - self.w_slow)
-                self.w_fast += self.pf.recovery_alpha_fast * (w_avg - self.w_fast)
-        if effective_sample_size(self.weights) < self.pf.resample_ess_fraction * self.n:
-            self._resample_with_recovery(z, idx)
+        self._update_recovery_averages(w_avg)
+        self._resample_with_recovery(z, idx)
+
+    def _rebalance_modes(self, w: np.ndarray, lik: np.ndarray, visible: np.ndarray, z: Sighting,
+                         idx: np.ndarray) -> np.ndarray:
+        """Set each compact (node, heading) mode's mass by its Gaussian marginal likelihood.
+
+        Within a mode the particles keep their likelihood weights; only the
+        mode's total changes, by the smooth factor of ``gaussian_predictive``
+        (times the share of the mode that can see each sign) rather than the
+        particle average, whose luck compounds over repeated sightings.
+        """
+        states = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
+        prior = self.weights
+        out = w.copy()
+        floor = self.sensor.floor(z)
+        for c in np.unique(states[prior > 1e-12]):
+            members = states == c
+            if members.sum() < MIN_MODE_PARTICLES:
+                continue
+            pw = prior[members]
+            mass = pw.sum()
+            mean, cov = weighted_pose_stats(self.poses[members], pw)
+            if cov[0, 0] > COMPACT_STD_M**2 or cov[1, 1] > COMPACT_STD_M**2 or cov[2, 2] > COMPACT_STD_RAD**2:
+                continue
+            share = (pw @ visible[members]) / mass  # per candidate sign
+            factor = floor + float(share @ self.sensor.gaussian_predictive(mean, cov, z, idx))
+            inside = out[members].sum()
+            if inside > 0:
+                out[members] *= mass * factor / inside
+        return out
+
+    def _injection_probability(self) -> float:
+        """Augmented MCL: max(0, 1 - w_fast / w_slow) (Probabilistic Robotics Table 8.3)."""
+        if not self.pf.recovery_enabled or self.w_slow <= 0:
+            return 0.0
+        return max(0.0, 1.0 - self.w_fast / self.w_slow)
+
+    def _update_recovery_averages(self, w_avg: float) -> None:
+        """Augmented MCL's short- and long-term averages of the sighting likelihood."""
+        if not self.pf.recovery_enabled:
+            return
+        if self.w_slow == 0.0:
+            self.w_slow = self.w_fast = w_avg
+        else:
+            self.w_slow += self.pf.recovery_alpha_slow * (w_avg - self.w_slow)
+            self.w_fast += self.pf.recovery_alpha_fast * (w_avg - self.w_fast)
 
     def _fuse_first_sighting(self, z: Sighting, idx: np.ndarray):
         """Importance sampling from beta * prior + (1 - beta) * sensor proposal."""
         beta = self.pf.defensive_fraction
-        n_prior = int(round(beta * self.n))
-        from_cloud = self.poses[self.rng.permutation(self._resample(self.weights, self.rng))[:n_prior]]
-        poses = np.concatenate([from_cloud, self.sensor.sample_poses(z, idx, self.n - n_prior, self.rng)])
+        draws = self.n * self.pf.first_sighting_oversample
+        n_prior = int(round(beta * draws))
+        cloud = self._resample(self.weights, self.rng)
+        from_cloud = self.poses[cloud[self.rng.integers(0, len(cloud), n_prior)]]
+        poses = np.concatenate([from_cloud, self.sensor.sample_poses(z, idx, draws - n_prior, self.rng)])
         prior = self.prior_density(poses, self._global_lift) * self._survives_history(poses) / self._survival
         q = beta * prior + (1 - beta) * self.sensor.proposal_density(poses, z, idx)
         lik = self.sensor.likelihood(poses, z, idx)
@@ -153,8 +233,51 @@ class ParticleFilter(Estimator):
         self.poses = poses
         self.weights = w / w.sum()
         self._global_prior = False
-        if effective_sample_size(self.weights) < self.pf.resample_ess_fraction * self.n:
-            self._resample_with_recovery(None, idx)
+        self.n = self.pf.n_particles
+        self._resample_with_recovery(None, idx)  # down to n particles, every mode keeping its mass
+
+    def _jitter_modes(self, old_poses, old_w, parent: np.ndarray, bandwidth_n: int) -> None:
+        """Jitter self.poses (copies of old_poses[parent]) with each parent's mode kernel."""
+        states = self.map.state_index(old_poses[:, 0], old_poses[:, 1], old_poses[:, 2])
+        self._jitter_groups(old_poses, old_w, states, states[parent], bandwidth_n)
+
+    def _jitter_groups(self, old_poses, old_w, old_states, new_states, bandwidth_n: int | None) -> None:
+        """Gaussian kernel jitter, per compact (node, heading) mode, with Silverman's bandwidth (d = 3).
+
+        Vectorised over modes: weighted moments by bincount, batched Cholesky factors gathered per particle.
+        """
+        k = self.map.n_states + 1  # state -1 (outside free space) becomes the last group
+        old_c = np.where(old_states >= 0, old_states, k - 1)
+        new_c = np.where(new_states >= 0, new_states, k - 1)
+        w = old_w + 1e-300
+        mass = np.bincount(old_c, w, k)
+        count = np.bincount(old_c, minlength=k)
+        safe = np.maximum(mass, 1e-300)
+        mx = np.bincount(old_c, w * old_poses[:, 0], k) / safe
+        my = np.bincount(old_c, w * old_poses[:, 1], k) / safe
+        myaw = np.arctan2(np.bincount(old_c, w * np.sin(old_poses[:, 2]), k),
+                          np.bincount(old_c, w * np.cos(old_poses[:, 2]), k))
+        d = np.stack([old_poses[:, 0] - mx[old_c], old_poses[:, 1] - my[old_c],
+                      (old_poses[:, 2] - myaw[old_c] + np.pi) % (2 * np.pi) - np.pi], 1)
+        cov = np.zeros((k, 3, 3))
+        for i in range(3):
+            for j in range(i, 3):
+                cov[:, i, j] = cov[:, j, i] = np.bincount(old_c, w * d[:, i] * d[:, j], k) / safe
+        compact = ((count >= MIN_MODE_PARTICLES) & (cov[:, 0, 0] <= COMPACT_STD_M**2)
+                   & (cov[:, 1, 1] <= COMPACT_STD_M**2) & (cov[:, 2, 2] <= COMPACT_STD_RAD**2))
+        if not compact.any():
+            return
+        n_new = np.bincount(new_c, minlength=k)
+        n_eff = bandwidth_n * count / len(old_states) if bandwidth_n else n_new
+        h = (4.0 / (np.maximum(n_eff, 1.0) * 5.0)) ** (1.0 / 7.0)
+        chol = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
+        targets = np.nonzero(compact[new_c])[0]
+        c = new_c[targets]
+        noise = self.rng.standard_normal((len(targets), 3))
+        moved = self.poses[targets] + np.einsum("nij,nj->ni", chol[c], noise) * h[c][:, None]
+        ok = self.map.free.contains(moved[:, 0], moved[:, 1])
+        self.poses[targets[ok]] = moved[ok]
+        self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
 
     def _survives_history(self, poses: np.ndarray) -> np.ndarray:
         """1.0 where the pose, driven back along the odometry since the put-down, stays in free space."""
@@ -174,17 +297,22 @@ class ParticleFilter(Estimator):
         return alive.astype(float)
 
     def _resample_with_recovery(self, z: Sighting | None, idx: np.ndarray):
+        states = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
         if self.pf.resampler == "state_stratified":
-            states = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
-            keep, new_w = state_stratified_resample(self.weights, states, self.rng)
+            keep, new_w = state_stratified_resample(self.weights, states, self.rng, self.pf.n_particles)
         else:
-            keep, new_w = self._resample(self.weights, self.rng), None
+            keep, new_w = self._resample(self.weights, self.rng, self.pf.n_particles), None
+        old_poses, old_w = self.poses, self.weights
         self.poses = self.poses[keep]
         self.n = len(self.poses)
         self.weights = np.full(self.n, 1.0 / self.n) if new_w is None else new_w
-        if z is None or not self.pf.recovery_enabled or self.w_slow <= 0:
+        if self.pf.regularise:
+            # Regularised PF (Musso et al. 2001): resampling duplicates the particles that happened
+            # to fit; kernel jitter per mode lets a cloud move off its ancestors.
+            self._jitter_groups(old_poses, old_w, states, states[keep], bandwidth_n=None)
+        if z is None:
             return
-        p_inject = max(0.0, 1.0 - self.w_fast / self.w_slow)
+        p_inject = self._injection_probability()
         k = int(self.rng.binomial(self.n, p_inject)) if p_inject > 0 else 0
         if k == 0:
             return

@@ -11,19 +11,19 @@ from __future__ import annotations
 import numpy as np
 
 
-def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Low-variance resampling (Probabilistic Robotics Table 4.4): indices, one draw."""
-    n = len(weights)
+def systematic_resample(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """Low-variance resampling (Probabilistic Robotics Table 4.4): n indices (default len(weights)), one draw."""
+    n = len(weights) if n is None else n
     cumulative = np.cumsum(weights, dtype=float)
     total = cumulative[-1]
     if not np.isfinite(total) or total <= 0:
         raise ValueError("weights must be finite with a positive sum")
     positions = (rng.random() + np.arange(n)) * (total / n)
     idx = np.searchsorted(cumulative, positions, side="right")
-    return np.minimum(idx, n - 1)
+    return np.minimum(idx, len(weights) - 1)
 
 
-def filterpy_systematic(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def filterpy_systematic(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
     """filterpy's systematic_resample, guarded: normalised first, and its IndexError caught.
 
     filterpy draws from numpy's global random state; we seed it from ``rng`` so that
@@ -33,7 +33,9 @@ def filterpy_systematic(weights: np.ndarray, rng: np.random.Generator) -> np.nda
 
     w = np.asarray(weights, float)
     w = w / w.sum()
-    np.random.seed(int(rng.integers(0, 2**31 - 1)))
+    if n is not None and n != len(w):  # filterpy only resamples to the same size
+        return systematic_resample(w, rng, n)
+    np.random.seed(int(rng.integers(0, 2**31 - 1)))  # noqa: NPY002 (filterpy uses the global state)
     try:
         return np.asarray(fp_systematic(w))
     except IndexError:  # cumsum ended a hair below 1.0
@@ -48,8 +50,8 @@ def effective_sample_size(weights: np.ndarray) -> float:
     return float(1.0 / np.sum(w * w))
 
 
-def state_stratified_resample(weights: np.ndarray, states: np.ndarray,
-                              rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def state_stratified_resample(weights: np.ndarray, states: np.ndarray, rng: np.random.Generator,
+                              n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Systematic resampling within each (node, heading) state, keeping each state's mass exactly.
 
     Plain resampling re-estimates every mode's mass from particle counts and so
@@ -57,9 +59,9 @@ def state_stratified_resample(weights: np.ndarray, states: np.ndarray,
     PF on an ambiguous map). Here particles are allotted to states
     systematically by mass, resampled systematically inside their state, and
     weighted so that the states' masses are what they were before.
-    Returns (indices, new weights).
+    Returns (n indices, new weights); n defaults to len(weights).
     """
-    n = len(weights)
+    n = len(weights) if n is None else n
     order = np.argsort(states, kind="stable")
     s_sorted = states[order]
     w_sorted = weights[order] / weights.sum()

@@ -1,0 +1,150 @@
+"""`qrnav bench estimator`: filter speed beside a per-particle loop, the exact filter's cost, PF vs exact.
+
+A full update is: odometry (0.1 m, applied) + one sighting update + resampling when ESS asks.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+
+from ..estimation import make_estimator
+from ..estimation.records import Sighting
+from ..headings import Heading
+from ..mapmodel import load_map
+from ..perception.payload import parse_payload
+
+
+def _tracking_setup(model, seed: int):
+    """A robot driving into C (DIEM) with its sightings precomputed along the way."""
+    from sim.scripted import ScriptedRobot
+
+    from ..estimation.models import SightingModel
+
+    sensor = SightingModel(model)
+    node, heading = ("C", Heading.NORTH) if "C" in model.nodes else model.arrival_states()[0]
+    x, y = model.approach_point(node, heading)
+    yaw = model.heading_yaw(heading)
+    start = (x - 2.5 * math.cos(yaw), y - 2.5 * math.sin(yaw), yaw)
+    robot = ScriptedRobot(start, sensor, np.random.default_rng(seed), sight_every=1, speed=0.1, dt=1.0)
+    steps = []
+    pending = None
+    for ev in robot.drive_to(x, y):
+        if isinstance(ev, Sighting):
+            if pending is not None:
+                steps.append((pending, ev))
+        else:
+            pending = ev
+    return start, steps
+
+
+def _time_full_updates(est, steps, repeat: int) -> float:
+    t0 = time.perf_counter()
+    n = 0
+    for _ in range(repeat):
+        for odom, z in steps:
+            est.predict(odom)
+            est._fused_here.clear()  # every step is a full update in this benchmark
+            est.update(z)
+            n += 1
+    return n / (time.perf_counter() - t0)
+
+
+def _tv_sequences(seed: int) -> list[dict]:
+    from sim.scripted import ScriptedRobot
+
+    out = []
+    for map_name in ("diem", "grid3"):
+        model = load_map(map_name)
+        for k, (node, heading) in enumerate(model.arrival_states()[2:8:2]):
+            pf = make_estimator("pf", model, np.random.default_rng(seed + k))
+            ex = make_estimator("exact", model, np.random.default_rng(seed + k))
+            x, y = model.approach_point(node, heading)
+            robot = ScriptedRobot((x, y, model.heading_yaw(heading)), pf.sensor, np.random.default_rng(seed + 50 + k))
+            tvs = []
+            cx, cy = model.nodes[node].centre
+            for events in (robot.look(1), robot.drive_to(cx, cy)):
+                for ev in events:
+                    for est in (pf, ex):
+                        est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
+                    if isinstance(ev, Sighting):
+                        tvs.append(0.5 * float(np.abs(pf.belief().distribution - ex.belief().distribution).sum()))
+            if tvs:
+                out.append({"map": map_name, "start": f"{node}/{heading.name}", "sightings": len(tvs),
+                            "tv_first": round(tvs[0], 3), "tv_max": round(max(tvs), 3), "tv_final": round(tvs[-1], 3)})
+    return out
+
+
+def run(args) -> int:
+    model = load_map(args.map)
+    start, steps = _tracking_setup(model, args.seed)
+    from ..estimation.records import Pose2D
+
+    print(f"qrnav bench estimator: map {model.name}, seed {args.seed}, {len(steps)} steps per pass")
+    results = {}
+    for n in (500, 2000, 10000):
+        pf = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=n)
+        pf.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
+        _time_full_updates(pf, steps[:3], 1)  # warm-up
+        pf.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
+        results[n] = _time_full_updates(pf, steps, max(1, 6000 // (n // 10 + len(steps))))
+        print(f"  PF (default: stratified, regularised, refined), {n:>5} particles: {results[n]:7.0f} full updates/s")
+    # the same filter as the loop below: motion, ambiguous likelihood, systematic resampling
+    core = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=2000, resampler="systematic",
+                          regularise=False, refine_factor=1, recovery_enabled=False)
+    core.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
+    core_rate = _time_full_updates(core, steps, 10)
+    print(f"  PF core (as the loop: systematic resampling only),  2000 particles: {core_rate:7.0f} full updates/s")
+
+    # the per-particle loop baseline, same filter, same steps
+    from ..estimation.models import SightingModel
+    from .loop_pf import LoopParticleFilter
+
+    sensor = SightingModel(model)
+    rng = np.random.default_rng(args.seed)
+    init = rng.multivariate_normal(start, np.diag([0.02, 0.02, 0.005]), size=2000)
+    loop = LoopParticleFilter(sensor, make_estimator("pf", model, rng).config.motion, init, rng)
+    k = min(8, len(steps))
+    t0 = time.perf_counter()
+    for odom, z in steps[:k]:
+        rot1, trans, rot2 = odom.deltas()
+        loop.predict(rot1, trans, rot2)
+        parsed = parse_payload(z.payload)
+        loop.update(z, sensor.matching(parsed.command, parsed.sign_id))
+    loop_rate = k / (time.perf_counter() - t0)
+    speedup = core_rate / loop_rate
+    print(f"  per-particle Python loop of the core,               2000 particles: {loop_rate:7.1f} full updates/s"
+          f"  (vectorised core {speedup:.0f}x faster)")
+
+    ex = make_estimator("exact", model, np.random.default_rng(args.seed))
+    ex.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
+    t0 = time.perf_counter()
+    for odom, z in steps[:5]:
+        ex.predict(odom)
+        ex._fused_here.clear()
+        ex.update(z)
+    exact_ms = (time.perf_counter() - t0) / min(5, len(steps)) * 1e3
+    print(f"  exact grid filter ({ex.K} headings x {len(ex.free_flat)} cells): {exact_ms:.1f} ms per full update "
+          f"({results[2000] * exact_ms / 1e3:.0f}x the PF at 2000)")
+
+    print("  PF (2000) vs exact: total variation of the (node, heading) distribution along scripted drives")
+    tv = _tv_sequences(args.seed)
+    for row in tv:
+        print(f"    {row['map']:<5} from {row['start']:<9} {row['sightings']:3d} sightings: first {row['tv_first']:.3f}"
+              f"  max {row['tv_max']:.3f}  final {row['tv_final']:.3f}")
+    summary = {
+        "map": model.name, "seed": args.seed,
+        "updates_per_s_500": round(results[500], 1), "updates_per_s_2000": round(results[2000], 1),
+        "updates_per_s_10000": round(results[10000], 1), "core_updates_per_s_2000": round(core_rate, 1),
+        "loop_updates_per_s_2000": round(loop_rate, 2),
+        "speedup_vs_loop_2000": round(speedup, 1), "exact_ms_per_update": round(exact_ms, 2),
+        "tv_final_max": max(r["tv_final"] for r in tv),
+        "tv_final_median": float(np.median([r["tv_final"] for r in tv])),
+        "tv_max": max(r["tv_max"] for r in tv), "tv_sequences": tv,
+    }
+    if args.json:
+        print(json.dumps(summary))
+    return 0

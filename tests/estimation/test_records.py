@@ -1,0 +1,43 @@
+import math
+
+import pytest
+
+from qrnav_prob.errors import InputError
+from qrnav_prob.estimation import OdometryIncrement, Pose2D, Sighting
+
+
+def test_deltas_of_a_pure_translation_and_turn():
+    inc = OdometryIncrement(Pose2D(0, 0, 0), Pose2D(0.1, 0.1, math.pi / 2), 0.0, 1.0)
+    rot1, trans, rot2 = inc.deltas()
+    assert rot1 == pytest.approx(math.pi / 4)
+    assert trans == pytest.approx(math.hypot(0.1, 0.1))
+    assert rot2 == pytest.approx(math.pi / 4)
+
+
+def test_backwards_driving_keeps_rotation_small():
+    rot1, trans, rot2 = OdometryIncrement(Pose2D(0, 0, 0), Pose2D(-0.1, 0, 0), 0.0, 1.0).deltas()
+    assert trans == pytest.approx(-0.1) and rot1 == pytest.approx(0.0) and rot2 == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_pose_refused(bad):
+    with pytest.raises(InputError, match="not a finite number"):
+        Pose2D(bad, 0.0, 0.0)
+
+
+def test_time_backwards_and_absurd_jump_refused():
+    with pytest.raises(InputError, match="time goes backwards"):
+        OdometryIncrement(Pose2D(0, 0, 0), Pose2D(0.01, 0, 0), 5.0, 4.0)
+    with pytest.raises(InputError, match="absurd increment"):
+        OdometryIncrement(Pose2D(0, 0, 0), Pose2D(30.0, 0, 0), 0.0, 0.05)
+
+
+@pytest.mark.parametrize("field, value, msg", [
+    ("range_m", float("nan"), "finite"), ("range_m", -1.0, "outside"), ("range_m", 500.0, "outside"),
+    ("bearing_rad", 4.0, "outside"), ("range_sigma_m", 0.0, "must be > 0"), ("sign_yaw_rad", float("inf"), "finite"),
+])
+def test_bad_sightings_refused(field, value, msg):
+    kw = dict(payload="LEFT", range_m=1.0, bearing_rad=0.0, range_sigma_m=0.02, bearing_sigma_rad=0.01)
+    kw[field] = value
+    with pytest.raises(InputError, match=msg):
+        Sighting(**kw)
