@@ -74,7 +74,8 @@ class GridBayesFilter(Estimator):
 
     # -- helpers -----------------------------------------------------------------------------
     def headings(self) -> np.ndarray:
-        return (np.arange(self.K) * self.dtheta + self.heading_offset + np.pi) % (2 * np.pi) - np.pi
+        """Bin centres, half a bin off the cardinal directions so that no bin straddles a 45 degree boundary."""
+        return ((np.arange(self.K) + 0.5) * self.dtheta + self.heading_offset + np.pi) % (2 * np.pi) - np.pi
 
     def _normalise(self):
         total = self.P.sum()
@@ -149,6 +150,9 @@ class GridBayesFilter(Estimator):
     # -- sightings ---------------------------------------------------------------------------------
     def _apply_sighting(self, z: Sighting, idx: np.ndarray):
         floor = self.sensor.floor(z)
+        # average the likelihood over a cell and a heading bin (uniform variances c^2/6 in 2D, d^2/12)
+        c, d = self.grid.cell_m, self.dtheta
+        inflate = (c * c / 6.0, d * d / 12.0 + c * c / 6.0 / max(z.range_m, 0.3) ** 2, d * d / 12.0)
         near = [self._near[i] for i in idx]
         union = np.unique(np.concatenate(near))
         extra = np.zeros((self.K, len(union)))
@@ -156,7 +160,7 @@ class GridBayesFilter(Estimator):
             if len(cells) == 0:
                 continue
             poses = self._poses_of(cells)
-            l_s = self.sensor.per_sign_likelihood(poses, z, np.array([sign_i]))[:, 0].reshape(self.K, -1)
+            l_s = self.sensor.per_sign_likelihood(poses, z, np.array([sign_i]), inflate)[:, 0].reshape(self.K, -1)
             extra[:, np.searchsorted(union, cells)] += l_s
         self.P *= floor
         self.P[:, union] += self.P[:, union] * (extra / floor)

@@ -144,11 +144,13 @@ class SightingModel:
         return np.array([i for i, s in enumerate(self.signs)
                          if s.command == command and (sign_id is None or s.sign_id == sign_id)], dtype=np.int64)
 
-    def sigmas(self, z: Sighting) -> tuple[float, float, float]:
+    def sigmas(self, z: Sighting, inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[float, float, float]:
+        """Range, bearing and sign-yaw sigmas: reported noise, model floors, plus optional extra variances."""
         c = self.cfg
-        sr = math.hypot(z.range_sigma_m, c.range_sigma_floor_m + c.range_sigma_fraction * z.range_m)
-        sb = math.hypot(z.bearing_sigma_rad, math.radians(c.bearing_sigma_floor_deg))
-        sy = math.hypot(z.sign_yaw_sigma_rad, math.radians(c.sign_yaw_sigma_floor_deg))
+        sr = math.sqrt(z.range_sigma_m**2 + (c.range_sigma_floor_m + c.range_sigma_fraction * z.range_m) ** 2
+                       + inflate[0])
+        sb = math.sqrt(z.bearing_sigma_rad**2 + math.radians(c.bearing_sigma_floor_deg) ** 2 + inflate[1])
+        sy = math.sqrt(z.sign_yaw_sigma_rad**2 + math.radians(c.sign_yaw_sigma_floor_deg) ** 2 + inflate[2])
         return sr, sb, sy
 
     def uses_yaw(self, z: Sighting) -> bool:
@@ -184,12 +186,18 @@ class SightingModel:
         visible &= self.line_of_sight(sign_idx, poses[:, 0], poses[:, 1])
         return rng_, bearing, rel_yaw, visible
 
-    def per_sign_likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
+    def per_sign_likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
+                            inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
         """(N, S) visible-gated Gaussian density of the sighting for each pose and candidate sign."""
-        return self.per_sign_terms(poses, z, idx)[0]
+        return self.per_sign_terms(poses, z, idx, inflate)[0]
 
-    def per_sign_terms(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def per_sign_terms(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
+                       inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         """(likelihood, visible), each (N, S), for each pose and candidate sign.
+
+        ``inflate`` adds variances to (range, bearing, yaw): a grid filter uses
+        it to average the likelihood over its cells instead of sampling it at
+        their centres.
 
         Only (pose, sign) pairs within max range are evaluated: a tracked cloud
         is near one sign, so this is ~S times cheaper than the dense product.
@@ -210,7 +218,7 @@ class SightingModel:
         si = near[si]
         if len(pi) == 0:
             return out, seen
-        sr, sb, sy = self.sigmas(z)
+        sr, sb, sy = self.sigmas(z, inflate)
         r, b, yaw, vis = self._expected_pairs(poses[pi], idx[si])
         log_l = -0.5 * (((r - z.range_m) / sr) ** 2 + (wrap(b - z.bearing_rad) / sb) ** 2)
         norm = 1.0 / (TWO_PI * sr * sb)

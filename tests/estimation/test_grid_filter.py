@@ -1,0 +1,48 @@
+import math
+
+import numpy as np
+import pytest
+from helpers import robot_at_approach, run, true_state
+
+from qrnav_prob.estimation import OdometryIncrement, Pose2D, make_estimator
+from qrnav_prob.headings import Heading
+
+
+@pytest.fixture(scope="module")
+def exact(grid3):
+    return make_estimator("exact", grid3, np.random.default_rng(0))
+
+
+def test_global_belief_is_uniform_over_free_space_and_headings(exact, grid3):
+    exact.reset_global()
+    d = exact.belief().distribution
+    assert d.sum() == pytest.approx(1.0)
+    # every heading carries a quarter of the mass under a uniform prior
+    assert np.allclose(d.reshape(-1, 4).sum(0), 0.25, atol=0.01)
+    assert exact.belief().global_uncertainty
+
+
+def test_motion_moves_the_mean_by_the_odometry(exact):
+    exact.set_pose(Pose2D(10.0, 4.0, math.pi / 2), np.diag([0.01, 0.01, 0.001]))
+    m0 = exact.belief().mean
+    t = 0.0
+    for k in range(20):  # 2 m north in 0.1 m steps
+        before, after = Pose2D(0, 0.1 * k, math.pi / 2), Pose2D(0, 0.1 * (k + 1), math.pi / 2)
+        exact.predict(OdometryIncrement(before, after, t, t + 0.5))
+        t += 0.5
+    exact._flush_motion()
+    m1 = exact.belief().mean
+    assert m1[1] - m0[1] == pytest.approx(2.0, abs=0.06)
+    assert m1[0] == pytest.approx(m0[0], abs=0.06) and m1[2] == pytest.approx(math.pi / 2, abs=0.05)
+
+
+def test_sightings_localise(exact, grid3):
+    exact.reset_global()
+    robot = robot_at_approach(grid3, exact.sensor, "F", Heading.NORTH, seed=3)
+    run([exact], robot.look(1))
+    run([exact], robot.drive_to(20.0, 10.0))
+    run([exact], robot.drive_to(12.5, 10.0))  # F's world approaches the cross E, I's world the T at H
+    b = exact.belief()
+    truth = true_state(grid3, robot.pose)
+    assert (b.node, b.heading) == (truth[0], truth[1].name) and b.probability >= 0.5
+    assert np.hypot(*(b.mean[:2] - robot.pose[:2])) < 0.2
