@@ -16,4 +16,5 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--frames", type=int, default=20, help="frames per (distance, yaw) cell")
     p.add_argument("--quick", action="store_true", help="a coarser grid, for a smoke run")
+    p.add_argument("--fit", metavar="JSON", help="also fit the analytic sighting model and write it here")
     p.set_defaults(func=lambda a: __import__("qrnav_prob.bench.perception", fromlist=["run"]).run(a))

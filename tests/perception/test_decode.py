@@ -1,0 +1,67 @@
+import math
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from qrnav_prob.bench.perception import bench_world
+from qrnav_prob.perception.camera import OAKD_RGB
+from qrnav_prob.perception.decode import OpenCVBackend, SignReader, ZxingBackend, to_grey
+from qrnav_prob.perception.render import REALISTIC, CameraRenderer, qr_sheet
+
+
+def frame_at(payload, distance, yaw_deg=0.0, degradation=None, seed=0):
+    world = bench_world(payload)
+    psi = math.radians(yaw_deg)
+    cam = (0.9 - distance * math.cos(psi), -distance * math.sin(psi))
+    look = math.atan2(-cam[1], 0.9 - cam[0])
+    r = CameraRenderer(world, OAKD_RGB)
+    return r.render((cam[0], cam[1], look), np.random.default_rng(seed), degradation or REALISTIC.__class__())
+
+
+def test_reads_a_real_rendered_sign_with_corners():
+    frame = frame_at("LEFT", 1.0)
+    found = SignReader().decode(frame)
+    assert [d.text for d in found] == ["LEFT"]
+    c = found[0].corners
+    assert c.shape == (4, 2) and c[1, 0] > c[0, 0] and c[3, 1] > c[0, 1]  # TL, TR, BR, BL
+
+
+@pytest.mark.parametrize("layout", ["bgr", "rgb", "grey"])
+def test_accepts_bgr_rgb_and_grey(layout):
+    frame = frame_at("STOP", 0.8)
+    img = {"bgr": frame, "rgb": frame[:, :, ::-1].copy(), "grey": to_grey(frame)}[layout]
+    assert [d.text for d in SignReader().decode(img)] == ["STOP"]
+
+
+def test_reaches_farther_than_the_raw_backends():
+    far = [frame_at("STRAIGHTON", 2.6, 10, REALISTIC, seed=s) for s in range(4)]
+    ours = sum(any(d.text == "STRAIGHTON" for d in SignReader().decode(f)) for f in far)
+    zx = sum(any(d.text == "STRAIGHTON" for d in ZxingBackend().decode(to_grey(f))) for f in far)
+    cv = sum(any(d.text == "STRAIGHTON" for d in OpenCVBackend().decode(to_grey(f))) for f in far)
+    assert ours >= 3 and ours > zx and ours > cv
+
+
+def test_several_codes_in_one_frame():
+    canvas = np.full((480, 640), 200, np.uint8)
+    for i, text in enumerate(["LEFT", "RIGHT"]):
+        sheet = cv2.resize(qr_sheet(text), (150, 150), interpolation=cv2.INTER_AREA)
+        canvas[150:300, 60 + 300 * i:210 + 300 * i] = sheet
+    assert sorted(d.text for d in SignReader().decode(canvas)) == ["LEFT", "RIGHT"]
+
+
+def test_empty_frame_finds_nothing():
+    assert SignReader().decode(np.zeros((480, 640, 3), np.uint8)) == []
+
+
+def test_decode_cli(tmp_path):
+    good = tmp_path / "sign.png"
+    cv2.imwrite(str(good), frame_at("GOBACK", 1.2))
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((100, 100), 255, np.uint8))
+    r = subprocess.run([sys.executable, "-m", "qrnav_prob.cli", "decode", str(good), str(blank)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0
+    assert r.stdout.splitlines() == [f"{good}: GOBACK", f"{blank}: none"]
