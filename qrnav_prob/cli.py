@@ -41,6 +41,35 @@ def build_parser() -> argparse.ArgumentParser:
     lay.add_argument("--ids", action="store_true", help="payloads carry the node as sign id (C:LEFT)")
     lay.add_argument("--size", type=float, default=0.20, help="printed code size [m]")
 
+    ex = sub.add_parser("experiment", help="Monte Carlo experiments in the simulator")
+    exsub = ex.add_subparsers(dest="experiment_command", required=True, parser_class=_Parser)
+    k = exsub.add_parser("kidnap", help="kidnap-recovery trials: qrnav_prob beside the original system")
+    k.add_argument("--map", default="maps/diem.yaml", help="map file or built-in name")
+    k.add_argument("--trials", type=int, default=100)
+    k.add_argument("--seed", type=int, default=1)
+    k.add_argument("--workers", type=int, default=2)
+    k.add_argument("--out", default="out/kidnap", help="folder for trials.csv/jsonl, summary.json, pictures")
+    k.add_argument("--estimator", default="pf", help="pf | exact | fg")
+    k.add_argument("--put-down", choices=["free", "approach"], default="free",
+                   help="random free-space pose, or a random approach point (random heading either way)")
+    k.add_argument("--silent", action="store_true", help="the put-down is not announced (no KidnapStatus)")
+    k.add_argument("--camera", choices=["analytic", "render"], default="analytic")
+    k.add_argument("--exact-every", type=int, default=0, metavar="K",
+                   help="also run the exact filter on every K-th trial, for the relocalisation gap")
+    k.add_argument("--no-baseline", action="store_true")
+    k.add_argument("--max-time", type=float, default=900.0, help="simulated seconds per trial")
+    k.add_argument("--odometry-noise", type=float, default=1.0, help="scale of the default odometry drift")
+    k.add_argument("--json", action="store_true", help="last line: the summary as one JSON object")
+    k.set_defaults(func=lambda a: __import__("sim.experiment", fromlist=["run"]).run(a))
+    d = sub.add_parser("demo", help="one mission on the DIEM map with a kidnap mid-leg")
+    d.add_argument("--map", default="diem")
+    d.add_argument("--seed", type=int, default=3)
+    d.add_argument("--kidnap-at", type=float, default=60.0, help="simulated seconds before the lift")
+    d.add_argument("--camera", choices=["analytic", "render"], default="analytic")
+    d.add_argument("--out", default="out/demo")
+    d.add_argument("--gif", action="store_true", help="also write an animation")
+    d.set_defaults(func=lambda a: __import__("sim.demo", fromlist=["run"]).run(a))
+
     from .bench.cli import add_bench_parser
 
     add_bench_parser(sub)

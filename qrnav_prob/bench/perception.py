@@ -28,6 +28,10 @@ YAWS_DEG = (0, 15, 30, 45, 60, 70)
 QUICK_DISTANCES = (0.5, 1.0, 1.8, 2.2, 3.0)
 QUICK_YAWS_DEG = (0, 15, 45)
 SIGN_SIZE_M = 0.20
+EXPOSURE_S = 0.03  # OAK-D auto exposure indoors: turns motion blur into an angular speed
+TURNING = Degradation(blur_sigma_px=0.6, motion_blur_px=8.0, noise_sigma=4.0, lighting_gradient=0.3, contrast=0.8,
+                      jpeg_quality=80)
+NEAREST_FIT_M = 0.5  # closer than this a 0.20 m sheet overflows a 640x480 frame at 69 deg HFOV
 
 
 def bench_world(payload: str):
@@ -70,7 +74,7 @@ def run(args) -> int:
     rng = np.random.default_rng(args.seed)
     distances, yaws = (QUICK_DISTANCES, QUICK_YAWS_DEG) if args.quick else (DISTANCES, YAWS_DEG)
     per_cell = args.frames
-    degradations = [("clean", Degradation()), ("degraded", REALISTIC)]
+    degradations = [("clean", Degradation()), ("degraded", REALISTIC), ("turning", TURNING)]
     backends = [SignReader(), *raw_backends()]
     names = [b.name for b in backends]
     print(f"qrnav bench perception: seed {args.seed}, {per_cell} frames per cell, 640x480, "
@@ -102,15 +106,18 @@ def run(args) -> int:
         return stats.get((name, deg, d, y), 0) / per_cell
 
     def max_range(name, deg="clean"):
+        """Largest tested distance up to which every distance (from NEAREST_FIT_M) decodes >= 95% at yaw <= 15."""
         best = 0.0
         for d in distances:
+            if d < NEAREST_FIT_M:
+                continue
             if all(rate(name, deg, d, y) >= 0.95 for y in yaws if y <= 15):
                 best = d
             else:
                 break
         return best
 
-    for deg in ("clean", "degraded"):
+    for deg in ("clean", "degraded", "turning"):
         print(f"\n  decode rate, {deg} frames (rows: distance m; columns: yaw deg {', '.join(map(str, yaws))})")
         for name in names:
             print(f"    {name:<13} max range at yaw<=15: {max_range(name, deg):.1f} m")
@@ -133,6 +140,7 @@ def run(args) -> int:
         "best_backend": raw_best, "best_backend_max_range_m_640": theirs,
         "max_range_by_backend": {n: max_range(n) for n in names},
         "max_range_degraded_by_backend": {n: max_range(n, "degraded") for n in names},
+        "max_range_turning_by_backend": {n: max_range(n, "turning") for n in names},
         "median_ms_640": round(float(np.median(latency["qrnav"])), 3),
         "p95_ms_640": round(float(np.percentile(latency["qrnav"], 95)), 3),
         "median_ms_by_backend": {n: round(float(np.median(latency[n])), 3) for n in names},
@@ -153,16 +161,18 @@ def _write_fit(path, stats, distances, yaws, per_cell, range_err, bearing_err) -
 
     modules = code_modules("STRAIGHTON")
     cells = []
-    for deg in ("clean", "degraded"):
+    speeds = {"clean": 0.0, "degraded": 0.0, "turning": TURNING.motion_blur_px / (OAKD_RGB.fx * EXPOSURE_S)}
+    for deg in ("clean", "degraded", "turning"):
         for d in distances:
             for y in yaws:
                 ppm = OAKD_RGB.fx * (SIGN_SIZE_M / modules) / d
                 cells.append({"degradation": deg, "distance_m": d, "yaw_deg": y, "px_per_module": ppm,
-                              "yaw_rad": math.radians(y), "speed_rad_s": 0.0,
+                              "yaw_rad": math.radians(y), "speed_rad_s": speeds[deg],
                               "decoded": stats.get(("qrnav", deg, d, y), 0), "frames": per_cell})
     noise = {"range_fraction": float(np.percentile(range_err, 68.3)) / 100 if range_err else 0.01,
              "bearing_rad": math.radians(float(np.percentile(bearing_err, 68.3))) if bearing_err else 0.005,
              "sign_yaw_rad": math.radians(8.0)}
-    fit = fit_from_cells([c for c in cells if c["degradation"] == "degraded"], OAKD_RGB.fx, noise)
-    Path(path).write_text(json.dumps({"fit": fit, "fitted_on": "degraded frames (REALISTIC)", "cells": cells},
-                                     indent=1))
+    used = [c for c in cells if c["degradation"] != "clean" and c["distance_m"] >= NEAREST_FIT_M]
+    fit = fit_from_cells(used, OAKD_RGB.fx, noise)
+    Path(path).write_text(json.dumps({"fit": fit, "fitted_on": "degraded and turning frames, distance >= "
+                                      f"{NEAREST_FIT_M} m (see cells)", "cells": cells}, indent=1))

@@ -43,6 +43,7 @@ class ParticleFilterConfig:
     recovery_enabled: bool = True
     recovery_alpha_slow: float = 0.001  # AMCL's recommended values (AMCL ships recovery off: 0.0 / 0.0)
     recovery_alpha_fast: float = 0.1
+    recovery_ratio: float = 0.2  # inject only once w_fast falls below this share of w_slow
     defensive_fraction: float = 0.1  # share of the put-down proposal drawn from the prior
     resampler: str = "state_stratified"  # or "systematic", "filterpy"
     mode_mass: str = "particles"  # or "gaussian": how a compact mode's mass follows a sighting
@@ -60,6 +61,8 @@ class ParticleFilterConfig:
                 "need 0 <= alpha_slow < alpha_fast <= 1")
         require("particle_filter", "mode_mass", self.mode_mass, self.mode_mass in ("gaussian", "particles"),
                 "one of gaussian, particles")
+        require("particle_filter", "recovery_ratio", self.recovery_ratio, 0 < self.recovery_ratio <= 1,
+                "must be in (0, 1]")
         require("particle_filter", "defensive_fraction", self.defensive_fraction,
                 0 < self.defensive_fraction < 1, "must be in (0, 1)")
         require("particle_filter", "resampler", self.resampler,
@@ -201,10 +204,16 @@ class ParticleFilter(Estimator):
         return out
 
     def _injection_probability(self) -> float:
-        """Augmented MCL: max(0, 1 - w_fast / w_slow) (Probabilistic Robotics Table 8.3)."""
+        """Augmented MCL: max(0, 1 - w_fast / w_slow) (Probabilistic Robotics Table 8.3), with a dead band.
+
+        Sighting likelihoods vary with range and angle even when the robot is
+        well localised; without the dead band (recovery_ratio) that noise alone
+        keeps injecting particles at every sign with the same payload, and on
+        an ambiguous map those twins then take mass from the true mode.
+        """
         if not self.pf.recovery_enabled or self.w_slow <= 0:
             return 0.0
-        return max(0.0, 1.0 - self.w_fast / self.w_slow)
+        return max(0.0, 1.0 - self.w_fast / (self.pf.recovery_ratio * self.w_slow))
 
     def _update_recovery_averages(self, w_avg: float) -> None:
         """Augmented MCL's short- and long-term averages of the sighting likelihood."""

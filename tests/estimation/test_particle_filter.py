@@ -149,7 +149,7 @@ def test_unannounced_kidnap_is_caught_by_augmented_mcl(diem):
         # silently carried to G's hall, facing WEST (nobody calls kidnapped()/released())
         gx, gy = diem.approach_point("G", Heading.WEST)
         robot.pose = np.array([gx, gy, diem.heading_yaw(Heading.WEST)])
-        for _ in range(6):
+        for _ in range(15):  # w_fast must fall below recovery_ratio * w_slow before it injects
             run([pf], robot.turn_to(robot.pose[2] + 0.3))
             run([pf], robot.turn_to(robot.pose[2] - 0.3))
         run([pf], robot.drive_to(*diem.nodes["G"].centre))

@@ -1,0 +1,120 @@
+import math
+
+import numpy as np
+
+from qrnav_prob.estimation.records import Belief, Sighting
+from qrnav_prob.headings import Heading
+from qrnav_prob.navigation.actions import DriveForward, DriveTo, Rotate, Wait
+from qrnav_prob.navigation.baseline import BaselineNavigator, find_nearest_point
+from qrnav_prob.navigation.discovery import discovery_sequence
+from qrnav_prob.navigation.navigator import Navigator, NavState
+
+
+def belief_at(model, x, y, yaw, p=0.95, global_uncertainty=False):
+    s = int(model.state_index(np.array([x]), np.array([y]), np.array([yaw]))[0])
+    node, heading = model.state_name(s)
+    dist = np.zeros(model.n_states)
+    dist[s] = p
+    return Belief(node, heading.name, p, dist, [], np.array([x, y, yaw]), np.eye(3) * 0.01, 1000.0, p >= 0.9,
+                  global_uncertainty)
+
+
+def sighting_of(model, sign_key, pose):
+    sign = next(s for s in model.signs if s.key == sign_key)
+    dx, dy = sign.x - pose[0], sign.y - pose[1]
+    return Sighting(sign.payload, math.hypot(dx, dy), math.atan2(dy, dx) - pose[2], 0.02, 0.005)
+
+
+def test_discovery_has_the_original_angles_and_pauses():
+    seq = discovery_sequence()
+    assert isinstance(seq[0], Wait) and seq[0].seconds == 1.0
+    rots = [(round(math.degrees(a.angle_rad), 1), a.pause_s, a.speed_rad_s) for a in seq[1:]]
+    assert rots == [(22.5, 1.5, 1.57), (22.5, 1.5, 1.57), (-67.5, 1.5, 1.57), (-22.5, 1.5, 1.57), (45.0, 0.5, 1.57)]
+    assert sum(a.angle_rad for a in seq[1:]) == 0.0  # back to the start heading
+
+
+def test_acts_on_its_own_sign_when_sure(diem):
+    nav = Navigator(diem)
+    x, y = diem.approach_point("C", Heading.NORTH)
+    b = belief_at(diem, x, y, 0.0)
+    nav.start(0.0, b)
+    plan = nav.on_tick(0.1, b)
+    assert nav.state == NavState.READING_SIGN and isinstance(plan[0], Wait)
+    plan = nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", (x, y, 0.0)), b)  # C/DOWN says STRAIGHTON
+    assert nav.state == NavState.DRIVING and isinstance(plan[0], DriveTo)
+    assert (plan[0].node, plan[0].heading) == ("E", "NORTH")
+    assert plan[0].waypoints[-1] == diem.approach_point("E", Heading.NORTH)
+
+
+def test_never_executes_a_transition_on_a_guess(diem):
+    nav = Navigator(diem)
+    x, y = diem.approach_point("C", Heading.NORTH)
+    unsure = belief_at(diem, x, y, 0.0, p=0.6)
+    nav.start(0.0, unsure)
+    assert nav.on_tick(0.1, unsure) is None
+    assert nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", (x, y, 0.0)), unsure) is None
+    assert nav.transitions == [] and nav.state == NavState.LOCALISING
+    plan = nav.on_done(12.0, unsure)  # still unsure after looking around: gather evidence
+    assert isinstance(plan[0], Rotate | Wait | DriveForward) and nav.transitions == []
+
+
+def test_a_sign_of_another_node_is_not_obeyed(diem):
+    nav = Navigator(diem)
+    x, y = diem.approach_point("C", Heading.NORTH)
+    b = belief_at(diem, x, y, 0.0)
+    nav.start(0.0, b)
+    nav.on_tick(0.1, b)
+    # a STRAIGHTON read where no sign of C is: a landmark somewhere else, not C's command
+    z = Sighting("STRAIGHTON", 3.0, 1.2, 0.02, 0.005)
+    assert nav.on_sighting(0.5, z, b) is None and nav.state == NavState.READING_SIGN
+
+
+def test_no_sign_starts_discovery_and_stop_ends(diem):
+    nav = Navigator(diem)
+    x, y = diem.approach_point("G", Heading.NORTH)
+    b = belief_at(diem, x, y, 0.0)
+    nav.start(0.0, b)
+    nav.on_tick(0.1, b)
+    plan = nav.on_done(2.0, b)
+    assert nav.state == NavState.DISCOVERY and plan == discovery_sequence()
+    nav.on_sighting(3.0, sighting_of(diem, "G/DOWN", (x, y, 0.0)), b)
+    assert nav.state == NavState.STOPPED and nav.finished and "STOP" in nav.stop_reason
+
+
+def test_dead_end_is_handled_safely(grid3):
+    nav = Navigator(grid3)
+    x, y = grid3.approach_point("A", Heading.WEST)  # A is the south-west corner
+    b = belief_at(grid3, x, y, math.pi)
+    nav.start(0.0, b)
+    nav.on_tick(0.1, b)
+    sign = next(s for s in grid3.signs if s.node == "A" and s.side == "E")
+    from qrnav_prob.headings import Command
+
+    for _ in range(3):
+        nav._execute(1.0, b, sign, Command.STRAIGHTON)  # west of A there is nothing
+    assert nav.state == NavState.STOPPED and "dead end" in nav.stop_reason
+
+
+def test_kidnap_cancels_and_release_relocalises(diem):
+    nav = Navigator(diem)
+    x, y = diem.approach_point("C", Heading.NORTH)
+    b = belief_at(diem, x, y, 0.0)
+    nav.start(0.0, b)
+    nav.on_tick(0.1, b)
+    nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", (x, y, 0.0)), b)
+    assert nav.on_kidnapped(3.0) == [] and nav.state == NavState.KIDNAPPED
+    assert nav.on_sighting(4.0, sighting_of(diem, "C/DOWN", (x, y, 0.0)), b) is None
+    plan = nav.on_released(8.0, belief_at(diem, x, y, 0.0, p=0.05, global_uncertainty=True))
+    assert nav.state == NavState.LOCALISING and plan == discovery_sequence()
+
+
+def test_baseline_uses_the_nearest_point_and_repeats_the_leg(diem):
+    assert find_nearest_point(diem, -6.0, 0.1) == "C"
+    x, y = diem.approach_point("C", Heading.NORTH)
+    base = BaselineNavigator(diem, (x, y, 0.0), Heading.NORTH)
+    b = belief_at(diem, x, y, 0.0)
+    base.start(0.0, b)
+    leg = base.on_sighting(1.0, Sighting("STRAIGHTON", 2.0, 0.1, 0.02, 0.01), b)[0]
+    assert (leg.node, leg.heading) == ("E", "NORTH") and base.current == ("E", Heading.NORTH)
+    base.on_kidnapped(5.0)
+    assert base.on_released(9.0, b) == [leg]  # "put back where it had been": the same leg again
