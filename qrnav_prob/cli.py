@@ -70,6 +70,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--gif", action="store_true", help="also write an animation")
     d.set_defaults(func=lambda a: __import__("sim.demo", fromlist=["run"]).run(a))
 
+    r = sub.add_parser("ros", help="ROS 2 nodes (need rclpy: the 'ros' extra, or a sourced ROS install)")
+    rsub = r.add_subparsers(dest="ros_command", required=True, parser_class=_Parser)
+    rc = rsub.add_parser("camera", help="camera node: image in, debounced 'command' and 'sightings' out")
+    rc.add_argument("ros_args", nargs=argparse.REMAINDER, help="passed to rclpy (e.g. --ros-args -p ...)")
+    rc.set_defaults(func=lambda a: __import__("qrnav_prob.ros.camera_node", fromlist=["main"]).main(
+        ["qrnav", *a.ros_args]) or 0)
+
     from .bench.cli import add_bench_parser
 
     add_bench_parser(sub)

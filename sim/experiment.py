@@ -60,9 +60,12 @@ def trial_plan(model, spec: ExperimentSpec, index: int):
     return start, KidnapPlan(lift_time, float(rng.uniform(3.0, 8.0)), pose, spec.announced)
 
 
+_MAPS: dict = {}  # per worker process: the map and its line-of-sight rasters are built once
+
+
 def _one(args):
     spec, index = args
-    model = load_map(spec.map_path)
+    model = _MAPS.get(spec.map_path) or _MAPS.setdefault(spec.map_path, load_map(spec.map_path))
     start, kidnap = trial_plan(model, spec, index)
     from sim.kinematics import OdometryNoise
 

@@ -193,11 +193,11 @@ class SimWorld:
 
         out = []
         m = self.camera_model
-        for i, s in enumerate(self.sensor.signs):
-            r, b, y, vis = self.sensor.expected(self.pose[None, :], np.array([i]))
-            if not vis[0, 0]:
-                continue
-            rng_m, bearing, rel_yaw = float(r[0, 0]), float(b[0, 0]), float(y[0, 0])
+        idx = np.arange(len(self.sensor.signs))
+        r, b, y, vis = self.sensor.expected(self.pose[None, :], idx)
+        for i in np.nonzero(vis[0])[0]:
+            s = self.sensor.signs[i]
+            rng_m, bearing, rel_yaw = float(r[0, i]), float(b[0, i]), float(y[0, i])
             incidence = abs((s.yaw - math.atan2(s.y - self.pose[1], s.x - self.pose[0]) - math.pi + math.pi)
                             % (2 * math.pi) - math.pi)
             ppm = m.px_per_module(rng_m, s.size_m, code_modules(s.payload))

@@ -113,6 +113,16 @@ class SightingModel:
 
     # -- line of sight rasters ----------------------------------------------------------
     def _build_line_of_sight(self) -> None:
+        """Per sign, a raster of the cells that see it; shared by every model of the same map and range."""
+        cache = self.map.__dict__.setdefault("_line_of_sight_cache", {})
+        key = (self.cfg.max_range_m, LOS_RESOLUTION_M)
+        if key in cache:
+            self._los_x0, self._los_y0, self._los_shape, self._los = cache[key]
+            return
+        self._compute_line_of_sight()
+        cache[key] = (self._los_x0, self._los_y0, self._los_shape, self._los)
+
+    def _compute_line_of_sight(self) -> None:
         free = self.map.free
         res = LOS_RESOLUTION_M
         self._los_x0, self._los_y0 = free.x_min, free.y_min

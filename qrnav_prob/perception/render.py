@@ -53,6 +53,7 @@ def qr_sheet(payload: str, px_per_module: int = 8) -> np.ndarray:
     return cv2.resize(sheet, None, fx=px_per_module, fy=px_per_module, interpolation=cv2.INTER_NEAREST)
 
 
+@lru_cache(maxsize=256)
 def code_modules(payload: str) -> int:
     return cv2.QRCodeEncoder.create().encode(payload).shape[0] - 4
 

@@ -1,0 +1,1 @@
+"""ROS 2 glue (rclpy). Imported only by the nodes: the core never imports this package."""
