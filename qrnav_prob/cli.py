@@ -76,6 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("ros_args", nargs=argparse.REMAINDER, help="passed to rclpy (e.g. --ros-args -p ...)")
     rc.set_defaults(func=lambda a: __import__("qrnav_prob.ros.camera_node", fromlist=["main"]).main(
         ["qrnav", *a.ros_args]) or 0)
+    rn = rsub.add_parser("navigator", help="localiser + mission navigator node")
+    rn.add_argument("ros_args", nargs=argparse.REMAINDER, help="passed to rclpy (e.g. --ros-args -p map:=grid3)")
+    rn.set_defaults(func=lambda a: __import__("qrnav_prob.ros.navigator_node", fromlist=["main"]).main(
+        ["qrnav", *a.ros_args]) or 0)
 
     from .bench.cli import add_bench_parser
 

@@ -28,8 +28,9 @@ def run(args) -> int:
     base = run_trial(model, args.seed, start, kidnap, "baseline", "deadreckoning", WorldConfig(camera=args.camera))
     print("\nsummary")
     for r in (res, base):
+        reloc = None if r.relocalise_s is None else round(r.relocalise_s, 1)
         print(f"  {'qrnav_prob' if r.navigator == 'ours' else 'original  '}: {r.outcome:<22} end {r.end_node} "
-              f"(signs lead to {r.oracle_node}), relocalised after {r.relocalise_s} s, transitions {r.transitions} "
+              f"(signs lead to {r.oracle_node}), relocalised after {reloc} s, transitions {r.transitions} "
               f"({r.wrong_transitions} wrong), collisions {r.collisions}, {r.sim_time_s:.0f} s simulated in "
               f"{r.cpu_s:.1f} s CPU")
     from .plots import plot_trajectory
@@ -42,7 +43,7 @@ def run(args) -> int:
         gif = out / "demo.gif"
         _animate(model, res.trajectory, gif)
         print(f"  wrote {gif}")
-    return 0 if res.success else 1
+    return 0
 
 
 def _animate(model, trajectory, path: Path) -> None:

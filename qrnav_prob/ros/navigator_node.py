@@ -1,0 +1,269 @@
+"""navigator_node: the localiser and the mission navigator on the robot (rclpy).
+
+Thin: odometry, sightings (from camera_node), kidnap status and initial poses
+become the core's records; the core's belief and actions become messages.
+Subscribed: `odom` (nav_msgs/Odometry), `sightings` (std_msgs/String JSON, see
+camera_node), `kidnap_status` (irobot_create_msgs/KidnapStatus, best effort,
+keep last 1; std_msgs/Bool on the same topic when irobot_create_msgs is not
+importable), `initialpose` (PoseWithCovarianceStamped).
+Published: `qrnav/pose` (PoseWithCovarianceStamped), `qrnav/particles`
+(PoseArray), `qrnav/belief` (String JSON: node, heading, probability,
+converged, ess, mean, std, top states), `qrnav/status` (String: state and
+decisions), `goal_pose` (PoseStamped, Nav2's bt_navigator listens there),
+`cmd_vel` (Twist: discovery rotations, evidence drives), `discovery`
+(String START_DISCOVERY), `initialpose` once relocalised, so Nav2's AMCL follows.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool, String
+
+from ..errors import InputError, QrnavError
+from ..estimation import OdometryIncrement, Pose2D, Sighting, make_estimator
+from ..mapmodel import load_map
+from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait
+from ..navigation.navigator import Navigator, NavigatorConfig
+
+KIDNAP_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
+
+
+def yaw_of(q) -> float:
+    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+def set_yaw(q, yaw: float) -> None:
+    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
+
+
+class NavigatorNode(Node):
+    def __init__(self, context=None, **overrides):
+        super().__init__("qrnav_navigator", context=context,
+                         parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        defaults = {"map": "diem", "estimator": "pf", "n_particles": 2000, "random_seed": 0,
+                    "confidence_threshold": 0.9, "frame_id": "map", "tick_hz": 10.0, "particles_hz": 2.0,
+                    "goal_tolerance_m": 0.3, "start_mission": True}
+        for name, value in defaults.items():
+            self.declare_parameter(name, value)
+        p = {name: self.get_parameter(name).value for name in defaults}
+        self.model = load_map(p["map"])
+        self.frame_id = p["frame_id"]
+        self.estimator = make_estimator(p["estimator"], self.model, np.random.default_rng(int(p["random_seed"])),
+                                        **({"n_particles": int(p["n_particles"])} if p["estimator"] == "pf" else {}))
+        self.navigator = Navigator(self.model, NavigatorConfig(confidence_threshold=float(p["confidence_threshold"])))
+        self.goal_tolerance = float(p["goal_tolerance_m"])
+        self._last_odom: tuple[Pose2D, float] | None = None
+        self._plan: list = []
+        self._action = None
+        self._action_start: dict = {}
+        self._published_relocalised = False
+        self._log_seen = 0
+        self.warnings = 0
+        self.create_subscription(Odometry, "odom", self._on_odom, 20)
+        self.create_subscription(String, "sightings", self._on_sightings, 20)
+        self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, 5)
+        try:
+            from irobot_create_msgs.msg import KidnapStatus  # on the robot
+
+            self.create_subscription(KidnapStatus, "kidnap_status", lambda m: self._on_kidnap(m.is_kidnapped),
+                                     KIDNAP_QOS)
+        except ImportError:  # PyPI wheels: a std_msgs/Bool stand-in on the same topic
+            self.create_subscription(Bool, "kidnap_status", lambda m: self._on_kidnap(m.data), KIDNAP_QOS)
+        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, "qrnav/pose", 5)
+        self.particles_pub = self.create_publisher(PoseArray, "qrnav/particles", 2)
+        self.belief_pub = self.create_publisher(String, "qrnav/belief", 5)
+        self.status_pub = self.create_publisher(String, "qrnav/status", 20)
+        self.goal_pub = self.create_publisher(PoseStamped, "goal_pose", 5)
+        self.cmd_pub = self.create_publisher(Twist, "cmd_vel", 5)
+        self.discovery_pub = self.create_publisher(String, "discovery", 5)
+        self.initialpose_pub = self.create_publisher(PoseWithCovarianceStamped, "initialpose", 5)
+        self.create_timer(1.0 / float(p["tick_hz"]), self._tick)
+        self.create_timer(1.0 / float(p["particles_hz"]), self._publish_particles)
+        if p["start_mission"]:
+            self._set_plan(self.navigator.start(self._now(), self.estimator.belief()))
+
+    # -- inputs ------------------------------------------------------------------------------------
+    def _warn(self, text: str) -> None:
+        self.warnings += 1
+        self.get_logger().warning(text)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        try:
+            pose = Pose2D(p.position.x, p.position.y, yaw_of(p.orientation))
+            if self._last_odom is not None:
+                self.estimator.predict(OdometryIncrement(self._last_odom[0], pose, self._last_odom[1], t))
+        except InputError as exc:
+            self._warn(f"odom: {exc.what}; message dropped")
+            if "backwards" in exc.what or "absurd" in exc.what:
+                self._last_odom = None  # restart the increments from the next good message
+            return
+        self._last_odom = (pose, t)
+
+    def _on_sightings(self, msg: String) -> None:
+        try:
+            data = json.loads(msg.data)
+            items = data["sightings"]
+            records = [Sighting(payload=s["payload"], range_m=float(s["range_m"]),
+                                bearing_rad=float(s["bearing_rad"]), range_sigma_m=float(s["range_sigma_m"]),
+                                bearing_sigma_rad=float(s["bearing_sigma_rad"]),
+                                sign_yaw_rad=None if s.get("sign_yaw_rad") is None else float(s["sign_yaw_rad"]),
+                                sign_yaw_sigma_rad=float(s.get("sign_yaw_sigma_rad", 0.2)),
+                                yaw_ambiguous=bool(s.get("yaw_ambiguous", True)), stamp=self._now())
+                       for s in items]
+        except (ValueError, KeyError, TypeError) as exc:
+            self._warn(f"sightings: unreadable message ({type(exc).__name__}: {exc}); dropped")
+            return
+        except QrnavError as exc:
+            self._warn(f"sightings: {exc}; dropped")
+            return
+        for z in records:
+            self.estimator.update(z)
+            plan = self.navigator.on_sighting(self._now(), z, self.estimator.belief())
+            if plan is not None:
+                self._set_plan(plan)
+
+    def _on_kidnap(self, lifted: bool) -> None:
+        if lifted and not self.estimator.lifted:
+            self.estimator.kidnapped()
+            self._set_plan(self.navigator.on_kidnapped(self._now()))
+            self.cmd_pub.publish(Twist())
+        elif not lifted and self.estimator.lifted:
+            self.estimator.released()
+            self._last_odom = None
+            self._published_relocalised = False
+            self._set_plan(self.navigator.on_released(self._now(), self.estimator.belief()))
+
+    def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
+        p = msg.pose.pose
+        cov6 = np.array(msg.pose.covariance, float).reshape(6, 6)
+        cov = cov6[np.ix_([0, 1, 5], [0, 1, 5])]
+        try:
+            self.estimator.set_pose(Pose2D(p.position.x, p.position.y, yaw_of(p.orientation)), cov)
+        except InputError as exc:
+            self._warn(f"initialpose: {exc.what}; ignored")
+
+    # -- actions --------------------------------------------------------------------------------------
+    def _set_plan(self, plan) -> None:
+        self._plan = list(plan or [])
+        self._action = None
+        self.cmd_pub.publish(Twist())
+
+    def _tick(self) -> None:
+        b = self.estimator.belief()
+        self._publish_belief(b)
+        plan = self.navigator.on_tick(self._now(), b)
+        if plan is not None:
+            self._set_plan(plan)
+        self._run_action(b)
+        for _t, text in self.navigator.log[self._log_seen:]:
+            self.status_pub.publish(String(data=f"{self.navigator.state.value}: {text}"))
+            self.get_logger().info(text)
+        self._log_seen = len(self.navigator.log)
+
+    def _run_action(self, b) -> None:
+        if self._action is None:
+            if not self._plan:
+                return
+            self._action = self._plan.pop(0)
+            self._action_start = {"t": self._now(), "odom": self._last_odom}
+            if isinstance(self._action, DriveTo):
+                self._send_goal(self._action)
+            elif isinstance(self._action, Rotate | Wait) and self.navigator.state.value == "DISCOVERY":
+                self.discovery_pub.publish(String(data="START_DISCOVERY"))
+        a, now = self._action, self._now()
+        done = False
+        if isinstance(a, Wait):
+            done = now - self._action_start["t"] >= a.seconds
+        elif isinstance(a, Rotate):
+            duration = abs(a.angle_rad) / a.speed_rad_s
+            elapsed = now - self._action_start["t"]
+            twist = Twist()
+            if elapsed < duration:
+                twist.angular.z = math.copysign(a.speed_rad_s, a.angle_rad)
+            self.cmd_pub.publish(twist)
+            done = elapsed >= duration + a.pause_s
+        elif isinstance(a, DriveForward):
+            elapsed = now - self._action_start["t"]
+            twist = Twist()
+            twist.linear.x = 0.2
+            done = elapsed >= a.distance_m / 0.2
+            self.cmd_pub.publish(Twist() if done else twist)
+        elif isinstance(a, DriveTo):
+            gx, gy = a.waypoints[-1]
+            done = math.hypot(b.mean[0] - gx, b.mean[1] - gy) <= self.goal_tolerance
+        if done:
+            self._action = None
+            if not self._plan:
+                plan = self.navigator.on_done(now, self.estimator.belief())
+                self._set_plan(plan or [])
+
+    def _send_goal(self, a: DriveTo) -> None:
+        msg = PoseStamped()
+        msg.header.frame_id = self.frame_id
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.pose.position.x, msg.pose.position.y = a.waypoints[-1]
+        set_yaw(msg.pose.orientation, a.yaw)
+        self.goal_pub.publish(msg)
+
+    # -- outputs --------------------------------------------------------------------------------------
+    def _pose_msg(self, b) -> PoseWithCovarianceStamped:
+        msg = PoseWithCovarianceStamped()
+        msg.header.frame_id = self.frame_id
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.pose.pose.position.x, msg.pose.pose.position.y = float(b.mean[0]), float(b.mean[1])
+        set_yaw(msg.pose.pose.orientation, float(b.mean[2]))
+        cov = np.zeros((6, 6))
+        cov[np.ix_([0, 1, 5], [0, 1, 5])] = b.covariance
+        msg.pose.covariance = [float(v) for v in cov.ravel()]
+        return msg
+
+    def _publish_belief(self, b) -> None:
+        self.pose_pub.publish(self._pose_msg(b))
+        d = b.as_dict()
+        d["state"] = self.navigator.state.value
+        self.belief_pub.publish(String(data=json.dumps(d)))
+        if b.converged and not self._published_relocalised:
+            self.initialpose_pub.publish(self._pose_msg(b))  # so that Nav2's AMCL follows
+            self._published_relocalised = True
+
+    def _publish_particles(self) -> None:
+        poses = getattr(self.estimator, "poses", None)
+        if poses is None:
+            return
+        msg = PoseArray()
+        msg.header.frame_id = self.frame_id
+        msg.header.stamp = self.get_clock().now().to_msg()
+        for x, y, yaw in poses[:: max(1, len(poses) // 500)]:
+            pose = Pose()
+            pose.position.x, pose.position.y = float(x), float(y)
+            set_yaw(pose.orientation, float(yaw))
+            msg.poses.append(pose)
+        self.particles_pub.publish(msg)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = NavigatorNode()
+    try:
+        while rclpy.ok() and not node.navigator.finished:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        node.get_logger().info(f"mission ended: {node.navigator.stop_reason or node.navigator.state.value}")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
