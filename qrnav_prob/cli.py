@@ -73,12 +73,16 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("ros", help="ROS 2 nodes (need rclpy: the 'ros' extra, or a sourced ROS install)")
     rsub = r.add_subparsers(dest="ros_command", required=True, parser_class=_Parser)
     rc = rsub.add_parser("camera", help="camera node: image in, debounced 'command' and 'sightings' out")
-    rc.add_argument("ros_args", nargs=argparse.REMAINDER, help="passed to rclpy (e.g. --ros-args -p ...)")
+    rc.add_argument("ros_args", nargs="*", help="passed to rclpy (e.g. --ros-args -p ...)")
     rc.set_defaults(func=lambda a: __import__("qrnav_prob.ros.camera_node", fromlist=["main"]).main(
         ["qrnav", *a.ros_args]) or 0)
     rn = rsub.add_parser("navigator", help="localiser + mission navigator node")
-    rn.add_argument("ros_args", nargs=argparse.REMAINDER, help="passed to rclpy (e.g. --ros-args -p map:=grid3)")
+    rn.add_argument("ros_args", nargs="*", help="passed to rclpy (e.g. --ros-args -p map:=grid3)")
     rn.set_defaults(func=lambda a: __import__("qrnav_prob.ros.navigator_node", fromlist=["main"]).main(
+        ["qrnav", *a.ros_args]) or 0)
+    rb = rsub.add_parser("sim-bridge", help="the simulator as a ROS 2 robot and Nav2 (publishes /clock)")
+    rb.add_argument("ros_args", nargs="*", help="passed to rclpy (e.g. --ros-args -p speed:=4.0)")
+    rb.set_defaults(func=lambda a: __import__("qrnav_prob.ros.sim_bridge", fromlist=["main"]).main(
         ["qrnav", *a.ros_args]) or 0)
 
     from .bench.cli import add_bench_parser
@@ -92,7 +96,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_tail = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []  # rclpy's own arguments
+    args = parser.parse_args(argv[: len(argv) - len(ros_tail)])
+    if hasattr(args, "ros_args"):
+        args.ros_args = ros_tail
     try:
         return int(args.func(args) if hasattr(args, "func") else _dispatch_map(args) or 0)
     except QrnavError as exc:

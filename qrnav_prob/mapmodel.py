@@ -108,6 +108,9 @@ class MapModel:
         """Where a robot arriving at ``node`` with heading ``arrival`` stops."""
         return self.nodes[node].approach[self.arrival_sides[Heading(arrival)]]
 
+    def has_approach(self, node: str, arrival: Heading) -> bool:
+        return self.arrival_sides[Heading(arrival)] in self.nodes[node].approach
+
     def arrival_states(self) -> list[tuple[str, Heading]]:
         """Every (node, heading) a robot can arrive in, by the adjacency."""
         return sorted({(v, h) for (_, h), v in self.adjacency.items()}, key=lambda s: (s[0], int(s[1])))

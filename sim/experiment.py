@@ -75,18 +75,29 @@ def _one(args):
                                                                 n.rot_per_m * spec.odometry_noise_scale))
     seed = int(np.random.default_rng([spec.seed, index, 7]).integers(2**31))
     rows = []
-    ours = run_trial(model, seed, start, kidnap, "ours", spec.estimator, wc, max_time_s=spec.max_time_s,
-                     exact_shadow=bool(spec.exact_every) and index % spec.exact_every == 0, record=index == 0)
-    rows.append(ours)
+    rows.append(_guarded(model, seed, start, kidnap, "ours", spec.estimator, wc, spec,
+                         exact_shadow=bool(spec.exact_every) and index % spec.exact_every == 0, record=index == 0))
     if spec.baseline:
-        rows.append(run_trial(model, seed, start, kidnap, "baseline", "deadreckoning", wc, max_time_s=spec.max_time_s,
-                              record=index == 0))
+        rows.append(_guarded(model, seed, start, kidnap, "baseline", "deadreckoning", wc, spec, record=index == 0))
     out = []
     for r in rows:
         d = r.row()
         d["trial"] = index
         out.append((d, (r.trajectory, r.particles_at) if index == 0 else None))
     return out
+
+
+def _guarded(model, seed, start, kidnap, navigator, estimator, wc, spec, **kw):
+    """A trial that raises is a failed trial with its error recorded, not a lost experiment."""
+    from .mission import TrialResult
+
+    try:
+        return run_trial(model, seed, start, kidnap, navigator, estimator, wc, max_time_s=spec.max_time_s, **kw)
+    except Exception as exc:  # noqa: BLE001 (recorded in the row; the run goes on)
+        r = TrialResult(model.name, seed, navigator, estimator, f"{start[0]}/{start[1].name}", kidnap.lift_time_s,
+                        list(kidnap.put_down), kidnap.announced)
+        r.outcome = f"error: {type(exc).__name__}: {exc}"
+        return r
 
 
 def validate(args) -> ExperimentSpec:

@@ -232,7 +232,10 @@ class Navigator:
         return self._drive(t, nxt[0], nxt[1], via=sign.node)
 
     def _drive(self, t: float, node: str, heading: Heading, via: str | None) -> list[Action]:
-        goal = self.map.approach_point(node, heading)
+        # a robot facing across a corridor believes itself bound for a node it cannot arrive at with that
+        # heading: then the node's centre is the goal
+        goal = self.map.approach_point(node, heading) if self.map.has_approach(node, heading) else \
+            self.map.nodes[node].centre
         waypoints = ((self.map.nodes[via].centre,) if via else ()) + (goal,)
         self._leg = DriveTo(tuple(waypoints), self.map.heading_yaw(heading), node, heading.name)
         self._pending = None

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import rclpy
 from rclpy.node import Node
@@ -103,7 +102,7 @@ class CameraNode(Node):
         found = self.reader.decode(frame)
         h, w = frame.shape[:2]
         k = CameraIntrinsics(w, h, self.hfov)
-        t = time.monotonic()
+        t = self.get_clock().now().nanoseconds * 1e-9  # sim time under use_sim_time
         out = []
         for det in found:
             z = sighting_from_corners(det.text, det.corners, k, self.sign_size, stamp=t)

@@ -25,7 +25,8 @@ from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceSt
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool, String
 
 from ..errors import InputError, QrnavError
@@ -71,6 +72,8 @@ class NavigatorNode(Node):
         self.create_subscription(Odometry, "odom", self._on_odom, 20)
         self.create_subscription(String, "sightings", self._on_sightings, 20)
         self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, 5)
+        self.create_subscription(LaserScan, "scan", self._on_scan, qos_profile_sensor_data)
+        self._scan: LaserScan | None = None
         try:
             from irobot_create_msgs.msg import KidnapStatus  # on the robot
 
@@ -112,6 +115,20 @@ class NavigatorNode(Node):
                 self._last_odom = None  # restart the increments from the next good message
             return
         self._last_odom = (pose, t)
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        self._scan = msg
+
+    def _clearance(self, rel_angle: float, width: float = 0.25) -> float:
+        """Smallest lidar range within +-width of rel_angle (inf without a scan)."""
+        s = self._scan
+        if s is None or not s.ranges:
+            return math.inf
+        r = np.asarray(s.ranges, float)
+        a = s.angle_min + np.arange(len(r)) * s.angle_increment
+        d = np.abs((a - rel_angle + np.pi) % (2 * np.pi) - np.pi)
+        sel = r[(d <= width) & np.isfinite(r)]
+        return float(sel.min()) if len(sel) else math.inf
 
     def _on_sightings(self, msg: String) -> None:
         try:
@@ -197,11 +214,7 @@ class NavigatorNode(Node):
             self.cmd_pub.publish(twist)
             done = elapsed >= duration + a.pause_s
         elif isinstance(a, DriveForward):
-            elapsed = now - self._action_start["t"]
-            twist = Twist()
-            twist.linear.x = 0.2
-            done = elapsed >= a.distance_m / 0.2
-            self.cmd_pub.publish(Twist() if done else twist)
+            done = self._drive_forward(a, now)
         elif isinstance(a, DriveTo):
             gx, gy = a.waypoints[-1]
             done = math.hypot(b.mean[0] - gx, b.mean[1] - gy) <= self.goal_tolerance
@@ -210,6 +223,40 @@ class NavigatorNode(Node):
             if not self._plan:
                 plan = self.navigator.on_done(now, self.estimator.belief())
                 self._set_plan(plan or [])
+
+    def _drive_forward(self, a: DriveForward, now: float) -> bool:
+        """Gathering evidence without a map goal: turn to the most open direction (lidar), then follow it."""
+        st = self._action_start
+        odom = self._last_odom[0] if self._last_odom else None
+        if odom is None:
+            return now - st["t"] > 5.0
+        if "open" not in st:
+            st["open"] = 0.0
+            if self._scan is not None:
+                fan = np.linspace(-math.pi, math.pi, 16, endpoint=False)
+                clear = np.array([self._clearance(x, 0.15) for x in fan])
+                if self._clearance(0.0, 0.15) < 0.8 * clear.max():
+                    st["open"] = float(fan[int(np.argmax(clear))])
+            st["yaw0"], st["xy0"] = odom.yaw, (odom.x, odom.y)
+        twist = Twist()
+        turned = (odom.yaw - st["yaw0"] + math.pi) % (2 * math.pi) - math.pi
+        if not st.get("turned") and abs(st["open"] - turned) > 0.05:
+            twist.angular.z = float(np.clip(2.0 * (st["open"] - turned), -1.5, 1.5))
+            self.cmd_pub.publish(twist)
+            return now - st["t"] > 30.0
+        if not st.get("turned"):
+            st["turned"], st["xy0"] = True, (odom.x, odom.y)
+        travelled = math.hypot(odom.x - st["xy0"][0], odom.y - st["xy0"][1])
+        ahead = self._clearance(0.0)
+        if travelled >= a.distance_m or ahead < 0.45 or now - st["t"] > 4 * a.distance_m / 0.2 + 30:
+            self.cmd_pub.publish(Twist())
+            return True
+        twist.linear.x = float(min(0.3, 0.5 * ahead))
+        left, right = self._clearance(math.pi / 3), self._clearance(-math.pi / 3)
+        if math.isfinite(left) and math.isfinite(right):
+            twist.angular.z = float(np.clip(0.8 * (min(left, 2.0) - min(right, 2.0)), -0.6, 0.6))
+        self.cmd_pub.publish(twist)
+        return False
 
     def _send_goal(self, a: DriveTo) -> None:
         msg = PoseStamped()

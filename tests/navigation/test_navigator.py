@@ -118,3 +118,13 @@ def test_baseline_uses_the_nearest_point_and_repeats_the_leg(diem):
     assert (leg.node, leg.heading) == ("E", "NORTH") and base.current == ("E", Heading.NORTH)
     base.on_kidnapped(5.0)
     assert base.on_released(9.0, b) == [leg]  # "put back where it had been": the same leg again
+
+
+def test_facing_across_a_corridor_drives_to_the_node_centre(diem):
+    # heading EAST (-y) in the top corridor between A and C: bound for the nearer node, which has no SX side
+    nav = Navigator(diem)
+    b = belief_at(diem, -8.0, 0.3, -math.pi / 2, p=0.95)
+    assert (b.node, b.heading) == ("C", "EAST") and not diem.has_approach("C", Heading.EAST)
+    nav.start(0.0, b)
+    plan = nav.on_tick(0.1, b)
+    assert isinstance(plan[0], DriveTo) and plan[0].waypoints[-1] == diem.nodes["C"].centre
