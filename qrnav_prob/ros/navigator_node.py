@@ -20,7 +20,6 @@ import json
 import math
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -303,14 +302,13 @@ class NavigatorNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = NavigatorNode()
-    try:
-        while rclpy.ok() and not node.navigator.finished:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        node.get_logger().info(f"mission ended: {node.navigator.stop_reason or node.navigator.state.value}")
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    """Runs until the mission ends (STOP, or given up); the process then exits cleanly."""
+    from .runner import run_node
+
+    def finished(node: NavigatorNode) -> bool:
+        if node.navigator.finished:
+            node.get_logger().info(f"mission ended: {node.navigator.stop_reason or node.navigator.state.value}")
+            return True
+        return False
+
+    run_node(NavigatorNode, args, finished)

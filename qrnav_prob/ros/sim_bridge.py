@@ -15,7 +15,6 @@ import json
 import math
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -129,12 +128,6 @@ class SimBridge(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = SimBridge()
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    from .runner import run_node
+
+    run_node(SimBridge, args)

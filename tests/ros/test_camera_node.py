@@ -18,14 +18,6 @@ from qrnav_prob.perception.render import CameraRenderer  # noqa: E402
 from qrnav_prob.ros.camera_node import CameraNode  # noqa: E402
 
 
-@pytest.fixture
-def graph():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
-
-
 def image_msg(frame):
     h, w = frame.shape[:2]
     return Image(height=h, width=w, encoding="bgr8", step=3 * w, data=frame.tobytes())

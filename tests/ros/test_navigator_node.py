@@ -15,14 +15,6 @@ from std_msgs.msg import Bool, String  # noqa: E402
 from qrnav_prob.ros.navigator_node import KIDNAP_QOS, NavigatorNode, set_yaw  # noqa: E402
 
 
-@pytest.fixture
-def graph():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
-
-
 def spin(ex, seconds, until=lambda: False):
     end = time.monotonic() + seconds
     while time.monotonic() < end and not until():

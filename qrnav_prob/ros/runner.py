@@ -1,0 +1,18 @@
+"""One way to run a node: init, spin until done or Ctrl-C, destroy, shut down (never from a callback)."""
+
+from __future__ import annotations
+
+import rclpy
+
+
+def run_node(make_node, args=None, done=lambda node: False) -> None:
+    rclpy.init(args=args)
+    node = make_node()
+    try:
+        while rclpy.ok() and not done(node):
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
