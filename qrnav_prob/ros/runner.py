@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 
 
 def run_node(make_node, args=None, done=lambda node: False) -> None:
@@ -11,7 +12,7 @@ def run_node(make_node, args=None, done=lambda node: False) -> None:
     try:
         while rclpy.ok() and not done(node):
             rclpy.spin_once(node, timeout_sec=0.1)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C, or SIGTERM via rclpy's handler
         pass
     finally:
         node.destroy_node()
