@@ -1,24 +1,21 @@
-"""Strict YAML reading: typed dataclasses, unknown keys refused with a suggestion.
+"""Strict YAML reading: key paths in every error, unknown keys refused with a suggestion.
 
-Everything read from a file is validated once here, at the edge; the core
-then trusts its typed records.
+Everything read from a file is validated once here, at the edge (config
+dataclasses check their own fields with ``require``); the core then trusts its
+typed records.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import math
-import types
 import typing
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import yaml
 
 from .errors import ConfigError, QrnavError
-
-T = TypeVar("T")
 
 
 def load_yaml(path: str | Path, error: type[QrnavError] = ConfigError) -> Any:
@@ -176,55 +173,6 @@ def _kind(v: Any) -> str:
     return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean"}.get(
         type(v), type(v).__name__
     )
-
-
-# -- typed dataclass configs ---------------------------------------------------------
-
-
-def dataclass_from_mapping(cls: type[T], data: Any, where: str) -> T:
-    """Build config dataclass ``cls`` from a mapping, every field typed and checked.
-
-    Unknown keys are refused with a suggestion; numbers must be finite; the
-    dataclass's own ``__post_init__`` may add range checks.
-    """
-    node = Node({} if data is None else data, where, "")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    given = node.mapping(optional=fields)
-    hints = typing.get_type_hints(cls)
-    kwargs = {}
-    for name, child in given.items():
-        kwargs[name] = _coerce(child, hints[name])
-    try:
-        return cls(**kwargs)
-    except QrnavError:
-        raise
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(where, str(exc)) from None
-
-
-def _coerce(node: Node, hint: Any) -> Any:
-    origin = typing.get_origin(hint)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
-        if node.value is None:
-            return None
-        return _coerce(node, args[0])
-    if hint is bool:
-        return node.boolean()
-    if hint is int:
-        return node.integer()
-    if hint is float:
-        return node.number()
-    if hint is str:
-        return node.string()
-    if origin is tuple:
-        args = typing.get_args(hint)
-        items = node.sequence(None if args[-1] is Ellipsis else len(args))
-        inner = args[0]
-        return tuple(_coerce(item, inner) for item in items)
-    if dataclasses.is_dataclass(hint):
-        return dataclass_from_mapping(hint, node.value, f"{node.file}: {node.path}")
-    return node.value
 
 
 def require(owner: str, field: str, value: Any, ok: bool, rule: str) -> None:
