@@ -42,7 +42,7 @@ class NavState(enum.Enum):
 
 @dataclass(frozen=True)
 class NavigatorConfig:
-    confidence_threshold: float = 0.9  # act on the belief only at or above this probability
+    confidence_threshold: float = 0.97  # act on the belief only at or above this probability
     sign_wait_s: float = 1.5  # at an intersection, wait this long for its sign before discovery
     max_discoveries: int = 2  # discovery routines at one intersection before moving on
     explore_distance_m: float = 10.0  # drive this far ahead (or to a wall) when the belief is not sure enough

@@ -10,7 +10,7 @@ from qrnav_prob.navigation.discovery import discovery_sequence
 from qrnav_prob.navigation.navigator import Navigator, NavState
 
 
-def belief_at(model, x, y, yaw, p=0.95, global_uncertainty=False):
+def belief_at(model, x, y, yaw, p=0.99, global_uncertainty=False):
     s = int(model.state_index(np.array([x]), np.array([y]), np.array([yaw]))[0])
     node, heading = model.state_name(s)
     dist = np.zeros(model.n_states)
@@ -123,7 +123,7 @@ def test_baseline_uses_the_nearest_point_and_repeats_the_leg(diem):
 def test_facing_across_a_corridor_drives_to_the_node_centre(diem):
     # heading EAST (-y) in the top corridor between A and C: bound for the nearer node, which has no SX side
     nav = Navigator(diem)
-    b = belief_at(diem, -8.0, 0.3, -math.pi / 2, p=0.95)
+    b = belief_at(diem, -8.0, 0.3, -math.pi / 2)
     assert (b.node, b.heading) == ("C", "EAST") and not diem.has_approach("C", Heading.EAST)
     nav.start(0.0, b)
     plan = nav.on_tick(0.1, b)
