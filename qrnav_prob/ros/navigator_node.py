@@ -49,8 +49,12 @@ class NavigatorNode(Node):
     def __init__(self, context=None, **overrides):
         super().__init__("qrnav_navigator", context=context,
                          parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-        defaults = {"map": "diem", "estimator": "pf", "n_particles": 2000, "random_seed": 0,
-                    "confidence_threshold": 0.9, "frame_id": "map", "tick_hz": 10.0, "particles_hz": 2.0,
+        from ..estimation.particle_filter import ParticleFilterConfig
+
+        # defaults mirror the core's config dataclasses
+        defaults = {"map": "diem", "estimator": "pf", "n_particles": ParticleFilterConfig().n_particles,
+                    "random_seed": 0, "confidence_threshold": NavigatorConfig().confidence_threshold,
+                    "frame_id": "map", "tick_hz": 10.0, "particles_hz": 2.0,
                     "goal_tolerance_m": 0.3, "start_mission": True}
         for name, value in defaults.items():
             self.declare_parameter(name, value)

@@ -15,7 +15,7 @@ qrnav_navigator:
     estimator: pf              # pf | exact
     n_particles: 2000
     random_seed: 0
-    confidence_threshold: 0.9
+    confidence_threshold: 0.97  # act on the belief only at or above this probability
     frame_id: map
     tick_hz: 10.0
     particles_hz: 2.0
