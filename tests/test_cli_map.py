@@ -1,8 +1,10 @@
 import subprocess
 import sys
+from pathlib import Path
 
 import yaml
-from conftest import MAPS
+
+MAPS = Path(__file__).resolve().parent.parent / "maps"
 
 
 def qrnav(*args):
