@@ -246,40 +246,6 @@ class SightingModel:
         seen[pi, si] = vis
         return out, seen
 
-    def gaussian_predictive(self, mean: np.ndarray, cov: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
-        """Per candidate sign, N(z; h(mean), H cov H^T + R): the sighting's density for a Gaussian pose.
-
-        The linearised marginal likelihood of a compact mode: smooth in the
-        mode's mean and covariance, so equally consistent modes keep equal mass
-        instead of drifting apart with the luck of their particles.
-        """
-        sr, sb, sy = self.sigmas(z)
-        dx = self._sign_xy[idx, 0] - mean[0]
-        dy = self._sign_xy[idx, 1] - mean[1]
-        r2 = np.maximum(dx * dx + dy * dy, 1e-9)
-        r = np.sqrt(r2)
-        b = wrap(np.arctan2(dy, dx) - mean[2])
-        rel_yaw = wrap(self._sign_yaw[idx] - mean[2] - np.pi)
-        n = len(idx)
-        H = np.zeros((n, 3, 3))
-        H[:, 0, 0], H[:, 0, 1] = -dx / r, -dy / r
-        H[:, 1, 0], H[:, 1, 1], H[:, 1, 2] = dy / r2, -dx / r2, -1.0
-        H[:, 2, 2] = -1.0
-        use_yaw = self.uses_yaw(z)
-        k = 3 if use_yaw else 2
-        H = H[:, :k, :]
-        S = H @ cov @ H.transpose(0, 2, 1) + np.diag([sr * sr, sb * sb, sy * sy][:k])[None]
-        S_inv = np.linalg.inv(S)
-        norm = 1.0 / np.sqrt((2 * np.pi) ** k * np.linalg.det(S))
-
-        def density(yaw_meas):
-            e = np.stack([z.range_m - r, wrap(z.bearing_rad - b)] + ([wrap(yaw_meas - rel_yaw)] if use_yaw else []), 1)
-            return norm * np.exp(-0.5 * np.einsum("ni,nij,nj->n", e, S_inv, e))
-
-        if use_yaw and z.yaw_ambiguous:
-            return 0.5 * (density(z.sign_yaw_rad) + density(-z.sign_yaw_rad))
-        return density(z.sign_yaw_rad if use_yaw else 0.0)
-
     def likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """p(z | pose) for (N, 3) poses: floor + sum over candidate signs."""
         if len(idx) == 0:

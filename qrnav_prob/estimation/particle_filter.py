@@ -46,7 +46,6 @@ class ParticleFilterConfig:
     recovery_ratio: float = 0.2  # inject only once w_fast falls below this share of w_slow
     defensive_fraction: float = 0.1  # share of the put-down proposal drawn from the prior
     resampler: str = "state_stratified"  # or "systematic", "filterpy"
-    mode_mass: str = "particles"  # or "gaussian": how a compact mode's mass follows a sighting
     first_sighting_oversample: int = 8  # proposal draws per particle for the first sighting after a put-down
     regularise: bool = True  # kernel jitter after resampling (regularised PF)
     refine_factor: int = 8  # kernel upsampling for a sighting much sharper than the cloud (1: off)
@@ -59,8 +58,6 @@ class ParticleFilterConfig:
         require("particle_filter", "recovery_alpha_slow", self.recovery_alpha_slow,
                 0 <= self.recovery_alpha_slow < self.recovery_alpha_fast <= 1,
                 "need 0 <= alpha_slow < alpha_fast <= 1")
-        require("particle_filter", "mode_mass", self.mode_mass, self.mode_mass in ("gaussian", "particles"),
-                "one of gaussian, particles")
         require("particle_filter", "recovery_ratio", self.recovery_ratio, 0 < self.recovery_ratio <= 1,
                 "must be in (0, 1]")
         require("particle_filter", "defensive_fraction", self.defensive_fraction,
@@ -139,15 +136,12 @@ class ParticleFilter(Estimator):
         if self._global_prior:
             self._fuse_first_sighting(z, idx)
             return
-        per_sign, visible = self.sensor.per_sign_terms(self.poses, z, idx)
-        lik = self.sensor.floor(z) + per_sign.sum(1)
+        lik = self.sensor.likelihood(self.poses, z, idx)
         w_avg = float(self.weights @ lik) / self.sensor.peak_density(z)  # scale-free for augmented MCL
         w = self.weights * lik
         if self.pf.refine_factor > 1 and effective_sample_size(w) < self.pf.refine_ess_fraction * self.n:
             self._refined_update(z, idx, w_avg)
             return
-        if self.pf.mode_mass == "gaussian":
-            w = self._rebalance_modes(w, lik, visible, z, idx)
         self.weights = w / w.sum()
         self._update_recovery_averages(w_avg)
         if (effective_sample_size(self.weights) < self.pf.resample_ess_fraction * self.n
@@ -173,35 +167,6 @@ class ParticleFilter(Estimator):
         self.weights = w / w.sum()
         self._update_recovery_averages(w_avg)
         self._resample_with_recovery(z, idx)
-
-    def _rebalance_modes(self, w: np.ndarray, lik: np.ndarray, visible: np.ndarray, z: Sighting,
-                         idx: np.ndarray) -> np.ndarray:
-        """Set each compact (node, heading) mode's mass by its Gaussian marginal likelihood.
-
-        Within a mode the particles keep their likelihood weights; only the
-        mode's total changes, by the smooth factor of ``gaussian_predictive``
-        (times the share of the mode that can see each sign) rather than the
-        particle average, whose luck compounds over repeated sightings.
-        """
-        states = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
-        prior = self.weights
-        out = w.copy()
-        floor = self.sensor.floor(z)
-        for c in np.unique(states[prior > 1e-12]):
-            members = states == c
-            if members.sum() < MIN_MODE_PARTICLES:
-                continue
-            pw = prior[members]
-            mass = pw.sum()
-            mean, cov = weighted_pose_stats(self.poses[members], pw)
-            if cov[0, 0] > COMPACT_STD_M**2 or cov[1, 1] > COMPACT_STD_M**2 or cov[2, 2] > COMPACT_STD_RAD**2:
-                continue
-            share = (pw @ visible[members]) / mass  # per candidate sign
-            factor = floor + float(share @ self.sensor.gaussian_predictive(mean, cov, z, idx))
-            inside = out[members].sum()
-            if inside > 0:
-                out[members] *= mass * factor / inside
-        return out
 
     def _injection_probability(self) -> float:
         """Augmented MCL: max(0, 1 - w_fast / w_slow) (Probabilistic Robotics Table 8.3), with a dead band.
