@@ -19,6 +19,17 @@ def belief_at(model, x, y, yaw, p=0.99, global_uncertainty=False):
                   global_uncertainty)
 
 
+def at_approach(model, node, heading: Heading):
+    """A navigator that is sure it stands at (node, heading)'s approach point, waiting for the sign."""
+    nav = Navigator(model)
+    x, y = model.approach_point(node, heading)
+    b = belief_at(model, x, y, model.heading_yaw(heading))
+    nav.start(0.0, b)
+    nav.on_tick(0.1, b)
+    assert nav.state == NavState.READING_SIGN
+    return nav, b, (x, y, model.heading_yaw(heading))
+
+
 def sighting_of(model, sign_key, pose):
     sign = next(s for s in model.signs if s.key == sign_key)
     dx, dy = sign.x - pose[0], sign.y - pose[1]
@@ -59,34 +70,22 @@ def test_never_executes_a_transition_on_a_guess(diem):
 
 
 def test_a_sign_of_another_node_is_not_obeyed(diem):
-    nav = Navigator(diem)
-    x, y = diem.approach_point("C", Heading.NORTH)
-    b = belief_at(diem, x, y, 0.0)
-    nav.start(0.0, b)
-    nav.on_tick(0.1, b)
+    nav, b, pose = at_approach(diem, "C", Heading.NORTH)
     # a STRAIGHTON read where no sign of C is: a landmark somewhere else, not C's command
     z = Sighting("STRAIGHTON", 3.0, 1.2, 0.02, 0.005)
     assert nav.on_sighting(0.5, z, b) is None and nav.state == NavState.READING_SIGN
 
 
 def test_no_sign_starts_discovery_and_stop_ends(diem):
-    nav = Navigator(diem)
-    x, y = diem.approach_point("G", Heading.NORTH)
-    b = belief_at(diem, x, y, 0.0)
-    nav.start(0.0, b)
-    nav.on_tick(0.1, b)
+    nav, b, pose = at_approach(diem, "G", Heading.NORTH)
     plan = nav.on_done(2.0, b)
     assert nav.state == NavState.DISCOVERY and plan == discovery_sequence()
-    nav.on_sighting(3.0, sighting_of(diem, "G/DOWN", (x, y, 0.0)), b)
+    nav.on_sighting(3.0, sighting_of(diem, "G/DOWN", pose), b)
     assert nav.state == NavState.STOPPED and nav.finished and "STOP" in nav.stop_reason
 
 
 def test_dead_end_is_handled_safely(grid3):
-    nav = Navigator(grid3)
-    x, y = grid3.approach_point("A", Heading.WEST)  # A is the south-west corner
-    b = belief_at(grid3, x, y, math.pi)
-    nav.start(0.0, b)
-    nav.on_tick(0.1, b)
+    nav, b, pose = at_approach(grid3, "A", Heading.WEST)  # A is the south-west corner
     sign = next(s for s in grid3.signs if s.node == "A" and s.side == "E")
     from qrnav_prob.headings import Command
 
@@ -96,15 +95,11 @@ def test_dead_end_is_handled_safely(grid3):
 
 
 def test_kidnap_cancels_and_release_relocalises(diem):
-    nav = Navigator(diem)
-    x, y = diem.approach_point("C", Heading.NORTH)
-    b = belief_at(diem, x, y, 0.0)
-    nav.start(0.0, b)
-    nav.on_tick(0.1, b)
-    nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", (x, y, 0.0)), b)
+    nav, b, pose = at_approach(diem, "C", Heading.NORTH)
+    nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", pose), b)
     assert nav.on_kidnapped(3.0) == [] and nav.state == NavState.KIDNAPPED
-    assert nav.on_sighting(4.0, sighting_of(diem, "C/DOWN", (x, y, 0.0)), b) is None
-    plan = nav.on_released(8.0, belief_at(diem, x, y, 0.0, p=0.05, global_uncertainty=True))
+    assert nav.on_sighting(4.0, sighting_of(diem, "C/DOWN", pose), b) is None
+    plan = nav.on_released(8.0, belief_at(diem, pose[0], pose[1], 0.0, p=0.05, global_uncertainty=True))
     assert nav.state == NavState.LOCALISING and plan == discovery_sequence()
 
 
