@@ -29,7 +29,7 @@ import numpy as np
 from .config import Node, load_yaml
 from .errors import MapError
 from .freespace import Corridor, FreeSpace
-from .headings import MOVE_COMMANDS, Command, Heading
+from .headings import MOVE_COMMANDS, Command, Heading, wrap_angle
 
 AXES = {"+x": 0.0, "+y": math.pi / 2, "-x": math.pi, "-y": -math.pi / 2}
 HEADING_NAMES = [h.name for h in Heading]
@@ -84,7 +84,7 @@ class MapModel:
     # -- frame -----------------------------------------------------------------------
     def heading_yaw(self, heading: Heading) -> float:
         """Map-frame yaw of a cardinal heading (clockwise = decreasing yaw)."""
-        return _wrap(self.north_yaw - int(heading) * math.pi / 2)
+        return wrap_angle(self.north_yaw - int(heading) * math.pi / 2)
 
     def heading_of_yaw(self, yaw) -> np.ndarray:
         """Index (0..3, clockwise from NORTH) of the cardinal heading nearest each yaw."""
@@ -181,16 +181,6 @@ class MapModel:
         return labels
 
 
-def _wrap(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi if isinstance(a, np.ndarray) else (
-        (a + math.pi) % (2 * math.pi) - math.pi)
-
-
-def wrap_angle(a):
-    """Wrap angle(s) to [-pi, pi)."""
-    return _wrap(a)
-
-
 # --------------------------------------------------------------------------------------
 # Loading and validation
 # --------------------------------------------------------------------------------------
@@ -223,7 +213,7 @@ def parse_map(data, source: str) -> MapModel:
     north = frame["north"].string(list(AXES))
     east = frame["east"].string(list(AXES))
     north_yaw = AXES[north]
-    if not math.isclose(_wrap(north_yaw - math.pi / 2 - AXES[east]), 0.0, abs_tol=1e-9):
+    if not math.isclose(wrap_angle(north_yaw - math.pi / 2 - AXES[east]), 0.0, abs_tol=1e-9):
         frame["east"].fail(f"EAST must be NORTH turned 90 degrees clockwise; with north {north}, east "
                            f"cannot be {east}")
     frame_id = frame["id"].string() if "id" in frame else "map"

@@ -9,13 +9,13 @@ import numpy as np
 
 from qrnav_prob.config import require
 from qrnav_prob.estimation.records import OdometryIncrement, Pose2D
+from qrnav_prob.headings import wrap_angle
 
 MAX_SPEED_M_S = 0.306  # TurtleBot4 with safety on
 MAX_TURN_RAD_S = 1.9
 
 
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+wrap = wrap_angle  # one angle wrap for the whole project
 
 
 def unicycle_step(pose: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:

@@ -26,8 +26,8 @@ from ..errors import InputError
 from ..headings import Heading
 from ..mapmodel import MapModel
 from ..perception.payload import parse_payload
-from .models import MotionModelConfig, SightingModel, SightingModelConfig
-from .records import Belief, OdometryIncrement, Pose2D, Sighting
+from .models import MotionModelConfig, SightingModel, SightingModelConfig, wrap
+from .records import Belief, OdometryIncrement, Pose2D, Sighting, motion_deltas
 
 
 class SightingOutcome(enum.Enum):
@@ -160,13 +160,7 @@ class Estimator(ABC):
     def _flush_motion(self) -> None:
         if self._pending_moved == (0.0, 0.0):
             return
-        dx, dy, dyaw = self._pending
-        trans = math.hypot(dx, dy)
-        rot1 = math.atan2(dy, dx) if trans > 1e-6 else 0.0
-        if abs(rot1) > math.pi / 2 and trans > 1e-6:
-            rot1 = _wrap(rot1 - math.pi)
-            trans = -trans
-        rot2 = _wrap(dyaw - rot1)
+        rot1, trans, rot2 = motion_deltas(*self._pending)
         self._pending = np.zeros(3)
         self._pending_moved = (0.0, 0.0)
         self._apply_motion(rot1, trans, rot2)
@@ -213,14 +207,7 @@ def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
     w = w / w.sum()
     mx, my = w @ poses[:, 0], w @ poses[:, 1]
     myaw = math.atan2(w @ np.sin(poses[:, 2]), w @ np.cos(poses[:, 2]))
-    d = np.stack([poses[:, 0] - mx, poses[:, 1] - my, _wrap_arr(poses[:, 2] - myaw)], 1)
+    d = np.stack([poses[:, 0] - mx, poses[:, 1] - my, wrap(poses[:, 2] - myaw)], 1)
     cov = (d * w[:, None]).T @ d
     return np.array([mx, my, myaw]), cov
 
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-def _wrap_arr(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..headings import wrap_angle
 
 MAX_ODOM_SPEED_M_S = 3.0  # a Create3 drives at most 0.46 m/s; beyond this the message is absurd
 MAX_ODOM_STEP_M = 2.0  # one increment longer than this is refused whatever its duration
@@ -62,13 +63,21 @@ class OdometryIncrement:
         """(rot1, trans, rot2) of Probabilistic Robotics' odometry motion model (Table 5.6)."""
         dx = self.current.x - self.previous.x
         dy = self.current.y - self.previous.y
-        trans = math.hypot(dx, dy)
-        rot1 = _wrap(math.atan2(dy, dx) - self.previous.yaw) if trans > 1e-6 else 0.0
-        if abs(rot1) > math.pi / 2 and trans > 1e-6:  # driving backwards: keep rot1 small
-            rot1 = _wrap(rot1 - math.pi)
-            trans = -trans
-        rot2 = _wrap(self.current.yaw - self.previous.yaw - rot1)
-        return rot1, trans, rot2
+        c, s = math.cos(self.previous.yaw), math.sin(self.previous.yaw)
+        return motion_deltas(c * dx + s * dy, -s * dx + c * dy, self.current.yaw - self.previous.yaw)
+
+
+def motion_deltas(dx: float, dy: float, dyaw: float) -> tuple[float, float, float]:
+    """(rot1, trans, rot2) of a motion (dx, dy, dyaw) given in the frame of its start pose.
+
+    Driving backwards keeps rot1 small: the translation is negative instead of a half turn.
+    """
+    trans = math.hypot(dx, dy)
+    rot1 = math.atan2(dy, dx) if trans > 1e-6 else 0.0
+    if abs(rot1) > math.pi / 2 and trans > 1e-6:
+        rot1 = wrap_angle(rot1 - math.pi)
+        trans = -trans
+    return rot1, trans, wrap_angle(dyaw - rot1)
 
 
 @dataclass(frozen=True)
@@ -129,6 +138,3 @@ class Belief:
                     if self.distribution[i] > 0},
         }
 
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
