@@ -85,6 +85,7 @@ class Navigator:
         self._explorations = 0
         self._pending: tuple[float, Sign, Command] | None = None
         self._leg: DriveTo | None = None
+        self._reapproached: str | None = None  # the node last re-approached after a failed discovery
         self.stop_reason = ""
 
     # -- events -------------------------------------------------------------------------------
@@ -126,6 +127,10 @@ class Navigator:
             self._discoveries += 1
             if self._discoveries < self.config.max_discoveries:
                 return discovery_sequence()
+            if self._confident(belief) and self._at_node(belief) and self._reapproached != belief.node:
+                # sure of the node but no sign in view: it may be behind the robot (localised past it);
+                # its nearest approach point, facing in, is where a sign of this node can be read
+                return self._reapproach(t, belief)
             self._say(t, "discovery found no sign here: gathering evidence elsewhere")
             return self._localise(t, belief, look=False)
         if self.state == NavState.LOCALISING:
@@ -150,6 +155,7 @@ class Navigator:
             return []
         self._say(t, "put down: relocalising from scratch")
         self._explorations = 0
+        self._reapproached = None
         return self._localise(t, belief, look=True)
 
     @property
@@ -207,7 +213,19 @@ class Navigator:
         self.state = NavState.READING_SIGN
         return [Wait(self.config.sign_wait_s)]
 
+    def _reapproach(self, t: float, belief: Belief) -> list[Action]:
+        node = belief.node
+        x, y = belief.mean[:2]
+        arrivals = [h for h in Heading if self.map.has_approach(node, h)]
+        if not arrivals:
+            return self._localise(t, belief, look=False)
+        heading = min(arrivals, key=lambda h: math.dist((x, y), self.map.approach_point(node, h)))
+        self._reapproached = node
+        self._say(t, f"no sign in view at {node}: back to its {heading.name} approach to read it")
+        return self._drive(t, node, heading, via=None)
+
     def _execute(self, t: float, belief: Belief, sign: Sign, command: Command) -> list[Action]:
+        self._reapproached = None
         heading = next(h for h, side in self.map.arrival_sides.items() if side == sign.side)
         nxt = self.map.next_state(sign.node, heading, command)
         self.transitions.append(Transition(t, sign.node, heading.name, command.value,

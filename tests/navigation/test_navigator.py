@@ -123,3 +123,27 @@ def test_facing_across_a_corridor_drives_to_the_node_centre(diem):
     nav.start(0.0, b)
     plan = nav.on_tick(0.1, b)
     assert isinstance(plan[0], DriveTo) and plan[0].waypoints[-1] == diem.nodes["C"].centre
+
+
+def test_localised_past_its_sign_goes_back_to_the_approach_to_read_it(diem):
+    """Localised at B's centre facing on: B's UP sign is behind. Discovery cannot see it; the approach can."""
+    nav = Navigator(diem)
+    cx, cy = diem.nodes["B"].centre
+    b = belief_at(diem, cx + 2.0, cy, math.pi)  # drove past the UP approach point (x = cx + 2.95)
+    nav.start(0.0, b)
+    assert nav.on_tick(0.1, b) and nav.state == NavState.READING_SIGN
+    plan = nav.on_done(2.0, b)
+    for _ in range(nav.config.max_discoveries):
+        assert nav.state == NavState.DISCOVERY
+        plan = nav.on_done(20.0, b)
+    assert nav.state == NavState.DRIVING and isinstance(plan[0], DriveTo)
+    assert plan[0].waypoints[-1] == diem.approach_point("B", Heading.SOUTH)  # the nearer of B's two approaches
+    assert plan[0].node == "B" and nav.transitions == []
+    # arrived there, the sign is read as usual; a second failure there explores instead of looping
+    ax, ay = diem.approach_point("B", Heading.SOUTH)
+    there = belief_at(diem, ax, ay, diem.heading_yaw(Heading.SOUTH))
+    assert nav.on_done(30.0, there) == [Wait(nav.config.sign_wait_s)]
+    nav.on_done(32.0, there)
+    for _ in range(nav.config.max_discoveries):
+        plan = nav.on_done(50.0, there)
+    assert nav.state == NavState.LOCALISING and isinstance(plan[0], (DriveForward, DriveTo))
