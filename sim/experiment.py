@@ -35,7 +35,7 @@ class ExperimentSpec:
     seed: int
     workers: int
     out: str
-    estimator: str = "pf"
+    estimator: str = "pf"  # one name, or several comma-separated: every one runs the same trials
     put_down: str = "free"  # free | approach
     announced: bool = True
     camera: str = "analytic"
@@ -43,6 +43,10 @@ class ExperimentSpec:
     baseline: bool = True
     max_time_s: float = 900.0
     odometry_noise_scale: float = 1.0
+
+    @property
+    def estimators(self) -> list[str]:
+        return self.estimator.split(",")
 
 
 def trial_plan(model, spec: ExperimentSpec, index: int):
@@ -75,8 +79,9 @@ def _one(args):
                                                                 n.rot_per_m * spec.odometry_noise_scale))
     seed = int(np.random.default_rng([spec.seed, index, 7]).integers(2**31))
     rows = []
-    rows.append(_guarded(model, seed, start, kidnap, "ours", spec.estimator, wc, spec,
-                         exact_shadow=bool(spec.exact_every) and index % spec.exact_every == 0, record=index == 0))
+    for k, name in enumerate(spec.estimators):
+        rows.append(_guarded(model, seed, start, kidnap, "ours", name, wc, spec, record=index == 0 and k == 0,
+                             exact_shadow=bool(spec.exact_every) and index % spec.exact_every == 0 and k == 0))
     if spec.baseline:
         rows.append(_guarded(model, seed, start, kidnap, "baseline", "deadreckoning", wc, spec, record=index == 0))
     out = []
@@ -111,8 +116,13 @@ def validate(args) -> ExperimentSpec:
         raise QrnavError("--workers", f"must be > 0, got {args.workers}")
     if args.odometry_noise < 0:
         raise QrnavError("--odometry-noise", f"must be >= 0, got {args.odometry_noise}")
-    if args.estimator not in ESTIMATOR_NAMES:
-        raise QrnavError("--estimator", f"unknown estimator '{args.estimator}' ({', '.join(ESTIMATOR_NAMES)})")
+    names = args.estimator.split(",")
+    for name in names:
+        if name not in ESTIMATOR_NAMES:
+            raise QrnavError("--estimator", f"unknown estimator '{name}' (one or more of {', '.join(ESTIMATOR_NAMES)},"
+                             " comma-separated)")
+    if len(set(names)) != len(names):
+        raise QrnavError("--estimator", f"'{args.estimator}' names an estimator twice")
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -136,8 +146,8 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
-def summarise(rows: list[dict], navigator: str) -> dict:
-    rs = [r for r in rows if r["navigator"] == navigator]
+def summarise(rows: list[dict], navigator: str, estimator: str | None = None) -> dict:
+    rs = [r for r in rows if r["navigator"] == navigator and (estimator is None or r["estimator"] == estimator)]
     n = len(rs)
     k = sum(r["success"] for r in rs)
     reloc = [r["relocalise_s"] for r in rs if r["relocalise_s"] is not None]
@@ -155,6 +165,7 @@ def summarise(rows: list[dict], navigator: str) -> dict:
         "collisions_per_trial": round(sum(r["collisions"] for r in rs) / n, 3) if n else 0.0,
         "tracking_rmse_m": round(float(np.median(rmse)), 4) if rmse else None,
         "update_ms_median": round(float(np.median([r["update_ms_median"] for r in rs])), 4) if rs else None,
+        "update_cpu_ms_median": round(float(np.median([r["update_cpu_ms_median"] for r in rs])), 4) if rs else None,
         "outcomes": {o: sum(r["outcome"] == o for r in rs) for o in sorted({r["outcome"] for r in rs})},
     }
 
@@ -172,7 +183,7 @@ def run(args) -> int:
         for done, result in enumerate(pool.map(_one, jobs, chunksize=1), 1):
             for d, extra in result:
                 rows.append(d)
-                if extra is not None and d["navigator"] == "ours":
+                if extra is not None and d["navigator"] == "ours" and first is None:
                     first = (d, extra)
             _progress(done, spec.trials, t0)
     print(file=sys.stderr)
@@ -185,7 +196,8 @@ def run(args) -> int:
     with open(out / "trials.jsonl", "w") as f:
         for r in rows:
             f.write(json.dumps(r) + "\n")
-    ours, base = summarise(rows, "ours"), summarise(rows, "baseline") if spec.baseline else None
+    per_estimator = {name: summarise(rows, "ours", name) for name in spec.estimators}
+    ours, base = per_estimator[spec.estimators[0]], summarise(rows, "baseline") if spec.baseline else None
     exact = [r["exact_relocalise_s"] for r in rows if r.get("exact_relocalise_s") is not None]
     gaps = [r["relocalise_s"] - r["exact_relocalise_s"] for r in rows
             if r.get("exact_relocalise_s") is not None and r["relocalise_s"] is not None]
@@ -196,9 +208,9 @@ def run(args) -> int:
                "wrong_transitions": ours["wrong_transitions"], "median_relocalise_s": ours["median_relocalise_s"],
                "exact_median_relocalise_s": round(float(np.median(exact)), 2) if exact else None,
                "relocalise_gap_vs_exact_median_s": round(float(np.median(gaps)), 2) if gaps else None,
-               "ours": ours, "baseline": base}
+               "ours": ours, "baseline": base, "estimators": per_estimator}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    _print_table(ours, base)
+    _print_table(per_estimator, base)
     from .plots import plot_experiment
 
     pictures = plot_experiment(rows, first, model, out)
@@ -220,7 +232,7 @@ def _progress(done: int, total: int, t0: float) -> None:
         return
 
 
-def _print_table(ours: dict, base: dict | None) -> None:
+def _print_table(per_estimator: dict[str, dict], base: dict | None) -> None:
     def ci(s):
         return f"{s['success_rate']:.3f} [{s['success_ci95'][0]:.3f}, {s['success_ci95'][1]:.3f}]"
 
@@ -231,10 +243,13 @@ def _print_table(ours: dict, base: dict | None) -> None:
             ("median time to relocalise [s]", lambda s: f"{s['median_relocalise_s']}"),
             ("p95 time to relocalise [s]", lambda s: f"{s['p95_relocalise_s']}"),
             ("collisions / trial", lambda s: f"{s['collisions_per_trial']:.3f}"),
-            ("tracking RMSE [m]", lambda s: f"{s['tracking_rmse_m']}")]
-    print(f"\n  {'':32} {'qrnav_prob':>28} {'original (baseline)':>28}")
-    for name, fmt in cols:
-        print(f"  {name:32} {fmt(ours):>28} {fmt(base) if base else '-':>28}")
-    print(f"  outcomes (ours): {ours['outcomes']}")
+            ("tracking RMSE [m] (median)", lambda s: f"{s['tracking_rmse_m']}"),
+            ("update CPU [ms] (median)", lambda s: f"{s['update_cpu_ms_median']}")]
+    columns = [(f"qrnav_prob ({name})", s) for name, s in per_estimator.items()]
     if base:
-        print(f"  outcomes (baseline): {base['outcomes']}")
+        columns.append(("original (baseline)", base))
+    print("\n  " + f"{'':32}" + "".join(f" {title:>28}" for title, _ in columns))
+    for name, fmt in cols:
+        print(f"  {name:32}" + "".join(f" {fmt(s):>28}" for _, s in columns))
+    for title, s in columns:
+        print(f"  outcomes, {title}: {s['outcomes']}")

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from qrnav_prob.estimation import Pose2D, make_estimator
+from qrnav_prob.estimation import Pose2D, SightingOutcome, make_estimator
 from qrnav_prob.estimation.dead_reckoning import DeadReckoning
 from qrnav_prob.headings import Command, Heading
 from qrnav_prob.mapmodel import MapModel
@@ -62,6 +62,7 @@ class TrialResult:
     sim_time_s: float = 0.0
     cpu_s: float = 0.0
     update_ms_median: float = 0.0
+    update_cpu_ms_median: float = 0.0
     tracking_rmse_m: float | None = None
     trajectory: list = field(default_factory=list, repr=False)
     particles_at: dict = field(default_factory=dict, repr=False)
@@ -115,10 +116,12 @@ def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: Ki
                       kidnap.announced if kidnap else False)
     cpu0 = time.process_time()
     update_ms: list[float] = []
+    update_cpu_ms: list[float] = []
     cache = {"key": None, "belief": None}
 
     def belief():
-        key = (est.stats["predicts"], est.stats["updates"], est.lifted, getattr(est, "_global_prior", None))
+        key = (est.stats["predicts"], est.stats["updates"], est.lifted, getattr(est, "_global_prior", None),
+               getattr(est, "_global", None))
         if key != cache["key"]:
             cache["key"], cache["belief"] = key, est.belief()
         return cache["belief"]
@@ -171,9 +174,10 @@ def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: Ki
             for z in world.sightings():
                 res.sightings += 1
                 res.sightings_after_put_down += phase == "after"
-                t0 = time.perf_counter()
-                est.update(z)
-                update_ms.append((time.perf_counter() - t0) * 1e3)
+                t0, c0 = time.perf_counter(), time.process_time()
+                if est.update(z) is SightingOutcome.USED:  # time the updates that fuse something
+                    update_ms.append((time.perf_counter() - t0) * 1e3)
+                    update_cpu_ms.append((time.process_time() - c0) * 1e3)
                 if shadow and phase == "after" and exact_candidate is None:
                     shadow.update(z)
                 n_before = len(nav.transitions)
@@ -199,7 +203,9 @@ def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: Ki
                 res.trajectory.append((world.t, *world.pose, *b.mean, phase))
             truth = model.state_index(*world.pose[:, None])[0]
             truth_name = model.state_name(int(truth)) if truth >= 0 else None
-            if b.probability >= nav_cfg.confidence_threshold and phase != "lifted":
+            tracking = truth_name is not None and (b.node, b.heading) == (truth_name[0], truth_name[1].name)
+            if tracking and b.probability >= nav_cfg.confidence_threshold and phase != "lifted":
+                # tracking: confident and right about (node, heading); a wrong mode counts in the wrong transitions
                 tracking_err.append(math.hypot(b.mean[0] - world.pose[0], b.mean[1] - world.pose[1]))
             if phase == "after":
                 ok = truth_name is not None and (b.node, b.heading) == (truth_name[0], truth_name[1].name) \
@@ -226,6 +232,7 @@ def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: Ki
     res.collisions = world.collisions
     res.transitions = len(nav.transitions)
     res.update_ms_median = round(float(np.median(update_ms)), 4) if update_ms else 0.0
+    res.update_cpu_ms_median = round(float(np.median(update_cpu_ms)), 4) if update_cpu_ms else 0.0
     res.tracking_rmse_m = round(float(np.sqrt(np.mean(np.square(tracking_err)))), 4) if tracking_err else None
     s = int(model.state_index(*world.pose[:, None])[0])
     res.end_node = model.state_name(s)[0] if s >= 0 else None

@@ -8,7 +8,7 @@ from ..mapmodel import MapModel
 from .base import Estimator, EstimatorConfig, SightingOutcome
 from .records import Belief, OdometryIncrement, Pose2D, Sighting
 
-ESTIMATOR_NAMES = ("pf", "exact")  # 'fg' (gtsam factor graph, issue #7) is not built yet
+ESTIMATOR_NAMES = ("pf", "fg", "exact")
 
 
 def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config: EstimatorConfig | None = None,
@@ -25,7 +25,9 @@ def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config:
 
         return GridBayesFilter(model, rng, config, GridFilterConfig(**options))
     if name == "fg":
-        raise ConfigError("estimator", "'fg' (the gtsam factor graph) is not built yet; use pf or exact")
+        from .factor_graph import FactorGraphConfig, FactorGraphEstimator
+
+        return FactorGraphEstimator(model, rng, config, FactorGraphConfig(**options))
     raise ConfigError("estimator", f"unknown estimator '{name}' (one of {', '.join(ESTIMATOR_NAMES)})")
 
 

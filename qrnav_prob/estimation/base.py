@@ -211,3 +211,25 @@ def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
     cov = (d * w[:, None]).T @ d
     return np.array([mx, my, myaw]), cov
 
+
+
+def survives_history(poses: np.ndarray, history: list[tuple[float, float, float]], motion: MotionModelConfig,
+                     free, rng: np.random.Generator) -> np.ndarray:
+    """1.0 where the pose, driven back along the odometry ``history`` (with motion noise), stays in free space.
+
+    The put-down prior of a pose proposed by a sighting: a pose from which the
+    robot's odometry since the put-down runs through a wall is not where it was.
+    """
+    alive = np.ones(len(poses), bool)
+    p = poses.copy()
+    for rot1, trans, rot2 in reversed(history):
+        noise = rng.standard_normal((len(p), 3))
+        r1 = rot1 + math.sqrt(motion.alpha1 * rot1**2 + motion.alpha2 * trans**2) * noise[:, 0]
+        tr = trans + math.sqrt(motion.alpha3 * trans**2 + motion.alpha4 * (rot1**2 + rot2**2)) * noise[:, 1]
+        r2 = rot2 + math.sqrt(motion.alpha1 * rot2**2 + motion.alpha2 * trans**2) * noise[:, 2]
+        heading = p[:, 2] - r2
+        p[:, 0] -= tr * np.cos(heading)
+        p[:, 1] -= tr * np.sin(heading)
+        p[:, 2] = heading - r1
+        alive &= free.contains(p[:, 0], p[:, 1])
+    return alive.astype(float)

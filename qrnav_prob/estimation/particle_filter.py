@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import require
-from .base import Estimator, EstimatorConfig, weighted_pose_stats
+from .base import Estimator, EstimatorConfig, survives_history, weighted_pose_stats
 from .records import Belief, Sighting
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
 
@@ -198,7 +198,8 @@ class ParticleFilter(Estimator):
         cloud = self._resample(self.weights, self.rng)
         from_cloud = self.poses[cloud[self.rng.integers(0, len(cloud), n_prior)]]
         poses = np.concatenate([from_cloud, self.sensor.sample_poses(z, idx, draws - n_prior, self.rng)])
-        prior = self.prior_density(poses, self._global_lift) * self._survives_history(poses) / self._survival
+        alive = survives_history(poses, self._history, self.config.motion, self.map.free, self.rng)
+        prior = self.prior_density(poses, self._global_lift) * alive / self._survival
         q = beta * prior + (1 - beta) * self.sensor.proposal_density(poses, z, idx)
         lik = self.sensor.likelihood(poses, z, idx)
         w = np.where(q > 0, prior * lik / np.maximum(q, 1e-300), 0.0)
@@ -252,23 +253,6 @@ class ParticleFilter(Estimator):
         ok = self.map.free.contains(moved[:, 0], moved[:, 1])
         self.poses[targets[ok]] = moved[ok]
         self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
-
-    def _survives_history(self, poses: np.ndarray) -> np.ndarray:
-        """1.0 where the pose, driven back along the odometry since the put-down, stays in free space."""
-        alive = np.ones(len(poses), bool)
-        p = poses.copy()
-        cfg = self.config.motion
-        for rot1, trans, rot2 in reversed(self._history):
-            noise = self.rng.standard_normal((len(p), 3))
-            r1 = rot1 + math.sqrt(cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2) * noise[:, 0]
-            tr = trans + math.sqrt(cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2)) * noise[:, 1]
-            r2 = rot2 + math.sqrt(cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2) * noise[:, 2]
-            heading = p[:, 2] - r2
-            p[:, 0] -= tr * np.cos(heading)
-            p[:, 1] -= tr * np.sin(heading)
-            p[:, 2] = heading - r1
-            alive &= self.map.free.contains(p[:, 0], p[:, 1])
-        return alive.astype(float)
 
     def _resample_with_recovery(self, z: Sighting | None, idx: np.ndarray):
         states = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])

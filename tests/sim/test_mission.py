@@ -24,6 +24,7 @@ def test_seeded_trials_are_identical(grid3):
     a = run_trial(grid3, 5, ("B", Heading.EAST), KidnapPlan(30.0, 4.0, (10.0, 14.0, 2.0))).row()
     b = run_trial(grid3, 5, ("B", Heading.EAST), KidnapPlan(30.0, 4.0, (10.0, 14.0, 2.0))).row()
     a.pop("cpu_s"), b.pop("cpu_s"), a.pop("update_ms_median"), b.pop("update_ms_median")
+    a.pop("update_cpu_ms_median"), b.pop("update_cpu_ms_median")
     assert a == b
 
 
@@ -46,8 +47,24 @@ def test_experiment_smoke(tmp_path):
     assert (out / "trajectory_trial0.png").stat().st_size > 5000
 
 
+def test_experiment_compares_estimators_on_the_same_trials(tmp_path):
+    out = tmp_path / "cmp"
+    r = qrnav("experiment", "kidnap", "--map", "grid3", "--trials", "2", "--seed", "4", "--workers", "2",
+              "--estimator", "pf,fg", "--no-baseline", "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    assert "qrnav_prob (pf)" in r.stdout and "qrnav_prob (fg)" in r.stdout and "update CPU" in r.stdout
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert set(summary["estimators"]) == {"pf", "fg"}
+    for s in summary["estimators"].values():
+        assert s["trials"] == 2 and s["update_cpu_ms_median"] > 0
+    rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    by = {(row["trial"], row["estimator"]): row for row in rows}
+    assert len(by) == 4 and all(by[(i, "pf")]["put_down"] == by[(i, "fg")]["put_down"] for i in range(2))
+
+
 @pytest.mark.parametrize("args, what", [
     (["--map", "nowhere.yaml"], "no such file"), (["--trials", "0"], "--trials"),
+    (["--estimator", "pf,kalman"], "--estimator"), (["--estimator", "pf,pf"], "--estimator"),
     (["--odometry-noise", "-1"], "--odometry-noise"), (["--out", "/proc/forbidden"], "--out"),
 ])
 def test_experiment_bad_arguments_exit_2(tmp_path, args, what):

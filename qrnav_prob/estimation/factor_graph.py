@@ -1,0 +1,531 @@
+"""A multi-hypothesis factor-graph estimator on gtsam: a bank of fixed-lag smoothers over Pose2.
+
+Each hypothesis is one data association history: a gtsam
+IncrementalFixedLagSmoother whose variables are the poses at which signs were
+seen. Odometry between two sightings becomes one BetweenFactorPose2 (the
+increments composed, their covariance propagated to first order); a sighting
+of a known sign becomes a KnownLandmarkFactorPose2 (the sign centre measured in
+the robot frame) and, when the sign's yaw was measured, a yaw-only prior
+(sign yaw minus relative yaw). Both use a robust (Huber) noise model, so a
+misread that slips through pulls the estimate little.
+
+Multi-modality lives in the bank, not in one Gaussian:
+- after a put-down, with no idea where the robot is, the bank is empty (a
+  uniform belief); the first sighting makes every sign with that payload (and
+  both yaw solutions of the planar pose flip) propose a pose, weighted by the
+  put-down prior, the sign's visibility from there and the survival of the
+  odometry since the put-down driven back from it through the corridors;
+- a sighting weights every hypothesis by its predictive likelihood (the same
+  ambiguous multi-sign model as the particle filter, averaged over the
+  hypothesis's Gaussian) and branches one that two signs with the payload
+  explain; odometry that drives a hypothesis into a wall weighs it down;
+- hypotheses lighter than prune_ratio of the best are dropped, those closer
+  than merge_distance_m / merge_angle_deg are merged, at most max_hypotheses;
+- a kidnap nobody announced: when no hypothesis explains a sighting, sign
+  proposals join the bank with the prior mass unannounced_kidnap_prior.
+
+Why a bank and not gtsam's hybrid graphs: the hypotheses here differ in which
+landmark a factor refers to (and after a put-down, in where the graph starts),
+so each one is an ordinary graph; a bank keeps every hypothesis's update at
+one small incremental smoother step (~0.1 ms), prunes by weight with no
+discrete elimination, and branches only on the rare sighting two signs explain.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from ..config import require
+from .base import Estimator, EstimatorConfig, survives_history
+from .models import wrap
+from .records import Belief, Sighting
+
+PRIOR_SIGMAS = (5.0, 5.0, math.pi)  # weak prior on a proposal's first pose: the sighting factors decide
+YAW_ONLY_SIGMA_M = 1e3  # position sigma of the yaw-only prior factor
+SET_POSE_MIN_VAR = 1e-6
+MIN_INCREMENT_VAR = 1e-6  # keeps a short odometry factor well conditioned
+
+
+@dataclass(frozen=True)
+class FactorGraphConfig:
+    lag_keys: int = 10  # fixed-lag window, in sighting poses
+    max_hypotheses: int = 32
+    prune_ratio: float = 1e-4  # drop hypotheses lighter than this share of the best
+    branch_ratio: float = 0.01  # a second sign explaining a sighting this well (vs the best) branches
+    merge_distance_m: float = 0.3
+    merge_angle_deg: float = 15.0
+    huber_k: float = 2.0  # robust noise threshold, in sigmas
+    samples: int = 64  # per hypothesis: for the predictive likelihood, free space and (node, heading) mass
+    unannounced_kidnap_prior: float = 1e-3  # prior mass of "moved by hand, unannounced" when nothing fits
+    surprise_ratio: float = 10.0  # ... "nothing fits": the bank's likelihood is below this times the misread floor
+    cone_step_deg: float = 10.0  # without a measured sign yaw, proposals every this many degrees of the cone
+    region_credit: float = 0.5  # a hypothesis this much inside a region (visible, free space) counts as in it
+    proposal_samples: int = 256  # draws of the sighting noise per proposal, for its visibility and survival
+
+    def __post_init__(self):
+        require("factor_graph", "lag_keys", self.lag_keys, self.lag_keys >= 1, "must be >= 1")
+        require("factor_graph", "max_hypotheses", self.max_hypotheses, self.max_hypotheses >= 1, "must be >= 1")
+        require("factor_graph", "prune_ratio", self.prune_ratio, 0 <= self.prune_ratio < 1, "must be in [0, 1)")
+        require("factor_graph", "branch_ratio", self.branch_ratio, 0 < self.branch_ratio <= 1, "must be in (0, 1]")
+        require("factor_graph", "merge_distance_m", self.merge_distance_m, self.merge_distance_m >= 0, "must be >= 0")
+        require("factor_graph", "huber_k", self.huber_k, self.huber_k > 0, "must be > 0")
+        require("factor_graph", "samples", self.samples, self.samples >= 8, "must be >= 8")
+        require("factor_graph", "region_credit", self.region_credit, 0 < self.region_credit <= 1, "must be in (0, 1]")
+        require("factor_graph", "proposal_samples", self.proposal_samples, self.proposal_samples >= 8, "must be >= 8")
+        require("factor_graph", "unannounced_kidnap_prior", self.unannounced_kidnap_prior,
+                0 <= self.unannounced_kidnap_prior < 1, "must be in [0, 1)")
+        require("factor_graph", "cone_step_deg", self.cone_step_deg, 0 < self.cone_step_deg <= 90, "must be in (0, 90]")
+
+
+# -- Pose2 algebra on numpy arrays (right perturbations, as gtsam) ------------------------
+def compose(p: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """p ∘ d for (H, 3) poses p and one (3,) increment d."""
+    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+    return np.stack([p[:, 0] + c * d[0] - s * d[1], p[:, 1] + s * d[0] + c * d[1], wrap(p[:, 2] + d[2])], 1)
+
+
+def adjoint_of_inverse(d: np.ndarray) -> np.ndarray:
+    """Ad(d^-1): moves a right perturbation of p to one of p ∘ d."""
+    c, s = math.cos(d[2]), math.sin(d[2])
+    ix, iy = -(c * d[0] + s * d[1]), -(-s * d[0] + c * d[1])  # translation of d^-1
+    ci, si = c, -s
+    return np.array([[ci, -si, iy], [si, ci, -ix], [0.0, 0.0, 1.0]])
+
+
+def increment_covariance(rot1: float, trans: float, rot2: float, cfg) -> tuple[np.ndarray, np.ndarray]:
+    """The odometry increment (dx, dy, dyaw) and its covariance as a right perturbation of it."""
+    var = np.diag([cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2,
+                   cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2),
+                   cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2])
+    c, s = math.cos(rot1), math.sin(rot1)
+    d = np.array([trans * c, trans * s, wrap(rot1 + rot2)])
+    jac = np.array([[-trans * s, c, 0.0], [trans * c, s, 0.0], [1.0, 0.0, 1.0]])  # d(dx, dy, dyaw)/d(r1, t, r2)
+    cov_start = jac @ var @ jac.T  # additive in the start frame
+    cd, sd = math.cos(d[2]), math.sin(d[2])
+    m = np.array([[cd, sd, 0.0], [-sd, cd, 0.0], [0.0, 0.0, 1.0]])  # to the frame at the end of d
+    return d, m @ cov_start @ m.T
+
+
+@dataclass
+class Hypothesis:
+    """One association history: its smoother, the pose of its last key and what odometry added since."""
+
+    smoother: gtsam.IncrementalFixedLagSmoother
+    key: int
+    key_pose: np.ndarray  # (3,) estimate of the last key
+    key_cov: np.ndarray  # (3, 3) its marginal covariance (right perturbation)
+    log_weight: float
+    free_fraction: float = 1.0  # share of its Gaussian in free space at the last check
+    signs: list[int] = field(default_factory=list)  # sign index per sighting fused (for tests and reports)
+
+
+class FactorGraphEstimator(Estimator):
+    name = "fg"
+
+    def __init__(self, model, rng, config: EstimatorConfig | None = None, fg_config: FactorGraphConfig | None = None):
+        super().__init__(model, rng, config)
+        self.fg = fg_config or FactorGraphConfig()
+        # fixed draws: the Gaussian of a hypothesis is read through the same standard normals every time,
+        # so beliefs are deterministic and cheap (no generator state consumed by belief())
+        self._normals = rng.standard_normal((self.fg.samples, 3))
+        self._huber = gtsam.noiseModel.mEstimator.Huber.Create(self.fg.huber_k)
+        self.hypotheses: list[Hypothesis] = []
+        self.update_seconds: list[float] = []
+        self.branches = 0
+        self.recoveries = 0
+        self._go_global(None)
+
+    # -- the odometry since the last key, shared by every hypothesis ------------------------
+    def _reset_increment(self) -> None:
+        self._delta = np.zeros(3)
+        self._delta_cov = np.zeros((3, 3))
+        self._moved = False
+
+    def _apply_motion(self, rot1, trans, rot2):
+        d, cov_d = increment_covariance(rot1, trans, rot2, self.config.motion)
+        ad = adjoint_of_inverse(d)
+        self._delta = compose(self._delta[None, :], d)[0]
+        self._delta_cov = ad @ self._delta_cov @ ad.T + cov_d
+        self._moved = True
+        if self._global:
+            self._history.append((rot1, trans, rot2))
+            return
+        self._weigh_free_space()
+
+    def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
+        """(H, 3) poses and (H, 3, 3) covariances of every hypothesis now."""
+        if not self.hypotheses:
+            return np.zeros((0, 3)), np.zeros((0, 3, 3))
+        key_pose = np.array([h.key_pose for h in self.hypotheses])
+        key_cov = np.array([h.key_cov for h in self.hypotheses])
+        ad = adjoint_of_inverse(self._delta)
+        return compose(key_pose, self._delta), ad @ key_cov @ ad.T + self._delta_cov
+
+    def _samples(self, poses: np.ndarray, covs: np.ndarray) -> np.ndarray:
+        """(H, S, 3) poses drawn through the fixed normals from each hypothesis's Gaussian."""
+        chol = np.linalg.cholesky(covs + 1e-9 * np.eye(3))
+        xi = np.einsum("hij,sj->hsi", chol, self._normals)
+        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+        return np.stack([poses[:, 0:1] + c * xi[..., 0] - s * xi[..., 1],
+                         poses[:, 1:2] + s * xi[..., 0] + c * xi[..., 1], wrap(poses[:, 2:3] + xi[..., 2])], -1)
+
+    def _weigh_free_space(self) -> None:
+        """A hypothesis driven into walls loses the weight of the share of it that went there.
+
+        The share inside free space is credited as full from region_credit up and
+        charged only when it falls (not again while it stays), since the Gaussian
+        itself is not truncated at the walls. When every hypothesis is wholly in
+        the walls, the robot is lost: the belief goes global, as the PF's does.
+        """
+        if not self.hypotheses:
+            return
+        poses, covs = self._predicted()
+        pts = self._samples(poses, covs)
+        inside = self.map.free.contains(pts[..., 0].ravel(), pts[..., 1].ravel()).reshape(pts.shape[:2])
+        frac = inside.mean(1)
+        if not frac.any():
+            self._go_global(None)
+            return
+        credit = np.minimum(frac / self.fg.region_credit, 1.0)
+        for h, f in zip(self.hypotheses, credit, strict=True):
+            if f < h.free_fraction:
+                h.log_weight += math.log(max(f / h.free_fraction, 1e-6))
+            h.free_fraction = max(f, 1.0 / self.fg.samples)
+        self._normalise()
+
+    # -- priors ------------------------------------------------------------------------------
+    def _go_global(self, lift_pose):
+        self.hypotheses = []
+        self._global = True
+        self._global_lift = lift_pose
+        self._history: list[tuple[float, float, float]] = []
+        self._reset_increment()
+
+    def _set_gaussian(self, mean, cov):
+        cov = cov + SET_POSE_MIN_VAR * np.eye(3)
+        self._reset_increment()
+        self.hypotheses = [self._new_hypothesis(np.asarray(mean, float), cov, 0.0)]
+        self._global = False
+
+    def _new_hypothesis(self, pose: np.ndarray, cov: np.ndarray, log_weight: float,
+                        factors: gtsam.NonlinearFactorGraph | None = None) -> Hypothesis:
+        """A fresh smoother with a Gaussian prior on its first key (plus any sighting factors on it)."""
+        graph = gtsam.NonlinearFactorGraph()
+        graph.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(*pose), gtsam.noiseModel.Gaussian.Covariance(cov)))
+        if factors is not None:
+            graph.push_back(factors)
+        values = gtsam.Values()
+        values.insert(0, gtsam.Pose2(*pose))
+        stamps = gtsam.FixedLagSmootherKeyTimestampMap()
+        stamps.insert((0, 0.0))
+        smoother = gtsam.IncrementalFixedLagSmoother(float(self.fg.lag_keys))
+        smoother.update(graph, values, stamps)
+        h = Hypothesis(smoother, 0, pose, cov, log_weight)
+        self._read_back(h)
+        return h
+
+    def _read_back(self, h: Hypothesis) -> None:
+        est = h.smoother.calculateEstimatePose2(h.key)
+        h.key_pose = np.array([est.x(), est.y(), est.theta()])
+        h.key_cov = np.asarray(h.smoother.marginalCovariance(h.key))
+
+    # -- sighting factors ---------------------------------------------------------------------
+    def _sighting_factors(self, key: int, z: Sighting, sign: int, yaw_guess: float) -> gtsam.NonlinearFactorGraph:
+        """Landmark factor (sign centre in the robot frame) and, with a measured sign yaw, a yaw prior."""
+        sr, sb, sy = self.sensor.sigmas(z)
+        c, s = math.cos(z.bearing_rad), math.sin(z.bearing_rad)
+        rot = np.array([[c, -z.range_m * s], [s, z.range_m * c]])  # d(px, py)/d(range, bearing)
+        cov = rot @ np.diag([sr**2, sb**2]) @ rot.T
+        graph = gtsam.NonlinearFactorGraph()
+        noise = gtsam.noiseModel.Robust.Create(self._huber, gtsam.noiseModel.Gaussian.Covariance(cov))
+        graph.add(gtsam.KnownLandmarkFactorPose2(key, self.sensor._sign_xy[sign].copy(),
+                                                 np.array([z.range_m * c, z.range_m * s]), noise))
+        if self.sensor.uses_yaw(z):
+            yaw = self._yaw_from_sign(z, sign, yaw_guess)
+            yaw_noise = gtsam.noiseModel.Robust.Create(
+                self._huber, gtsam.noiseModel.Diagonal.Sigmas(np.array([YAW_ONLY_SIGMA_M, YAW_ONLY_SIGMA_M, sy])))
+            graph.add(gtsam.PriorFactorPose2(key, gtsam.Pose2(0.0, 0.0, yaw), yaw_noise))
+        return graph
+
+    def _yaw_from_sign(self, z: Sighting, sign: int, yaw_guess: float) -> float:
+        """Robot yaw the sign's measured yaw implies; of the two planar-flip solutions, the one nearer the guess."""
+        sign_yaw = self.sensor._sign_yaw[sign]
+        options = [sign_yaw - math.pi - z.sign_yaw_rad]
+        if z.yaw_ambiguous:
+            options.append(sign_yaw - math.pi + z.sign_yaw_rad)
+        return float(min(options, key=lambda y: abs(wrap(y - yaw_guess))))
+
+    def _add_key(self, h: Hypothesis, z: Sighting | None, sign: int, pose: np.ndarray) -> None:
+        """Odometry since the last key and the sighting of ``sign`` (if any) into h's smoother.
+
+        Without motion since the last key the sighting's factors go on that key.
+        """
+        graph = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        stamps = gtsam.FixedLagSmootherKeyTimestampMap()
+        k = h.key
+        if self._moved:
+            k = h.key + 1
+            noise = gtsam.noiseModel.Gaussian.Covariance(self._delta_cov + MIN_INCREMENT_VAR * np.eye(3))
+            graph.add(gtsam.BetweenFactorPose2(h.key, k, gtsam.Pose2(*self._delta), noise))
+            values.insert(k, gtsam.Pose2(*pose))
+            stamps.insert((k, float(k)))
+        elif z is None:
+            return
+        if z is not None:
+            graph.push_back(self._sighting_factors(k, z, sign, pose[2]))
+            h.signs.append(int(sign))
+        h.smoother.update(graph, values, stamps)
+        h.key = k
+        self._read_back(h)
+        h.free_fraction = 1.0
+
+    # -- sightings ---------------------------------------------------------------------------------
+    def _apply_sighting(self, z: Sighting, idx: np.ndarray):
+        import time
+
+        t0 = time.perf_counter()
+        if self._global:
+            self._seed_from_sighting(z, idx, self._global_lift, with_history=True)
+        else:
+            self._fuse(z, idx)
+        self.update_seconds.append(time.perf_counter() - t0)
+
+    def _fuse(self, z: Sighting, idx: np.ndarray) -> None:
+        poses, covs = self._predicted()
+        lik = self._predictive_likelihood(poses, covs, z, idx)
+        floor = self.sensor.floor(z)
+        evidence = floor + lik.sum(1)  # (H,) predictive likelihood of the sighting under each hypothesis
+        surprised = float(np.exp(self._log_weights()) @ evidence) < self.fg.surprise_ratio * floor
+        children: list[Hypothesis] = []
+        for i, h in enumerate(self.hypotheses):
+            best = float(lik[i].max())
+            if best <= 0.0:  # this hypothesis cannot see any such sign: a misread under it
+                h.log_weight += math.log(floor)
+                self._add_key(h, None, -1, poses[i])
+                children.append(h)
+                continue
+            chosen = np.nonzero(lik[i] >= self.fg.branch_ratio * best)[0]
+            chosen = chosen[np.argsort(-lik[i, chosen])]
+            base = h.log_weight
+            for rank, c in enumerate(chosen):
+                child = h if rank == 0 else self._branch(h, poses[i], covs[i])
+                child.log_weight = base + math.log(floor / len(chosen) + lik[i, c])
+                self._add_key(child, z, int(idx[c]), poses[i])
+                children.append(child)
+            self.branches += len(chosen) - 1
+        self.hypotheses = children
+        self._reset_increment()
+        if surprised and self.fg.unannounced_kidnap_prior > 0:
+            self.recoveries += 1
+            self._seed_from_sighting(z, idx, None, with_history=False, prior_mass=self.fg.unannounced_kidnap_prior)
+        self._normalise()
+        self._prune_and_merge()
+
+    def _predictive_likelihood(self, poses: np.ndarray, covs: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
+        """(H, C) p(z | hypothesis, sign c): the linearised innovation density times the share that sees c.
+
+        Linearised (as the smoother is) rather than sampled, so that a hypothesis
+        much broader than the sighting still gets its true likelihood; the
+        visibility gate (range, field of view, readable angle, walls) is the
+        share of the hypothesis's fixed samples that see the sign, counted as
+        full once it reaches region_credit: a Gaussian cannot be conditioned on
+        the region that sees the sign, so without the credit a hypothesis
+        straddling an occlusion edge would pay the same share on every sighting.
+        """
+        n_h, n_c = len(poses), len(idx)
+        sr, sb, sy = self.sensor.sigmas(z)
+        d = self.sensor._sign_xy[idx][None, :, :] - poses[:, None, :2]  # (H, C, 2)
+        r = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-6)
+        bearing = wrap(np.arctan2(d[..., 1], d[..., 0]) - poses[:, None, 2])
+        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+        # d(range, bearing)/d(world x, y), then to the right perturbation (body-frame x, y) by R(yaw)
+        dr = -d / r[..., None]
+        db = np.stack([d[..., 1], -d[..., 0]], -1) / (r**2)[..., None]
+        rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (H, 1, 2, 2)
+        jac = np.zeros((n_h, n_c, 3, 3))
+        jac[..., 0, :2] = np.einsum("hci,hcij->hcj", dr, np.broadcast_to(rot, (n_h, n_c, 2, 2)))
+        jac[..., 1, :2] = np.einsum("hci,hcij->hcj", db, np.broadcast_to(rot, (n_h, n_c, 2, 2)))
+        jac[..., 1, 2] = -1.0
+        jac[..., 2, 2] = -1.0  # relative sign yaw = sign yaw - yaw - pi
+        use_yaw = self.sensor.uses_yaw(z)
+        m = 3 if use_yaw else 2
+        jac = jac[..., :m, :]
+        innov_cov = jac @ covs[:, None] @ np.swapaxes(jac, -1, -2) + np.diag([sr**2, sb**2, sy**2][:m])
+        inv = np.linalg.inv(innov_cov)
+        norm = 1.0 / np.sqrt((2 * math.pi) ** m * np.linalg.det(innov_cov))
+        res = [z.range_m - r, wrap(z.bearing_rad - bearing)]
+        if use_yaw:
+            rel = wrap(self.sensor._sign_yaw[idx][None, :] - poses[:, None, 2] - math.pi)
+            flips = (1.0, -1.0) if z.yaw_ambiguous else (1.0,)
+            dens = sum(self._gauss(np.stack(res + [wrap(f * z.sign_yaw_rad - rel)], -1), inv) for f in flips)
+            dens = dens / len(flips)
+        else:
+            dens = self._gauss(np.stack(res, -1), inv)
+        pts = self._samples(poses, covs)  # visibility share from the fixed samples
+        pairs_p = np.repeat(pts.reshape(-1, 3), n_c, 0)
+        pairs_s = np.tile(idx, n_h * len(self._normals))
+        _, _, _, vis = self.sensor._expected_pairs(pairs_p, pairs_s)
+        seen = vis.reshape(n_h, len(self._normals), n_c).mean(1)
+        return norm * dens * np.minimum(seen / self.fg.region_credit, 1.0)
+
+    @staticmethod
+    def _gauss(nu: np.ndarray, inv: np.ndarray) -> np.ndarray:
+        return np.exp(-0.5 * np.einsum("...i,...ij,...j->...", nu, inv, nu))
+
+    def _branch(self, h: Hypothesis, pose: np.ndarray, cov: np.ndarray) -> Hypothesis:
+        """A copy of h for another association: a fresh smoother starting from h's Gaussian now."""
+        child = self._new_hypothesis(pose, cov, h.log_weight)
+        child.signs = list(h.signs)
+        return child
+
+    def _seed_from_sighting(self, z: Sighting, idx: np.ndarray, lift_pose, with_history: bool,
+                            prior_mass: float = 1.0) -> None:
+        """Every sign with the payload (and each planar-flip yaw) proposes a pose; the bank grows from those.
+
+        A proposal's weight is its evidence under the put-down prior: the prior
+        density x the share of the poses the sighting implies from that sign
+        (its noise drawn proposal_samples times) that are in free space and see
+        the sign, x the share whose odometry since the put-down, driven back,
+        stays in the corridors (smoothed by one half sample so that sampling
+        noise alone never zeroes a hypothesis), x the range (polar Jacobian).
+        """
+        poses, signs = self._proposals(z, idx)
+        if len(poses) == 0:
+            return
+        n_p, n_s = poses.shape[:2]
+        flat = poses.reshape(-1, 3)
+        _, _, _, visible = self.sensor._expected_pairs(flat, np.repeat(signs, n_s))
+        ok = (visible & self.map.free.contains(flat[:, 0], flat[:, 1])).reshape(n_p, n_s)
+        weight = (self.prior_density(flat, lift_pose).reshape(n_p, n_s) * ok).mean(1) * z.range_m
+        if with_history and self._history:
+            alive = survives_history(flat, self._history, self.config.motion, self.map.free, self.rng)
+            alive = (alive.reshape(n_p, n_s) * ok).sum(1)
+            weight = weight * (alive + 0.5) / (ok.sum(1) + 1.0)
+        if weight.sum() <= 0:
+            return  # nothing consistent with the prior: keep the belief as it is
+        if not self._global:
+            weight = weight * prior_mass  # joins a bank weighted by its own predictive likelihoods
+        self._global = False
+        self._history = []
+        for p, sign, w, good in zip(poses, signs, weight, ok, strict=True):
+            if w <= 0:
+                continue
+            centre = p[good].mean(0) if good.any() else p.mean(0)
+            centre[2] = math.atan2(np.sin(p[good, 2]).mean(), np.cos(p[good, 2]).mean()) if good.any() else p[0, 2]
+            h = self._new_hypothesis(centre, np.diag(PRIOR_SIGMAS) ** 2, math.log(w),
+                                     self._sighting_factors(0, z, int(sign), centre[2]))
+            h.signs.append(int(sign))
+            self.hypotheses.append(h)
+        self._reset_increment()
+        self._normalise()
+        self._prune_and_merge()
+
+    def _proposals(self, z: Sighting, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Poses the sighting implies, per candidate sign and yaw solution: (P, S, 3) draws and (P,) signs.
+
+        Sign at s, range r, bearing b, relative sign yaw y: the line of sight
+        leaves the sign at psi = sign yaw - b - y, the robot is at s + r (cos
+        psi, sin psi) with yaw psi + pi - b. Without a measured yaw, psi spans
+        the readable cone in cone_step_deg steps.
+        """
+        sr, sb, sy = self.sensor.sigmas(z)
+        n_s = self.fg.proposal_samples
+        noise = self.rng.standard_normal((3, n_s))
+        if self.sensor.uses_yaw(z):
+            flips = [1.0, -1.0] if z.yaw_ambiguous and abs(z.sign_yaw_rad) > 1e-3 else [1.0]
+            signs = np.tile(idx, len(flips))
+            rel = np.repeat(np.array(flips), len(idx))[:, None] * z.sign_yaw_rad + sy * noise[2][None, :]
+        else:
+            step = math.radians(self.fg.cone_step_deg)
+            offsets = np.arange(-self.sensor.readable, self.sensor.readable + 1e-9, step)
+            signs = np.repeat(idx, len(offsets))
+            rel = -np.tile(offsets, len(idx))[:, None] + 0.5 * step * (2 * self.rng.random(n_s) - 1)[None, :]
+        r = np.abs(z.range_m + sr * noise[0])[None, :]
+        b = (z.bearing_rad + sb * noise[1])[None, :]
+        psi = self.sensor._sign_yaw[signs][:, None] - b - rel
+        x = self.sensor._sign_xy[signs, 0][:, None] + r * np.cos(psi)
+        y = self.sensor._sign_xy[signs, 1][:, None] + r * np.sin(psi)
+        return np.stack([x, y, wrap(psi + math.pi - b)], -1), signs
+
+    # -- bank upkeep ---------------------------------------------------------------------------
+    def _log_weights(self) -> np.ndarray:
+        return np.array([h.log_weight for h in self.hypotheses])
+
+    def _normalise(self) -> None:
+        if not self.hypotheses:
+            return
+        lw = self._log_weights()
+        lw = lw - lw.max()
+        lw -= math.log(np.exp(lw).sum())
+        for h, v in zip(self.hypotheses, lw, strict=True):
+            h.log_weight = float(v)
+
+    def _prune_and_merge(self) -> None:
+        if not self.hypotheses:
+            return
+        self.hypotheses.sort(key=lambda h: -h.log_weight)
+        floor = self.hypotheses[0].log_weight + math.log(self.fg.prune_ratio) if self.fg.prune_ratio > 0 else -np.inf
+        kept: list[Hypothesis] = []
+        angle = math.radians(self.fg.merge_angle_deg)
+        for h in self.hypotheses:
+            if h.log_weight < floor:
+                break
+            twin = next((k for k in kept if np.hypot(*(k.key_pose[:2] - h.key_pose[:2])) <= self.fg.merge_distance_m
+                         and abs(wrap(k.key_pose[2] - h.key_pose[2])) <= angle), None)
+            if twin is not None:  # the heavier keeps its smoother and takes the weight
+                twin.log_weight = float(np.logaddexp(twin.log_weight, h.log_weight))
+                continue
+            if len(kept) < self.fg.max_hypotheses:
+                kept.append(h)
+        self.hypotheses = kept
+        self._normalise()
+
+    # -- belief ---------------------------------------------------------------------------------
+    @property
+    def poses(self) -> np.ndarray:
+        """Hypothesis means (for the particles topic and plots); empty while the belief is global."""
+        return self._predicted()[0]
+
+    def belief(self) -> Belief:
+        n = self.map.n_states
+        if not self.hypotheses:
+            dist = self._uniform_distribution()
+            mean = self.lift_pose.copy() if self.lift_pose is not None else self._free_centroid()
+            cov = np.diag([1e4, 1e4, math.pi**2])
+            return self._belief_from(dist, mean, cov, 0.0, True)
+        poses, covs = self._predicted()
+        pts = self._samples(poses, covs)
+        states = self.map.state_index(pts[..., 0].ravel(), pts[..., 1].ravel(), pts[..., 2].ravel())
+        states = states.reshape(pts.shape[:2])
+        w = np.exp(self._log_weights())
+        dist = np.zeros(n)
+        for i in range(len(self.hypotheses)):
+            s = states[i][states[i] >= 0]
+            if len(s):
+                dist += w[i] * np.bincount(s, minlength=n) / len(s)
+        dist = dist / dist.sum() if dist.sum() > 0 else self._uniform_distribution()
+        best_state = int(np.argmax(dist))
+        share = (states == best_state).mean(1) * w
+        top = int(np.argmax(share))
+        ess = 1.0 / float((w**2).sum())
+        return self._belief_from(dist, poses[top], covs[top], ess, False)
+
+    def _uniform_distribution(self) -> np.ndarray:
+        cache = self.map.__dict__.setdefault("_uniform_state_mass", {})
+        if "dist" not in cache:
+            pts = self.map.free.sample(20000, np.random.default_rng(0))
+            yaw = np.random.default_rng(1).uniform(-math.pi, math.pi, len(pts))
+            s = self.map.state_index(pts[:, 0], pts[:, 1], yaw)
+            counts = np.bincount(s[s >= 0], minlength=self.map.n_states).astype(float)
+            cache["dist"] = counts / counts.sum()
+            cache["centroid"] = np.array([pts[:, 0].mean(), pts[:, 1].mean(), 0.0])
+        return cache["dist"].copy()
+
+    def _free_centroid(self) -> np.ndarray:
+        self._uniform_distribution()
+        return self.map.__dict__["_uniform_state_mass"]["centroid"].copy()
