@@ -110,8 +110,8 @@ class CameraNode(Node):
                             "sign_yaw_rad": z.sign_yaw_rad, "yaw_ambiguous": z.yaw_ambiguous,
                             "range_sigma_m": z.range_sigma_m, "bearing_sigma_rad": z.bearing_sigma_rad,
                             "sign_yaw_sigma_rad": z.sign_yaw_sigma_rad})
-        if out:
-            self.sightings_pub.publish(String(data=json.dumps({"stamp": t, "sightings": out})))
+        # every frame read is reported, an empty list included: the navigator watches this for a silent camera
+        self.sightings_pub.publish(String(data=json.dumps({"stamp": t, "sightings": out})))
         text = self.debouncer.step(t, [d.text for d in found])
         if text is not None:
             self.command_pub.publish(String(data=text))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import numpy as np
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Twist
@@ -32,6 +33,7 @@ from ..errors import InputError, QrnavError
 from ..estimation import OdometryIncrement, Pose2D, Sighting, make_estimator
 from ..mapmodel import load_map
 from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait
+from ..navigation.discovery import discovery_sequence
 from ..navigation.navigator import Navigator, NavigatorConfig
 
 KIDNAP_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
@@ -55,7 +57,7 @@ class NavigatorNode(Node):
         defaults = {"map": "diem", "estimator": "pf", "n_particles": ParticleFilterConfig().n_particles,
                     "random_seed": 0, "confidence_threshold": NavigatorConfig().confidence_threshold,
                     "frame_id": "map", "tick_hz": 10.0, "particles_hz": 2.0,
-                    "goal_tolerance_m": 0.3, "start_mission": True}
+                    "goal_tolerance_m": 0.3, "start_mission": True, "camera_timeout_s": 3.0}
         for name, value in defaults.items():
             self.declare_parameter(name, value)
         p = {name: self.get_parameter(name).value for name in defaults}
@@ -70,6 +72,10 @@ class NavigatorNode(Node):
         self._action = None
         self._action_start: dict = {}
         self._published_relocalised = False
+        self._own_initialposes: set[tuple[int, int]] = set()  # stamps we published: never fed back to us
+        self.camera_timeout = float(p["camera_timeout_s"])
+        self._last_camera = time.monotonic()  # the camera node sends `sightings` for every frame it reads
+        self.camera_silent = False
         self._log_seen = 0
         self.warnings = 0
         self.create_subscription(Odometry, "odom", self._on_odom, 20)
@@ -134,6 +140,10 @@ class NavigatorNode(Node):
         return float(sel.min()) if len(sel) else math.inf
 
     def _on_sightings(self, msg: String) -> None:
+        self._last_camera = time.monotonic()
+        if self.camera_silent:
+            self.camera_silent = False
+            self._report("camera: frames are read again")
         try:
             data = json.loads(msg.data)
             items = data["sightings"]
@@ -168,6 +178,8 @@ class NavigatorNode(Node):
             self._set_plan(self.navigator.on_released(self._now(), self.estimator.belief()))
 
     def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
+        if (msg.header.stamp.sec, msg.header.stamp.nanosec) in self._own_initialposes:
+            return  # our own relocalisation, published for Nav2's AMCL
         p = msg.pose.pose
         cov6 = np.array(msg.pose.covariance, float).reshape(6, 6)
         cov = cov6[np.ix_([0, 1, 5], [0, 1, 5])]
@@ -181,6 +193,8 @@ class NavigatorNode(Node):
         self._plan = list(plan or [])
         self._action = None
         self.cmd_pub.publish(Twist())
+        if self._plan and self._plan == discovery_sequence():
+            self.discovery_pub.publish(String(data="START_DISCOVERY"))  # once per routine, as the original
 
     def _tick(self) -> None:
         b = self.estimator.belief()
@@ -190,9 +204,21 @@ class NavigatorNode(Node):
             self._set_plan(plan)
         self._run_action(b)
         for _t, text in self.navigator.log[self._log_seen:]:
-            self.status_pub.publish(String(data=f"{self.navigator.state.value}: {text}"))
-            self.get_logger().info(text)
+            self._report(text)
         self._log_seen = len(self.navigator.log)
+        silent_s = time.monotonic() - self._last_camera
+        if silent_s > self.camera_timeout and not self.camera_silent:
+            self.camera_silent = True  # said once per silence; the navigator goes on with odometry alone
+            self.warnings += 1
+            self._report(f"camera: no frame read for {silent_s:.1f} s (topic 'sightings' silent; is the camera "
+                         "node running and its image topic publishing?)", warn=True)
+
+    def _report(self, text: str, warn: bool = False) -> None:
+        self.status_pub.publish(String(data=f"{self.navigator.state.value}: {text}"))
+        if warn:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     def _run_action(self, b) -> None:
         if self._action is None:
@@ -202,8 +228,6 @@ class NavigatorNode(Node):
             self._action_start = {"t": self._now(), "odom": self._last_odom}
             if isinstance(self._action, DriveTo):
                 self._send_goal(self._action)
-            elif isinstance(self._action, Rotate | Wait) and self.navigator.state.value == "DISCOVERY":
-                self.discovery_pub.publish(String(data="START_DISCOVERY"))
         a, now = self._action, self._now()
         done = False
         if isinstance(a, Wait):
@@ -287,7 +311,9 @@ class NavigatorNode(Node):
         d["state"] = self.navigator.state.value
         self.belief_pub.publish(String(data=json.dumps(d)))
         if b.converged and not self._published_relocalised:
-            self.initialpose_pub.publish(self._pose_msg(b))  # so that Nav2's AMCL follows
+            msg = self._pose_msg(b)
+            self._own_initialposes.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
+            self.initialpose_pub.publish(msg)  # so that Nav2's AMCL follows
             self._published_relocalised = True
 
     def _publish_particles(self) -> None:

@@ -71,3 +71,87 @@ def test_odometry_kidnap_and_bad_input(graph):
     ex.shutdown()
     nav.destroy_node()
     peer.destroy_node()
+
+
+def test_camera_silence_is_reported_once_and_its_return_too(graph):
+    nav = NavigatorNode(context=graph, map="grid3", n_particles=300, start_mission=False, camera_timeout_s=0.5)
+    peer = rclpy.create_node("qrnav_nav_camera_peer", context=graph)
+    status = []
+    peer.create_subscription(String, "qrnav/status", lambda m: status.append(m.data), 20)
+    sightings = peer.create_publisher(String, "sightings", 10)
+    ex = SingleThreadedExecutor(context=graph)
+    ex.add_node(nav)
+    ex.add_node(peer)
+    assert spin(ex, 10, lambda: sightings.get_subscription_count() > 0)
+    for _ in range(10):  # a camera node reading frames: an (empty) sightings message per frame
+        sightings.publish(String(data=json.dumps({"stamp": 0.0, "sightings": []})))
+        spin(ex, 0.1)
+    assert not nav.camera_silent
+    assert spin(ex, 5, lambda: any("no frame read" in s for s in status))
+    spin(ex, 1.0)
+    assert nav.camera_silent and sum("no frame read" in s for s in status) == 1 and "'sightings'" in status[-1]
+    sightings.publish(String(data=json.dumps({"stamp": 0.0, "sightings": []})))
+    assert spin(ex, 5, lambda: any("read again" in s for s in status)) and not nav.camera_silent
+    ex.shutdown()
+    nav.destroy_node()
+    peer.destroy_node()
+
+
+def test_kidnap_during_a_discovery_rotation_stops_it(graph):
+    from geometry_msgs.msg import Twist
+
+    nav = NavigatorNode(context=graph, map="diem", n_particles=300, start_mission=False)
+    peer = rclpy.create_node("qrnav_nav_discovery_peer", context=graph)
+    twists, discovery = [], []
+    peer.create_subscription(Twist, "cmd_vel", lambda m: twists.append(m.angular.z), 50)
+    peer.create_subscription(String, "discovery", lambda m: discovery.append(m.data), 10)
+    kidnap_pub = peer.create_publisher(Bool, "kidnap_status", KIDNAP_QOS)
+    ex = SingleThreadedExecutor(context=graph)
+    ex.add_node(nav)
+    ex.add_node(peer)
+    assert spin(ex, 10, lambda: kidnap_pub.get_subscription_count() > 0 and nav.discovery_pub.get_subscription_count())
+    nav._set_plan(nav.navigator.start(nav._now(), nav.estimator.belief()))  # the mission starts by looking around
+    assert spin(ex, 15, lambda: any(abs(w) > 0.5 for w in twists))  # the rotation is running
+    assert "START_DISCOVERY" in discovery
+    kidnap_pub.publish(Bool(data=True))
+    assert spin(ex, 5, lambda: nav.estimator.lifted)
+    twists.clear()
+    spin(ex, 1.5)
+    assert nav.navigator.state.value == "KIDNAPPED" and twists and all(w == 0.0 for w in twists[-3:])
+    assert nav._plan == [] and nav._action is None
+    kidnap_pub.publish(Bool(data=False))
+    assert spin(ex, 5, lambda: nav.navigator.state.value != "KIDNAPPED")
+    assert nav.estimator.belief().global_uncertainty
+    ex.shutdown()
+    nav.destroy_node()
+    peer.destroy_node()
+
+
+def test_its_own_initialpose_is_not_fed_back(graph):
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    nav = NavigatorNode(context=graph, map="grid3", n_particles=300, start_mission=False)
+    peer = rclpy.create_node("qrnav_nav_initialpose_peer", context=graph)
+    pub = peer.create_publisher(PoseWithCovarianceStamped, "initialpose", 5)
+    ex = SingleThreadedExecutor(context=graph)
+    ex.add_node(nav)
+    ex.add_node(peer)
+    assert spin(ex, 10, lambda: pub.get_subscription_count() > 0)
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 5
+    msg.pose.pose.position.x, msg.pose.pose.position.y = 2.0, 3.0
+    cov = [0.0] * 36
+    cov[0] = cov[7] = 0.01
+    cov[35] = 0.001
+    msg.pose.covariance = cov
+    nav._own_initialposes.add((7, 5))  # as if the node had published it itself after relocalising
+    pub.publish(msg)
+    spin(ex, 1.0)
+    assert nav.estimator.belief().global_uncertainty  # ignored
+    msg.header.stamp.sec = 8  # an operator's pose
+    pub.publish(msg)
+    assert spin(ex, 5, lambda: not nav.estimator.belief().global_uncertainty)
+    assert abs(nav.estimator.belief().mean[0] - 2.0) < 0.3
+    ex.shutdown()
+    nav.destroy_node()
+    peer.destroy_node()
