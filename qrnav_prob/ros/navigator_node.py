@@ -162,7 +162,9 @@ class NavigatorNode(Node):
             return
         for z in records:
             self.estimator.update(z)
-            plan = self.navigator.on_sighting(self._now(), z, self.estimator.belief())
+            belief = self.estimator.belief()
+            self._publish_belief(belief)  # what the navigator acts on goes out before it acts
+            plan = self.navigator.on_sighting(self._now(), z, belief)
             if plan is not None:
                 self._set_plan(plan)
 

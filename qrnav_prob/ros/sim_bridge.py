@@ -7,6 +7,8 @@ the drifting wheel odometry), rendered camera frames on
 tests). Obeys `cmd_vel` and plays Nav2 for `goal_pose`, steering with the
 navigator's own estimate (`qrnav/pose`), never with the truth. Injects one
 kidnap: lifted at `kidnap_at_s`, put down `lift_s` later at `put_down`.
+With `wait_for_subscribers` (default) the world's clock starts only once
+something listens on odom and the camera topic.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ class SimBridge(Node):
                          parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
         defaults = {"map": "diem", "seed": 1, "speed": 4.0, "start_node": "A", "start_heading": "WEST",
                     "kidnap_at_s": -1.0, "lift_s": 4.0, "put_down": [0.0, 0.0, 0.0], "camera_hz": 5.0,
-                    "obstacles": False}
+                    "obstacles": False, "wait_for_subscribers": True}
         for name, value in defaults.items():
             self.declare_parameter(name, value)
         p = {name: self.get_parameter(name).value for name in defaults}
@@ -54,6 +56,7 @@ class SimBridge(Node):
         self.kidnap_at = float(p["kidnap_at_s"])
         self.lift_s = float(p["lift_s"])
         self.put_down = [float(v) for v in p["put_down"]]
+        self.wait_for_subscribers = bool(p["wait_for_subscribers"])
         self.phase = "before"
         self.cmd = (0.0, 0.0)
         self.estimate: np.ndarray | None = None
@@ -81,6 +84,11 @@ class SimBridge(Node):
 
     def _step(self) -> None:
         w = self.world
+        if self.wait_for_subscribers:  # the world's clock starts once the robot stack listens
+            if self.odom_pub.get_subscription_count() == 0 or self.image_pub.get_subscription_count() == 0:
+                self.clock_pub.publish(Clock(clock=self._stamp(w.t)))
+                return
+            self.wait_for_subscribers = False
         if self.kidnap_at >= 0 and self.phase == "before" and w.t >= self.kidnap_at:
             self.phase = "lifted"
             w.lift()
