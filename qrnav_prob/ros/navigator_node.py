@@ -98,6 +98,9 @@ class NavigatorNode(Node):
         self.cmd_pub = self.create_publisher(Twist, "cmd_vel", 5)
         self.discovery_pub = self.create_publisher(String, "discovery", 5)
         self.initialpose_pub = self.create_publisher(PoseWithCovarianceStamped, "initialpose", 5)
+        self._nav2 = self._navigate_to_pose_client()
+        self._goal_handle = None
+        self._goal_outcome: str | None = None  # Nav2's verdict on the current goal: "succeeded" or "failed"
         self.create_timer(1.0 / float(p["tick_hz"]), self._tick)
         self.create_timer(1.0 / float(p["particles_hz"]), self._publish_particles)
         if p["start_mission"]:
@@ -192,6 +195,7 @@ class NavigatorNode(Node):
 
     # -- actions --------------------------------------------------------------------------------------
     def _set_plan(self, plan) -> None:
+        self._cancel_goal()  # a new plan replaces the current Nav2 goal (a kidnap cancels it)
         self._plan = list(plan or [])
         self._action = None
         self.cmd_pub.publish(Twist())
@@ -246,7 +250,12 @@ class NavigatorNode(Node):
             done = self._drive_forward(a, now)
         elif isinstance(a, DriveTo):
             gx, gy = a.waypoints[-1]
-            done = math.hypot(b.mean[0] - gx, b.mean[1] - gy) <= self.goal_tolerance
+            if self._goal_outcome == "failed":  # Nav2 aborted or refused the goal
+                self._action, self._plan, self._goal_outcome = None, [], None
+                self._set_plan(self.navigator.on_goal_failed(now, self.estimator.belief()))
+                return
+            done = math.hypot(b.mean[0] - gx, b.mean[1] - gy) <= self.goal_tolerance or \
+                self._goal_outcome == "succeeded"
         if done:
             self._action = None
             if not self._plan:
@@ -287,13 +296,52 @@ class NavigatorNode(Node):
         self.cmd_pub.publish(twist)
         return False
 
+    def _navigate_to_pose_client(self):
+        """Nav2's NavigateToPose action when nav2_msgs is importable (the robot); else None: goals go to goal_pose."""
+        try:
+            from nav2_msgs.action import NavigateToPose
+            from rclpy.action import ActionClient
+        except ImportError:
+            return None
+        return ActionClient(self, NavigateToPose, "navigate_to_pose")
+
     def _send_goal(self, a: DriveTo) -> None:
         msg = PoseStamped()
         msg.header.frame_id = self.frame_id
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.pose.position.x, msg.pose.position.y = a.waypoints[-1]
         set_yaw(msg.pose.orientation, a.yaw)
-        self.goal_pub.publish(msg)
+        self._goal_outcome = None
+        if self._nav2 is None or not self._nav2.server_is_ready():
+            self.goal_pub.publish(msg)  # bt_navigator listens here; arrival is read from our estimate
+            return
+        from nav2_msgs.action import NavigateToPose
+
+        goal = NavigateToPose.Goal()
+        goal.pose = msg
+        self._nav2.send_goal_async(goal).add_done_callback(self._on_goal_response)
+
+    def _on_goal_response(self, future) -> None:
+        handle = future.result()
+        if handle is None or not handle.accepted:
+            self._goal_outcome = "failed"
+            return
+        self._goal_handle = handle
+        handle.get_result_async().add_done_callback(self._on_goal_result)
+
+    def _on_goal_result(self, future) -> None:
+        from action_msgs.msg import GoalStatus
+
+        result = future.result()
+        if result is not None and self._goal_handle is not None:
+            self._goal_outcome = "succeeded" if result.status == GoalStatus.STATUS_SUCCEEDED else "failed"
+        self._goal_handle = None
+
+    def _cancel_goal(self) -> None:
+        if self._goal_handle is not None:
+            self._goal_handle.cancel_goal_async()
+            self._goal_handle = None
+        self._goal_outcome = None
 
     # -- outputs --------------------------------------------------------------------------------------
     def _pose_msg(self, b) -> PoseWithCovarianceStamped:

@@ -155,3 +155,31 @@ def test_its_own_initialpose_is_not_fed_back(graph):
     ex.shutdown()
     nav.destroy_node()
     peer.destroy_node()
+
+
+def test_goals_go_to_goal_pose_without_nav2_msgs(graph):
+    import importlib.util
+
+    from geometry_msgs.msg import PoseStamped
+
+    from qrnav_prob.navigation.actions import DriveTo
+
+    if importlib.util.find_spec("nav2_msgs") is not None:
+        pytest.skip("nav2_msgs is importable here: goals go to the NavigateToPose action")
+    nav = NavigatorNode(context=graph, map="grid3", n_particles=300, start_mission=False)
+    assert nav._nav2 is None
+    peer = rclpy.create_node("qrnav_nav_goal_peer", context=graph)
+    goals = []
+    peer.create_subscription(PoseStamped, "goal_pose", goals.append, 5)
+    ex = SingleThreadedExecutor(context=graph)
+    ex.add_node(nav)
+    ex.add_node(peer)
+    assert spin(ex, 10, lambda: nav.goal_pub.get_subscription_count() > 0)
+    nav._send_goal(DriveTo(((4.0, 5.0),), math.pi / 2, "B", "NORTH"))
+    assert spin(ex, 5, lambda: goals)
+    g = goals[0]
+    assert (g.pose.position.x, g.pose.position.y, g.header.frame_id) == (4.0, 5.0, "map")
+    assert 2 * math.atan2(g.pose.orientation.z, g.pose.orientation.w) == pytest.approx(math.pi / 2)
+    ex.shutdown()
+    nav.destroy_node()
+    peer.destroy_node()
