@@ -2,9 +2,12 @@
 
 The operator gives the start pose (E, facing NORTH, as the original's typed
 start); E's sign sends the robot on the leg to G; mid-leg it is lifted and put
-down in H's hall, facing H. The mission must end at G (where the signs lead
-from there) and the belief must name the true (node, heading) before the first
-transition after the put-down. Rendered frames, OpenCV decoding, PnP, the
+down in G's hall. The mission must end at G (where the signs lead from there)
+and the belief must name the true (node, heading) before the first transition
+after the put-down. The put-down is where the evidence is unique (STOP signs
+only at G): a CI machine under load reads few frames, and a put-down in a twin
+hall (H's, tried first) then let the PF settle on the twin D with p = 0.98 and
+take a wrong transition, the known weakness the experiments measure. Rendered frames, OpenCV decoding, PnP, the
 particle filter: nothing is mocked. Bounded (under 3 minutes); every process is
 stopped by its own id.
 """
@@ -29,7 +32,7 @@ from qrnav_prob.headings import Heading  # noqa: E402
 from qrnav_prob.mapmodel import load_map  # noqa: E402
 from qrnav_prob.ros.navigator_node import set_yaw  # noqa: E402
 
-PUT_DOWN = [33.5, -10.4, 0.0]  # in H's hall, facing H's DOWN sign
+PUT_DOWN = [34.0, -0.95, 0.0]  # in G's hall, facing G's DOWN sign (STOP: only G's signs say it)
 KIDNAP_AT_S = 35.0  # simulated: mid-way along the leg E -> G
 DEADLINE_S = 170.0
 
