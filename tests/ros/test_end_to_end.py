@@ -139,5 +139,6 @@ def spin_for(ex, seconds):
 
 
 def _state_before(beliefs, t):
-    states = [b["state"] for tb, b in beliefs if tb < t]
+    # the tick that reports the kidnap publishes its belief (already KIDNAPPED) just before the status
+    states = [b["state"] for tb, b in beliefs if tb < t and b["state"] != "KIDNAPPED"]
     return states[-1] if states else None
