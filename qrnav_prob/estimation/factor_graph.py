@@ -134,7 +134,6 @@ class FactorGraphEstimator(Estimator):
         self._normals = rng.standard_normal((self.fg.samples, 3))
         self._huber = gtsam.noiseModel.mEstimator.Huber.Create(self.fg.huber_k)
         self.hypotheses: list[Hypothesis] = []
-        self.update_seconds: list[float] = []
         self.branches = 0
         self.recoveries = 0
         self._go_global(None)
@@ -286,14 +285,10 @@ class FactorGraphEstimator(Estimator):
 
     # -- sightings ---------------------------------------------------------------------------------
     def _apply_sighting(self, z: Sighting, idx: np.ndarray):
-        import time
-
-        t0 = time.perf_counter()
         if self._global:
             self._seed_from_sighting(z, idx, self._global_lift, with_history=True)
         else:
             self._fuse(z, idx)
-        self.update_seconds.append(time.perf_counter() - t0)
 
     def _fuse(self, z: Sighting, idx: np.ndarray) -> None:
         poses, covs = self._predicted()
