@@ -108,6 +108,10 @@ class MapModel:
         """Where a robot arriving at ``node`` with heading ``arrival`` stops."""
         return self.nodes[node].approach[self.arrival_sides[Heading(arrival)]]
 
+    def heading_of_side(self, side: str) -> Heading:
+        """The arrival heading whose approach side is ``side`` (a sign on that side faces robots arriving so)."""
+        return next(h for h, name in self.arrival_sides.items() if name == side)
+
     def has_approach(self, node: str, arrival: Heading) -> bool:
         return self.arrival_sides[Heading(arrival)] in self.nodes[node].approach
 

@@ -81,6 +81,8 @@ class GoalExecutor:
 
     def _forward(self, a: DriveForward):
         p = self._progress
+        if "open" not in p and not a.explore:
+            p["open"] = 0.0
         if "open" not in p:  # facing a wall: first turn to the most open direction (lidar)
             angles = np.linspace(-math.pi, math.pi, 16, endpoint=False)
             clear = np.array([self.world.clearance(x, 12.0) for x in angles])
@@ -98,7 +100,7 @@ class GoalExecutor:
         if travelled >= a.distance_m or ahead < 0.45 or self.world.t - p["t0"] > 4 * a.distance_m / SPEED + 10:
             return self._finish_if(True)
         left, right = self.world.clearance(math.pi / 3, 2.0), self.world.clearance(-math.pi / 3, 2.0)
-        w = float(np.clip(0.8 * (left - right), -0.6, 0.6))  # keep to the corridor centre
+        w = float(np.clip(0.8 * (left - right), -0.6, 0.6)) if a.explore else 0.0  # keep to the corridor centre
         return min(SPEED, 0.5 * ahead), w
 
     def _drive_to(self, a: DriveTo, pose: np.ndarray):

@@ -181,7 +181,7 @@ def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: Ki
                 if shadow and phase == "after" and exact_candidate is None:
                     shadow.update(z)
                 n_before = len(nav.transitions)
-                plan = nav.on_sighting(world.t, z, belief())
+                plan = nav.on_sighting(world.t, z, belief(), est.sign_probabilities(z))
                 _check_transitions(nav, n_before, model, world, res, belief())
                 if plan is not None:
                     exe.set_plan(plan)

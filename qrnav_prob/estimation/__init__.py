@@ -6,7 +6,7 @@ import numpy as np
 
 from ..mapmodel import MapModel
 from .base import Estimator, EstimatorConfig, SightingOutcome
-from .records import Belief, OdometryIncrement, Pose2D, Sighting
+from .records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation
 
 ESTIMATOR_NAMES = ("pf", "fg", "exact")
 
@@ -32,4 +32,5 @@ def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config:
 
 
 __all__ = ["Belief", "Estimator", "EstimatorConfig", "OdometryIncrement", "Pose2D", "Sighting", "SightingOutcome",
+           "SignAssociation",
            "make_estimator", "ESTIMATOR_NAMES"]

@@ -3,7 +3,8 @@
 The navigator, the ROS node and the experiments only talk to ``Estimator``:
 ``predict`` (wheel odometry), ``update`` (a QR sighting), ``kidnapped`` /
 ``released`` (the Create3's lift and put-down), ``set_pose`` (an operator's
-initial pose) and ``belief``. They pick an implementation by name through
+initial pose), ``belief`` and ``sign_probabilities`` (which sign a sighting
+is: what the navigator acts on). They pick an implementation by name through
 ``make_estimator('pf' | 'exact' | 'fg', ...)``.
 
 Shared here: input validation (a bad record raises InputError and leaves the
@@ -27,7 +28,7 @@ from ..headings import Heading
 from ..mapmodel import MapModel
 from ..perception.payload import parse_payload
 from .models import MotionModelConfig, SightingModel, SightingModelConfig, wrap
-from .records import Belief, OdometryIncrement, Pose2D, Sighting, motion_deltas
+from .records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation, motion_deltas
 
 
 class SightingOutcome(enum.Enum):
@@ -155,6 +156,36 @@ class Estimator(ABC):
 
     @abstractmethod
     def belief(self) -> Belief: ...
+
+    @abstractmethod
+    def weighted_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) poses and (N,) weights summing to 1 that represent the belief (empty while it is global)."""
+
+    def sign_probabilities(self, z: Sighting) -> SignAssociation:
+        """Which map sign this sighting is: P(sign k), and P(sign k, read from within k's node radius).
+
+        The navigator acts on this rather than on the (node, heading) label: the
+        sign read decides the transition (its side gives the heading), and a
+        robot turning at a node has a split heading label but no doubt about
+        which sign it faces. Call it after ``update(z)``: with posterior weights
+        w_i, P(k) = sum_i w_i L_k(x_i) / (floor + sum_j L_j(x_i)); the rest of
+        the mass is a misread.
+        """
+        parsed = parse_payload(z.payload) if isinstance(z, Sighting) else None
+        if parsed is None or self.lifted:
+            return SignAssociation()
+        idx = self.sensor.matching(parsed.command, parsed.sign_id)
+        poses, w = self.weighted_poses()
+        if len(idx) == 0 or len(poses) == 0:
+            return SignAssociation()
+        lik = self.sensor.per_sign_likelihood(poses, z, idx)
+        resp = w[:, None] * lik / (lik.sum(1, keepdims=True) + self.sensor.floor(z))
+        centres = np.array([self.map.nodes[self.map.signs[k].node].centre for k in idx])
+        near = np.hypot(poses[:, 0:1] - centres[None, :, 0], poses[:, 1:2] - centres[None, :, 1]) \
+            <= self.map.node_radius_m
+        p, p_near = resp.sum(0), (resp * near).sum(0)
+        keep = np.nonzero(p > 0)[0]
+        return SignAssociation({int(idx[j]): float(p[j]) for j in keep}, {int(idx[j]): float(p_near[j]) for j in keep})
 
     # -- for subclasses ------------------------------------------------------------------
     def _flush_motion(self) -> None:

@@ -39,6 +39,9 @@ class DeadReckoning(Estimator):
     def _set_gaussian(self, mean, cov):
         self.pose = np.asarray(mean, float).copy()
 
+    def weighted_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.pose[None, :].copy(), np.ones(1)
+
     def belief(self) -> Belief:
         dist = np.zeros(self.map.n_states)
         s = int(self.map.state_index(self.pose[0:1], self.pose[1:2], self.pose[2:3])[0])

@@ -486,6 +486,14 @@ class FactorGraphEstimator(Estimator):
         """Hypothesis means (for the particles topic and plots); empty while the belief is global."""
         return self._predicted()[0]
 
+    def weighted_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each hypothesis's Gaussian through the fixed normals, weighted by the hypothesis weight."""
+        if not self.hypotheses:
+            return np.zeros((0, 3)), np.zeros(0)
+        pts = self._samples(*self._predicted())
+        w = np.repeat(np.exp(self._log_weights()) / pts.shape[1], pts.shape[1])
+        return pts.reshape(-1, 3), w / w.sum()
+
     def belief(self) -> Belief:
         n = self.map.n_states
         if not self.hypotheses:

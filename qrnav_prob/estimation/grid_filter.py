@@ -180,6 +180,17 @@ class GridBayesFilter(Estimator):
         total = dist.sum()
         return dist / total if total > 0 else dist
 
+    def weighted_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """The cells that hold mass (above 1e-9 of the peak), as poses at their centres."""
+        mass = self.P[:, self.free_flat]
+        bins, cells = np.nonzero(mass > 1e-9 * mass.max())
+        th = self.headings()[bins]
+        flat = self.free_flat[cells]
+        poses = np.stack([self.cx.ravel()[flat] + self.offsets[bins, 0], self.cy.ravel()[flat] + self.offsets[bins, 1],
+                          th], 1)
+        w = mass[bins, cells]
+        return poses, w / w.sum()
+
     def belief(self) -> Belief:
         dist = self.state_distribution()
         best = int(np.argmax(dist))

@@ -289,6 +289,9 @@ class ParticleFilter(Estimator):
         total = dist.sum()
         return dist / total if total > 0 else np.full(self.map.n_states, 1.0 / self.map.n_states)
 
+    def weighted_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.poses, self.weights
+
     def belief(self) -> Belief:
         s = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
         dist = self._distribution(s)

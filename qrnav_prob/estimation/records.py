@@ -112,6 +112,14 @@ class Sighting:
                 raise InputError(where, f"{name}={getattr(self, name)} must be > 0")
 
 
+@dataclass(frozen=True)
+class SignAssociation:
+    """Which map sign a sighting is, under the belief that fused it (indices into ``MapModel.signs``)."""
+
+    probability: dict[int, float] = field(default_factory=dict)  # P(the sighting is sign k)
+    at_node: dict[int, float] = field(default_factory=dict)  # P(sign k, read from within k's node radius)
+
+
 @dataclass
 class Belief:
     """What an estimator believes: the most likely (node, heading) and everything around it."""
@@ -126,6 +134,14 @@ class Belief:
     effective_sample_size: float
     converged: bool
     global_uncertainty: bool = field(default=False)  # after a put-down, before evidence
+
+    def node_probability(self, node: str | None = None) -> float:
+        """Mass of ``node`` (default: the most likely state's) summed over its four headings."""
+        names = [n.split("/")[0] for n in self.state_names[::4]]
+        if not names:  # a hand-made belief without state names: the top state only
+            return float(self.probability) if node in (None, self.node) else 0.0
+        i = names.index(node or self.node)
+        return float(np.sum(self.distribution[4 * i:4 * i + 4]))
 
     def as_dict(self, top: int = 5) -> dict:
         order = np.argsort(-self.distribution)[:top]

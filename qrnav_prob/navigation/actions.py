@@ -17,9 +17,15 @@ class DriveTo:
 
 @dataclass(frozen=True)
 class DriveForward:
-    """Drive straight ahead (avoiding obstacles) up to ``distance_m``: gathering evidence, no map goal."""
+    """Drive ahead up to ``distance_m`` (stopping short of obstacles): a relative move, no map goal.
+
+    ``explore``: gathering evidence, so first turn to the most open direction
+    and keep to the corridor's centre; otherwise (driving up to a sign just
+    turned to) hold the current heading.
+    """
 
     distance_m: float
+    explore: bool = True
 
 
 @dataclass(frozen=True)

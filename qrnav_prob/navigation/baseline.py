@@ -59,7 +59,8 @@ class BaselineNavigator:
     def on_tick(self, t, belief):
         return None
 
-    def on_sighting(self, t: float, z: Sighting, belief: Belief) -> list[Action] | None:
+    def on_sighting(self, t: float, z: Sighting, belief: Belief, signs=None) -> list[Action] | None:
+        """The original obeyed any sign it read (``signs``, the association, is ignored)."""
         parsed = parse_payload(z.payload)
         if parsed is None or self.state not in (NavState.READING_SIGN, NavState.DISCOVERY):
             return None

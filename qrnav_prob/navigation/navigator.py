@@ -2,17 +2,22 @@
 
 States: LOCALISING (gather evidence: look around, drive on), READING_SIGN (at
 an intersection, waiting for its sign), DISCOVERY (the original's rotation
-routine), DRIVING (a leg to the next intersection), KIDNAPPED, STOPPED,
-FAILED. Events: start, tick, sighting, done (the executor finished the plan),
-goal failed, kidnapped, released.
+routine), APPROACHING (a sign read from afar: turn to it and drive up to it,
+a relative move that is right whichever of its hypotheses is true), DRIVING
+(a leg to the next intersection), KIDNAPPED, STOPPED, FAILED. Events: start,
+tick, sighting, done (the executor finished the plan), goal failed, kidnapped,
+released.
 
-The transition tables run on the most likely (node, heading) and only when its
-probability reaches ``confidence_threshold``: below it the navigator gathers
-evidence and never executes a transition on a guess. A sign's command is used
-only when the sign is one of the believed node's own signs: the sighting's
-position under the believed pose must fall on that sign in the map. The
-command then applies with the heading of the side that sign faces (road-sign
-semantics), and the output is a goal pose in the map frame.
+A sign's command runs through the transition tables with the heading of the
+side that sign faces (road-sign semantics), so what decides a transition is
+which sign the robot is reading. The estimator says that
+(``Estimator.sign_probabilities``); the navigator sums it over signs that
+lead to the same outcome (the same next (node, heading), or STOP) and
+executes only when that sum, read from within the node's radius, reaches
+``confidence_threshold``: below it, it gathers evidence and never executes a
+transition on a guess. Decisions at a node (wait for its sign, go back to its
+approach) need the node to be that sure; driving on to the node ahead needs
+the (node, heading) to be. The output is a goal pose in the map frame.
 """
 
 from __future__ import annotations
@@ -22,11 +27,11 @@ import math
 from dataclasses import dataclass, field
 
 from ..config import require
-from ..estimation.records import Belief, Sighting
+from ..estimation.records import Belief, Sighting, SignAssociation
 from ..headings import Command, Heading
 from ..mapmodel import MapModel, Sign
 from ..perception.payload import parse_payload
-from .actions import Action, DriveForward, DriveTo, Wait
+from .actions import Action, DriveForward, DriveTo, Rotate, Wait
 from .discovery import discovery_sequence
 
 
@@ -34,6 +39,7 @@ class NavState(enum.Enum):
     LOCALISING = "LOCALISING"
     READING_SIGN = "READING_SIGN"
     DISCOVERY = "DISCOVERY"
+    APPROACHING = "APPROACHING"
     DRIVING = "DRIVING"
     KIDNAPPED = "KIDNAPPED"
     STOPPED = "STOPPED"
@@ -48,8 +54,9 @@ class NavigatorConfig:
     explore_distance_m: float = 10.0  # drive this far ahead (or to a wall) when the belief is not sure enough
     lead_probability: float = 0.5  # unsure but above this: drive on to the node ahead (never a transition)
     max_explorations: int = 15  # evidence-gathering rounds before the mission fails
-    sign_match_radius_m: float = 1.0  # a sighting must land this close to the sign it is taken for
     command_memory_s: float = 8.0  # a sign read on the way in is used on arrival if this recent
+    approach_standoff_m: float = 1.0  # a sign read from afar: drive up to this distance from it
+    max_approaches: int = 2  # approaches before a sure sign is obeyed from where the robot is
 
     def __post_init__(self):
         require("navigator", "confidence_threshold", self.confidence_threshold,
@@ -57,8 +64,9 @@ class NavigatorConfig:
         require("navigator", "sign_wait_s", self.sign_wait_s, self.sign_wait_s >= 0, "must be >= 0")
         require("navigator", "max_discoveries", self.max_discoveries, self.max_discoveries >= 1, "must be >= 1")
         require("navigator", "explore_distance_m", self.explore_distance_m, self.explore_distance_m > 0, "must be > 0")
-        require("navigator", "sign_match_radius_m", self.sign_match_radius_m, self.sign_match_radius_m > 0,
+        require("navigator", "approach_standoff_m", self.approach_standoff_m, self.approach_standoff_m > 0,
                 "must be > 0")
+        require("navigator", "max_approaches", self.max_approaches, self.max_approaches >= 0, "must be >= 0")
 
 
 @dataclass
@@ -86,6 +94,8 @@ class Navigator:
         self._pending: tuple[float, Sign, Command] | None = None
         self._leg: DriveTo | None = None
         self._reapproached: str | None = None  # the node last re-approached after a failed discovery
+        self._gave_up_at: str | None = None  # a node where no sign could be read: leaving it, not waiting there
+        self._approaches = 0  # signs driven up to since the last transition or put-down
         self.stop_reason = ""
 
     # -- events -------------------------------------------------------------------------------
@@ -95,30 +105,48 @@ class Navigator:
 
     def on_tick(self, t: float, belief: Belief) -> list[Action] | None:
         """Periodic check; returns a new plan only when the state changes."""
-        if self.state == NavState.LOCALISING and self._confident(belief):
+        if self.state == NavState.LOCALISING and belief.node != self._gave_up_at and \
+                (self._sure_at_node(belief) or self._confident(belief)):
             return self._act_on_belief(t, belief)
         return None
 
-    def on_sighting(self, t: float, z: Sighting, belief: Belief) -> list[Action] | None:
+    def on_sighting(self, t: float, z: Sighting, belief: Belief, signs: SignAssociation) -> list[Action] | None:
+        """A sighting, with ``signs`` (which map sign it is) from the estimator that fused it."""
         parsed = parse_payload(z.payload)
         if parsed is None or self.state in (NavState.KIDNAPPED, NavState.STOPPED, NavState.FAILED):
             return None
-        sign = self._own_sign(z, parsed, belief)
-        if sign is None:
+        read = self._sure_reading(signs, parsed.command)
+        if read is None:
             return None
+        sign, p, p_near = read
         if self.state == NavState.DRIVING:
             if self._leg is not None and sign.node == self._leg.node:
-                self._pending = (t, sign, parsed.command)  # read on the way in: used on arrival
+                self._pending = (t, sign, parsed.command, p)  # read on the way in: used on arrival
             return None
-        if self.state in (NavState.READING_SIGN, NavState.DISCOVERY, NavState.LOCALISING):
-            if self._confident(belief) and sign.node == belief.node and self._at_node(belief):
-                return self._execute(t, belief, sign, parsed.command)
-        return None
+        if self.state not in (NavState.READING_SIGN, NavState.DISCOVERY, NavState.LOCALISING,
+                              NavState.APPROACHING):
+            return None
+        if p_near >= self.config.confidence_threshold:
+            return self._execute(t, sign, parsed.command, p_near)
+        if self._approaches >= self.config.max_approaches:  # as near as it gets: the sign is sure
+            return self._execute(t, sign, parsed.command, p)
+        if self.state == NavState.APPROACHING:
+            return None
+        # sure which sign, not that it is read from its node: turn to it and drive up to it
+        self._approaches += 1
+        self.state = NavState.APPROACHING
+        self._say(t, f"{sign.command.value} of {sign.node} read from {z.range_m:.1f} m (p={p:.2f}, from within "
+                     f"its radius {p_near:.2f}): approaching it")
+        return [Rotate(z.bearing_rad, 0.0),
+                DriveForward(max(z.range_m - self.config.approach_standoff_m, 0.05), explore=False)]
 
     def on_done(self, t: float, belief: Belief) -> list[Action] | None:
         """The executor finished the current plan."""
         if self.state == NavState.DRIVING:
             return self._arrived(t, belief)
+        if self.state == NavState.APPROACHING:
+            self.state = NavState.READING_SIGN  # in front of the sign: read it again from here
+            return [Wait(self.config.sign_wait_s)]
         if self.state == NavState.READING_SIGN:
             self.state = NavState.DISCOVERY
             self._say(t, f"no sign read at {belief.node}: discovery")
@@ -127,14 +155,17 @@ class Navigator:
             self._discoveries += 1
             if self._discoveries < self.config.max_discoveries:
                 return discovery_sequence()
-            if self._confident(belief) and self._at_node(belief) and self._reapproached != belief.node:
+            if self._sure_at_node(belief) and self._reapproached != belief.node:
                 # sure of the node but no sign in view: it may be behind the robot (localised past it);
                 # its nearest approach point, facing in, is where a sign of this node can be read
                 return self._reapproach(t, belief)
+            if self._sure_at_node(belief):
+                return self._leave_node(t, belief)
             self._say(t, "discovery found no sign here: gathering evidence elsewhere")
             return self._localise(t, belief, look=False)
         if self.state == NavState.LOCALISING:
-            if self._confident(belief):
+            self._gave_up_at = None  # the exploration is over: wherever it ended, the belief decides
+            if self._sure_at_node(belief) or self._confident(belief):
                 return self._act_on_belief(t, belief)
             return self._localise(t, belief, look=self._explorations % 2 == 1)
         return None
@@ -155,7 +186,9 @@ class Navigator:
             return []
         self._say(t, "put down: relocalising from scratch")
         self._explorations = 0
+        self._approaches = 0
         self._reapproached = None
+        self._gave_up_at = None
         return self._localise(t, belief, look=True)
 
     @property
@@ -164,19 +197,58 @@ class Navigator:
 
     # -- decisions ----------------------------------------------------------------------------
     def _confident(self, belief: Belief) -> bool:
+        """Sure of the (node, heading): enough to drive on to the node ahead."""
         return belief.probability >= self.config.confidence_threshold and not belief.global_uncertainty
+
+    def _sure_at_node(self, belief: Belief) -> bool:
+        """Sure of the node (any heading) and within its radius: enough to wait for or look for its sign."""
+        return (belief.node_probability() >= self.config.confidence_threshold and not belief.global_uncertainty
+                and self._at_node(belief))
+
+    def _outcome(self, sign: Sign) -> tuple:
+        if sign.command == Command.STOP:
+            return ("STOP", sign.node)
+        heading = self.map.heading_of_side(sign.side)
+        return self.map.next_state(sign.node, heading, sign.command) or ("dead end", sign.node, sign.side)
+
+    def _sure_reading(self, signs: SignAssociation, command: Command) -> tuple[Sign, float, float] | None:
+        """(most likely sign, P(outcome), P(outcome, read at its node)) of an outcome sure enough, if any."""
+        mass: dict[tuple, list[float]] = {}
+        best: dict[tuple, tuple[Sign, float]] = {}
+        for k, p in signs.probability.items():
+            sign = self.map.signs[k]
+            if sign.command != command:
+                continue
+            key = self._outcome(sign)
+            total = mass.setdefault(key, [0.0, 0.0])
+            total[0] += p
+            total[1] += signs.at_node.get(k, 0.0)
+            if key not in best or p > best[key][1]:
+                best[key] = (sign, p)
+        if not mass:
+            return None
+        key = max(mass, key=lambda k: mass[k][0])
+        if mass[key][0] < self.config.confidence_threshold:
+            return None
+        return best[key][0], mass[key][0], mass[key][1]
 
     def _at_node(self, belief: Belief) -> bool:
         cx, cy = self.map.nodes[belief.node].centre
         return math.hypot(belief.mean[0] - cx, belief.mean[1] - cy) <= self.map.node_radius_m
 
-    def _localise(self, t: float, belief: Belief, look: bool) -> list[Action]:
+    def _explore_more(self, t: float) -> bool:
+        """Count an evidence-gathering round; False (and FAILED) past max_explorations since a transition."""
         self.state = NavState.LOCALISING
         self._explorations += 1
         if self._explorations > self.config.max_explorations:
             self.state = NavState.FAILED
             self.stop_reason = "could not localise"
             self._say(t, "giving up: the belief never became sure enough")
+            return False
+        return True
+
+    def _localise(self, t: float, belief: Belief, look: bool) -> list[Action]:
+        if not self._explore_more(t):
             return []
         if look:
             return discovery_sequence()
@@ -191,25 +263,25 @@ class Navigator:
         return [DriveForward(self.config.explore_distance_m)]
 
     def _act_on_belief(self, t: float, belief: Belief) -> list[Action]:
-        self._say(t, f"localised: {belief.node}/{belief.heading} p={belief.probability:.2f}")
-        self._explorations = 0
-        if self._at_node(belief):
+        if self._sure_at_node(belief):
+            self._say(t, f"localised at {belief.node} p={belief.node_probability():.2f}")
             self.state = NavState.READING_SIGN
             self._discoveries = 0
             return [Wait(self.config.sign_wait_s)]
         # between intersections: continue to the one ahead (no sign, no transition)
+        self._say(t, f"localised: {belief.node}/{belief.heading} p={belief.probability:.2f}")
         return self._drive(t, belief.node, Heading[belief.heading], via=None)
 
     def _arrived(self, t: float, belief: Belief) -> list[Action]:
         leg = self._leg
         self._leg = None
-        if not self._confident(belief) or leg is None or belief.node != leg.node:
-            self._say(t, f"arrived but unsure ({belief.node}/{belief.heading} p={belief.probability:.2f})")
+        if leg is None or belief.node != leg.node or not self._sure_at_node(belief):
+            self._say(t, f"arrived but unsure ({belief.node} p={belief.node_probability():.2f})")
             return self._localise(t, belief, look=True)
         self._discoveries = 0
         pending, self._pending = self._pending, None
         if pending and t - pending[0] <= self.config.command_memory_s and pending[1].node == belief.node:
-            return self._execute(t, belief, pending[1], pending[2])
+            return self._execute(t, pending[1], pending[2], pending[3])
         self.state = NavState.READING_SIGN
         return [Wait(self.config.sign_wait_s)]
 
@@ -224,13 +296,35 @@ class Navigator:
         self._say(t, f"no sign in view at {node}: back to its {heading.name} approach to read it")
         return self._drive(t, node, heading, via=None)
 
-    def _execute(self, t: float, belief: Belief, sign: Sign, command: Command) -> list[Action]:
-        self._reapproached = None
-        heading = next(h for h, side in self.map.arrival_sides.items() if side == sign.side)
+    def _leave_node(self, t: float, belief: Belief) -> list[Action]:
+        """Sure of the node, no sign of it readable: drive on to the neighbour needing the least turn.
+
+        Arriving there along the corridor, the robot faces that node's sign for
+        this side; nothing is executed on the way (no transition).
+        """
+        node = belief.node
+        yaw = belief.mean[2]
+        options = [h for h in Heading if self.map.neighbour(node, h) is not None]
+        self._gave_up_at = node
+        if not options:
+            return self._localise(t, belief, look=False)
+        if not self._explore_more(t):
+            return []
+        heading = min(options, key=lambda h: abs(math.remainder(self.map.heading_yaw(h) - yaw, math.tau)))
+        nxt = self.map.neighbour(node, heading)
+        self._say(t, f"no sign readable at {node}: driving on to {nxt} to read its sign")
+        plan = self._drive(t, nxt, heading, via=node)
+        self.state = NavState.LOCALISING
+        self._leg = None
+        return plan
+
+    def _execute(self, t: float, sign: Sign, command: Command, probability: float) -> list[Action]:
+        self._reapproached = self._gave_up_at = None
+        self._approaches = self._explorations = 0
+        heading = self.map.heading_of_side(sign.side)
         nxt = self.map.next_state(sign.node, heading, command)
         self.transitions.append(Transition(t, sign.node, heading.name, command.value,
-                                           nxt[0] if nxt else None, nxt[1].name if nxt else None,
-                                           belief.probability))
+                                           nxt[0] if nxt else None, nxt[1].name if nxt else None, probability))
         if command == Command.STOP:
             self.state = NavState.STOPPED
             self.stop_reason = f"STOP at {sign.node}"
@@ -245,8 +339,7 @@ class Navigator:
                 self.stop_reason = f"dead end at {sign.node}"
                 return []
             return discovery_sequence()
-        self._say(t, f"{sign.node}/{heading.name} {command.value} -> {nxt[0]}/{nxt[1].name} "
-                     f"(p={belief.probability:.2f})")
+        self._say(t, f"{sign.node}/{heading.name} {command.value} -> {nxt[0]}/{nxt[1].name} (p={probability:.2f})")
         return self._drive(t, nxt[0], nxt[1], via=sign.node)
 
     def _drive(self, t: float, node: str, heading: Heading, via: str | None) -> list[Action]:
@@ -259,20 +352,6 @@ class Navigator:
         self._pending = None
         self.state = NavState.DRIVING
         return [self._leg]
-
-    def _own_sign(self, z: Sighting, parsed, belief: Belief) -> Sign | None:
-        """The believed node's sign this sighting lands on, if any."""
-        x, y, yaw = belief.mean
-        sx = x + z.range_m * math.cos(yaw + z.bearing_rad)
-        sy = y + z.range_m * math.sin(yaw + z.bearing_rad)
-        best, best_d = None, self.config.sign_match_radius_m
-        for s in self.map.signs:
-            if s.command != parsed.command or (parsed.sign_id is not None and s.sign_id != parsed.sign_id):
-                continue
-            d = math.hypot(s.x - sx, s.y - sy)
-            if d <= best_d:
-                best, best_d = s, d
-        return best
 
     def _say(self, t: float, text: str) -> None:
         self.log.append((t, text))

@@ -30,7 +30,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool, String
 
 from ..errors import InputError, QrnavError
-from ..estimation import OdometryIncrement, Pose2D, Sighting, make_estimator
+from ..estimation import OdometryIncrement, Pose2D, Sighting, SignAssociation, make_estimator
 from ..mapmodel import load_map
 from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait
 from ..navigation.discovery import discovery_sequence
@@ -166,8 +166,9 @@ class NavigatorNode(Node):
         for z in records:
             self.estimator.update(z)
             belief = self.estimator.belief()
-            self._publish_belief(belief)  # what the navigator acts on goes out before it acts
-            plan = self.navigator.on_sighting(self._now(), z, belief)
+            signs = self.estimator.sign_probabilities(z)
+            self._publish_belief(belief, signs)  # what the navigator acts on goes out before it acts
+            plan = self.navigator.on_sighting(self._now(), z, belief, signs)
             if plan is not None:
                 self._set_plan(plan)
 
@@ -270,7 +271,7 @@ class NavigatorNode(Node):
             return now - st["t"] > 5.0
         if "open" not in st:
             st["open"] = 0.0
-            if self._scan is not None:
+            if self._scan is not None and a.explore:
                 fan = np.linspace(-math.pi, math.pi, 16, endpoint=False)
                 clear = np.array([self._clearance(x, 0.15) for x in fan])
                 if self._clearance(0.0, 0.15) < 0.8 * clear.max():
@@ -291,7 +292,7 @@ class NavigatorNode(Node):
             return True
         twist.linear.x = float(min(0.3, 0.5 * ahead))
         left, right = self._clearance(math.pi / 3), self._clearance(-math.pi / 3)
-        if math.isfinite(left) and math.isfinite(right):
+        if a.explore and math.isfinite(left) and math.isfinite(right):
             twist.angular.z = float(np.clip(0.8 * (min(left, 2.0) - min(right, 2.0)), -0.6, 0.6))
         self.cmd_pub.publish(twist)
         return False
@@ -355,10 +356,15 @@ class NavigatorNode(Node):
         msg.pose.covariance = [float(v) for v in cov.ravel()]
         return msg
 
-    def _publish_belief(self, b) -> None:
+    def _publish_belief(self, b, signs: SignAssociation | None = None) -> None:
         self.pose_pub.publish(self._pose_msg(b))
         d = b.as_dict()
         d["state"] = self.navigator.state.value
+        d["node_probability"] = round(b.node_probability(), 4)
+        if signs is not None:  # after a sighting: which sign it is (what the navigator acts on)
+            key = [s.key for s in self.navigator.map.signs]
+            d["signs"] = {key[k]: round(p, 4) for k, p in signs.probability.items() if p >= 1e-3}
+            d["signs_at_node"] = {key[k]: round(p, 4) for k, p in signs.at_node.items() if p >= 1e-3}
         self.belief_pub.publish(String(data=json.dumps(d)))
         if b.converged and not self._published_relocalised:
             msg = self._pose_msg(b)

@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 
-from qrnav_prob.estimation.records import Belief, Sighting
+from qrnav_prob.estimation.records import Belief, Sighting, SignAssociation
 from qrnav_prob.headings import Heading
 from qrnav_prob.navigation.actions import DriveForward, DriveTo, Rotate, Wait
 from qrnav_prob.navigation.baseline import BaselineNavigator, find_nearest_point
@@ -15,8 +15,16 @@ def belief_at(model, x, y, yaw, p=0.99, global_uncertainty=False):
     node, heading = model.state_name(s)
     dist = np.zeros(model.n_states)
     dist[s] = p
-    return Belief(node, heading.name, p, dist, [], np.array([x, y, yaw]), np.eye(3) * 0.01, 1000.0, p >= 0.9,
+    names = [f"{n}/{Heading(h).name}" for n in model.node_names for h in range(4)]
+    return Belief(node, heading.name, p, dist, names, np.array([x, y, yaw]), np.eye(3) * 0.01, 1000.0, p >= 0.9,
                   global_uncertainty)
+
+
+def reading(model, *keys_and_p, near=True):
+    """An estimator's sign association: ('C/DOWN', 0.99), ...; near: read from within the node's radius."""
+    index = {s.key: i for i, s in enumerate(model.signs)}
+    p = {index[k]: p for k, p in keys_and_p}
+    return SignAssociation(p, dict(p) if near else {k: 0.0 for k in p})
 
 
 def at_approach(model, node, heading: Heading):
@@ -51,7 +59,7 @@ def test_acts_on_its_own_sign_when_sure(diem):
     nav.start(0.0, b)
     plan = nav.on_tick(0.1, b)
     assert nav.state == NavState.READING_SIGN and isinstance(plan[0], Wait)
-    plan = nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", (x, y, 0.0)), b)  # C/DOWN says STRAIGHTON
+    plan = nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", (x, y, 0.0)), b, reading(diem, ("C/DOWN", 0.99)))
     assert nav.state == NavState.DRIVING and isinstance(plan[0], DriveTo)
     assert (plan[0].node, plan[0].heading) == ("E", "NORTH")
     assert plan[0].waypoints[-1] == diem.approach_point("E", Heading.NORTH)
@@ -63,7 +71,10 @@ def test_never_executes_a_transition_on_a_guess(diem):
     unsure = belief_at(diem, x, y, 0.0, p=0.6)
     nav.start(0.0, unsure)
     assert nav.on_tick(0.1, unsure) is None
-    assert nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", (x, y, 0.0)), unsure) is None
+    z = sighting_of(diem, "C/DOWN", (x, y, 0.0))
+    # STRAIGHTON, but from C's DOWN side (-> E) or D's (-> F): two outcomes, neither sure enough
+    assert nav.on_sighting(0.5, z, unsure, reading(diem, ("C/DOWN", 0.6), ("D/DOWN", 0.39))) is None
+    assert nav.on_sighting(0.6, z, unsure, reading(diem, ("C/DOWN", 0.96))) is None  # just below 0.97
     assert nav.transitions == [] and nav.state == NavState.LOCALISING
     plan = nav.on_done(12.0, unsure)  # still unsure after looking around: gather evidence
     assert isinstance(plan[0], Rotate | Wait | DriveForward) and nav.transitions == []
@@ -71,16 +82,57 @@ def test_never_executes_a_transition_on_a_guess(diem):
 
 def test_a_sign_of_another_node_is_not_obeyed(diem):
     nav, b, pose = at_approach(diem, "C", Heading.NORTH)
-    # a STRAIGHTON read where no sign of C is: a landmark somewhere else, not C's command
+    # a STRAIGHTON read where no sign of C is: the estimator finds no sign it can be at this node
     z = Sighting("STRAIGHTON", 3.0, 1.2, 0.02, 0.005)
-    assert nav.on_sighting(0.5, z, b) is None and nav.state == NavState.READING_SIGN
+    assert nav.on_sighting(0.5, z, b, SignAssociation()) is None and nav.state == NavState.READING_SIGN
+    # nor a sign whose command is not the one read (an association that does not fit the payload)
+    assert nav.on_sighting(0.6, z, b, reading(diem, ("C/UP", 0.99))) is None and nav.transitions == []
+
+
+def test_signs_that_lead_to_the_same_outcome_add_up(diem):
+    """Put down facing one of G's three STOP signs: which one is unknown, that it is a STOP at G is certain."""
+    nav = Navigator(diem)
+    x, y = diem.approach_point("G", Heading.NORTH)
+    b = belief_at(diem, x, y, 0.0, p=0.34)  # the heading label is split three ways
+    nav.start(0.0, b)
+    z = sighting_of(diem, "G/DOWN", (x, y, 0.0))
+    nav.on_sighting(1.0, z, b, reading(diem, ("G/DOWN", 0.34), ("G/UP", 0.33), ("G/DX", 0.32)))
+    assert nav.state == NavState.STOPPED and nav.stop_reason == "STOP at G"
+    assert nav.transitions[0].probability == 0.99
+
+
+def test_a_sure_sign_read_from_afar_is_approached_before_it_is_obeyed(diem):
+    """Sure it is a STOP of G, not that the robot is within G's radius: turn to it, drive up, read again."""
+    nav = Navigator(diem)
+    b = belief_at(diem, 33.0, -0.9, 0.0, p=0.4)
+    nav.start(0.0, b)
+    z = Sighting("STOP", 3.6, 0.2, 0.03, 0.005)
+    far = reading(diem, ("G/DOWN", 0.5), ("G/UP", 0.49), near=False)
+    plan = nav.on_sighting(1.0, z, b, far)
+    assert nav.state == NavState.APPROACHING and nav.transitions == []
+    assert plan == [Rotate(0.2, 0.0), DriveForward(3.6 - nav.config.approach_standoff_m, explore=False)]
+    assert nav.on_sighting(1.5, z, b, far) is None  # already on its way
+    assert nav.on_done(9.0, b) == [Wait(nav.config.sign_wait_s)] and nav.state == NavState.READING_SIGN
+    nav.on_sighting(10.0, z, b, reading(diem, ("G/DOWN", 0.5), ("G/UP", 0.49)))
+    assert nav.state == NavState.STOPPED and nav.transitions[0].probability == 0.99
+
+
+def test_sure_of_the_node_with_a_split_heading_waits_for_its_sign(diem):
+    """Turning at a node splits the (node, heading) label; the node is what decides waiting there."""
+    nav = Navigator(diem)
+    x, y = diem.approach_point("E", Heading.NORTH)
+    b = belief_at(diem, x, y, math.radians(44.0), p=0.5)
+    b.distribution[diem.node_names.index("E") * 4 + Heading.WEST] = 0.49
+    assert b.node_probability() == 0.99
+    nav.start(0.0, b)
+    assert nav.on_tick(0.1, b) == [Wait(nav.config.sign_wait_s)] and nav.state == NavState.READING_SIGN
 
 
 def test_no_sign_starts_discovery_and_stop_ends(diem):
     nav, b, pose = at_approach(diem, "G", Heading.NORTH)
     plan = nav.on_done(2.0, b)
     assert nav.state == NavState.DISCOVERY and plan == discovery_sequence()
-    nav.on_sighting(3.0, sighting_of(diem, "G/DOWN", pose), b)
+    nav.on_sighting(3.0, sighting_of(diem, "G/DOWN", pose), b, reading(diem, ("G/DOWN", 0.99)))
     assert nav.state == NavState.STOPPED and nav.finished and "STOP" in nav.stop_reason
 
 
@@ -90,15 +142,15 @@ def test_dead_end_is_handled_safely(grid3):
     from qrnav_prob.headings import Command
 
     for _ in range(3):
-        nav._execute(1.0, b, sign, Command.STRAIGHTON)  # west of A there is nothing
+        nav._execute(1.0, sign, Command.STRAIGHTON, 0.99)  # west of A there is nothing
     assert nav.state == NavState.STOPPED and "dead end" in nav.stop_reason
 
 
 def test_kidnap_cancels_and_release_relocalises(diem):
     nav, b, pose = at_approach(diem, "C", Heading.NORTH)
-    nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", pose), b)
+    nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", pose), b, reading(diem, ("C/DOWN", 0.99)))
     assert nav.on_kidnapped(3.0) == [] and nav.state == NavState.KIDNAPPED
-    assert nav.on_sighting(4.0, sighting_of(diem, "C/DOWN", pose), b) is None
+    assert nav.on_sighting(4.0, sighting_of(diem, "C/DOWN", pose), b, reading(diem, ("C/DOWN", 0.99))) is None
     plan = nav.on_released(8.0, belief_at(diem, pose[0], pose[1], 0.0, p=0.05, global_uncertainty=True))
     assert nav.state == NavState.LOCALISING and plan == discovery_sequence()
 

@@ -2,9 +2,10 @@
 
 The operator gives the start pose (E, facing NORTH, as the original's typed
 start); E's sign sends the robot on the leg to G; mid-leg it is lifted and put
-down in G's hall. The mission must end at G (where the signs lead from there)
-and the belief must name the true (node, heading) before the first transition
-after the put-down. The put-down is where the evidence is unique (STOP signs
+down at the end of the corridor into G's hall, facing G's DOWN sign from
+outside G's radius. The mission must end at G (where the signs lead from
+there); before the first transition after the put-down the belief must name
+the true node and the sign read (one of G's STOP signs). The put-down is where the evidence is unique (STOP signs
 only at G): a CI machine under load reads few frames, and a put-down in a twin
 hall (H's, tried first) then let the PF settle on the twin D with p = 0.98 and
 take a wrong transition, the known weakness the experiments measure. Rendered frames, OpenCV decoding, PnP, the
@@ -116,13 +117,19 @@ def test_kidnapped_mission_over_dds():
         assert first and first[0][0] < lifted and "E/NORTH STRAIGHTON -> G/NORTH" in first[0][1], texts
         assert _state_before(beliefs, lifted) == "DRIVING", "the kidnap was not mid-leg"
         assert truths[-1][1]["node"] == "G"  # DIEM's signs route to G from everywhere
-        # the first transition after the put-down (STOP at G counts): the belief just before it was the truth
+        # the first transition after the put-down (STOP at G counts): the belief just before it was the truth.
+        # Facing one of G's three STOP signs, which one is not identifiable (three identical views), nor needed:
+        # the belief must name the true node, and the sign read must be one of G's, each with p >= 0.97
         after = [t for t, s in status if t > put_down and ("->" in s or "STOP read" in s)]
         assert after, texts
-        belief = [b for t, b in beliefs if t < after[0]][-1]
+        # the belief published by the sighting the navigator acted on (it goes out just before the status; the
+        # two topics may arrive in either order here): the last one with a sign association before the stop
+        acted = [b for t, b in beliefs if put_down < t < after[0] + 0.5 and "signs" in b and b["state"] != "STOPPED"]
+        assert acted, texts
+        belief = acted[-1]
         truth = [d for t, d in truths if t < after[0]][-1]
-        assert (belief["node"], belief["heading"]) == (truth["node"], truth["heading"]), (belief, truth)
-        assert belief["probability"] >= 0.97
+        assert belief["node"] == truth["node"] == "G" and belief["node_probability"] >= 0.97, (belief, truth)
+        assert sum(p for key, p in belief["signs"].items() if key.startswith("G/")) >= 0.97, belief
     finally:
         ex.shutdown()
         node.destroy_node()
