@@ -45,7 +45,8 @@ class FreeSpace:
         ix = np.floor((np.asarray(x) - self.x_min) / self.resolution).astype(np.int64)
         iy = np.floor((np.asarray(y) - self.y_min) / self.resolution).astype(np.int64)
         inside = (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height)
-        return np.clip(ix, 0, self.width - 1), np.clip(iy, 0, self.height - 1), inside
+        # ufuncs, not np.clip: this runs per lidar beam in the simulator, where np.clip's wrapper dominates
+        return np.minimum(np.maximum(ix, 0), self.width - 1), np.minimum(np.maximum(iy, 0), self.height - 1), inside
 
     def cell_centres(self, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.x_min + (ix + 0.5) * self.resolution, self.y_min + (iy + 0.5) * self.resolution
@@ -79,7 +80,12 @@ class FreeSpace:
 
     def clearance(self, x: float, y: float, direction_rad: float, max_m: float = 5.0) -> float:
         """Free distance from (x, y) along a direction, up to max_m."""
+        return float(self.clearances(x, y, np.array([direction_rad]), max_m)[0])
+
+    def clearances(self, x: float, y: float, directions_rad: np.ndarray, max_m: float = 5.0) -> np.ndarray:
+        """Free distance from (x, y) along each direction (a lidar fan in one call), up to max_m."""
         d = np.arange(0.0, max_m, self.resolution / 2)
-        ok = self.contains(x + d * np.cos(direction_rad), y + d * np.sin(direction_rad))
-        bad = np.nonzero(~ok)[0]
-        return float(d[bad[0]]) if len(bad) else float(max_m)
+        a = np.asarray(directions_rad, float)[:, None]
+        ok = self.contains(x + d[None, :] * np.cos(a), y + d[None, :] * np.sin(a))
+        first_bad = np.where(ok.all(1), len(d), np.argmin(ok, 1))
+        return np.where(first_bad < len(d), d[np.minimum(first_bad, len(d) - 1)], float(max_m))

@@ -23,6 +23,15 @@ SPEED = 0.3  # [m/s] cruise
 WAYPOINT_TOL_M = 0.25
 GOAL_TOL_M = 0.12
 YAW_TOL_RAD = 0.05
+# lidar beams (relative to the heading) the local planner reads, each set in one vectorised call
+FAN = np.linspace(-1.5, 1.5, 21)
+AHEAD_BEAMS = np.array([-0.25, 0.0, 0.25])
+AVOID_BEAMS = np.array([0.6, -0.6])
+SIDE_BEAMS = np.array([math.pi / 3, -math.pi / 3])
+
+
+def _clamp(x: float, limit: float) -> float:
+    return min(max(float(x), -limit), limit)
 
 
 class GoalExecutor:
@@ -85,13 +94,13 @@ class GoalExecutor:
             p["open"] = 0.0
         if "open" not in p:  # facing a wall: first turn to the most open direction (lidar)
             angles = np.linspace(-math.pi, math.pi, 16, endpoint=False)
-            clear = np.array([self.world.clearance(x, 12.0) for x in angles])
+            clear = self.world.clearances(angles, 12.0)
             p["open"] = 0.0 if clear[8] >= 0.8 * clear.max() else float(angles[int(np.argmax(clear))])
         if abs(p["open"]) > 0.05 and "turned" not in p:
             turned = wrap(self.world.odom.pose[2] - p["odom0"][2])
             remaining = p["open"] - turned
             if abs(remaining) > 0.05:
-                return 0.0, float(np.clip(2.0 * remaining, -1.5, 1.5))
+                return 0.0, _clamp(2.0 * remaining, 1.5)
             p["turned"] = True
             p["odom0"] = self.world.odom.pose.copy()
         o = self.world.odom.pose
@@ -99,8 +108,8 @@ class GoalExecutor:
         ahead = self.world.clearance(0.0)
         if travelled >= a.distance_m or ahead < 0.45 or self.world.t - p["t0"] > 4 * a.distance_m / SPEED + 10:
             return self._finish_if(True)
-        left, right = self.world.clearance(math.pi / 3, 2.0), self.world.clearance(-math.pi / 3, 2.0)
-        w = float(np.clip(0.8 * (left - right), -0.6, 0.6)) if a.explore else 0.0  # keep to the corridor centre
+        left, right = self.world.clearances(SIDE_BEAMS, 2.0)
+        w = _clamp(0.8 * (left - right), 0.6) if a.explore else 0.0  # keep to the corridor centre
         return min(SPEED, 0.5 * ahead), w
 
     def _drive_to(self, a: DriveTo, pose: np.ndarray):
@@ -121,22 +130,22 @@ class GoalExecutor:
             err = wrap(math.atan2(dy, dx) - pose[2])
             err = self._free_direction(err, dist)
             if abs(err) > 0.6:
-                return 0.0, float(np.clip(2.0 * err, -1.5, 1.5))
+                return 0.0, _clamp(2.0 * err, 1.5)
             v = min(SPEED, 0.8 * dist + 0.05)
             w = 2.0 * err
             return self._avoid(v, w)
         err = wrap(a.yaw - pose[2])
         if abs(err) < YAW_TOL_RAD:
             return self._finish_if(True)
-        return 0.0, float(np.clip(2.0 * err, -1.5, 1.5))
+        return 0.0, _clamp(2.0 * err, 1.5)
 
     def _free_direction(self, err: float, dist: float) -> float:
         """A gap-seeking local planner: the free direction (lidar) closest to the goal direction."""
         need = min(1.0, dist)
         if self.world.clearance(err, 1.5) >= need:
             return err
-        fan = np.linspace(-1.5, 1.5, 21)
-        clear = np.array([self.world.clearance(a, 1.5) for a in fan])
+        fan = FAN
+        clear = self.world.clearances(fan, 1.5)
         ok = clear >= need
         if not ok.any():
             return float(fan[int(np.argmax(clear))])
@@ -145,10 +154,9 @@ class GoalExecutor:
 
     def _avoid(self, v: float, w: float):
         """Local planner: slow down near anything ahead, steer to the freer side."""
-        ahead = min(self.world.clearance(a, 1.5) for a in (-0.25, 0.0, 0.25))
+        ahead = float(self.world.clearances(AHEAD_BEAMS, 1.5).min())
         if ahead < 0.9:
-            left = self.world.clearance(0.6, 2.0)
-            right = self.world.clearance(-0.6, 2.0)
+            left, right = self.world.clearances(AVOID_BEAMS, 2.0)
             v = min(v, max(0.0, 0.4 * (ahead - 0.2)))
             w += 1.2 * (1.0 if left >= right else -1.0) * (0.9 - ahead)
-        return float(np.clip(v, 0.0, MAX_SPEED_M_S)), float(np.clip(w, -1.5, 1.5))
+        return min(max(v, 0.0), MAX_SPEED_M_S), _clamp(w, 1.5)

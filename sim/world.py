@@ -109,7 +109,7 @@ class SimWorld:
             if any(math.hypot(x - o.x, y - o.y) < 2.5 for o in out):  # two discs must not seal a corridor
                 continue
             # leave a passage: at least 1.0 m of free space beside the disc on one side
-            sides = [self.map.free.clearance(x, y, a, 2.0) for a in np.linspace(0, 2 * math.pi, 8, endpoint=False)]
+            sides = self.map.free.clearances(x, y, np.linspace(0, 2 * math.pi, 8, endpoint=False), 2.0)
             if max(sides) < r + 1.0 or min(sides) < r:
                 continue
             moving = len(out) >= self.cfg.static_obstacles
@@ -133,8 +133,8 @@ class SimWorld:
         self.t += dt
         if self.lifted:
             return None
-        v = float(np.clip(v, -MAX_SPEED_M_S, MAX_SPEED_M_S))
-        w = float(np.clip(w, -MAX_TURN_RAD_S, MAX_TURN_RAD_S))
+        v = min(max(float(v), -MAX_SPEED_M_S), MAX_SPEED_M_S)
+        w = min(max(float(w), -MAX_TURN_RAD_S), MAX_TURN_RAD_S)
         self.angular_speed = w
         new = unicycle_step(self.pose, v, w, dt)
         if abs(v) > 0 and self.blocked(new[0], new[1]):
@@ -151,18 +151,21 @@ class SimWorld:
 
     def clearance(self, rel_angle: float, max_m: float = 3.0) -> float:
         """A lidar beam: free distance from the robot along yaw + rel_angle (walls and obstacles)."""
-        a = self.pose[2] + rel_angle
-        d = self.map.free.clearance(self.pose[0], self.pose[1], a, max_m)
-        dx, dy = math.cos(a), math.sin(a)
+        return float(self.clearances(np.array([rel_angle]), max_m)[0])
+
+    def clearances(self, rel_angles: np.ndarray, max_m: float = 3.0) -> np.ndarray:
+        """A lidar fan: free distance along yaw + each relative angle (walls and obstacles)."""
+        a = self.pose[2] + np.asarray(rel_angles, float)
+        d = self.map.free.clearances(self.pose[0], self.pose[1], a, max_m)
+        dx, dy = np.cos(a), np.sin(a)
         for o in self.obstacles:
             ox, oy = o.x - self.pose[0], o.y - self.pose[1]
             along = ox * dx + oy * dy
-            if along <= 0:
-                continue
             perp2 = ox * ox + oy * oy - along * along
             rr = (o.r + ROBOT_RADIUS_M) ** 2
-            if perp2 < rr:
-                d = min(d, max(0.0, along - math.sqrt(rr - perp2)))
+            hit = (along > 0) & (perp2 < rr)
+            if hit.any():
+                d = np.where(hit, np.minimum(d, np.maximum(0.0, along - np.sqrt(np.maximum(rr - perp2, 0.0)))), d)
         return d
 
     # -- kidnaps ----------------------------------------------------------------------------------
