@@ -19,6 +19,7 @@ across it. The heading is the cardinal heading nearest to the yaw.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from importlib import resources
@@ -136,6 +137,11 @@ class MapModel:
     @property
     def n_states(self) -> int:
         return 4 * len(self.node_names)
+
+    @functools.cached_property
+    def state_names(self) -> tuple[str, ...]:
+        """'C/NORTH' per state index (node_index * 4 + heading)."""
+        return tuple(f"{n}/{Heading(h).name}" for n in self.node_names for h in range(4))
 
     def state_index(self, x, y, yaw) -> np.ndarray:
         """Vectorised (node, heading) state index = node_index * 4 + heading; -1 outside free space."""

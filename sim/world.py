@@ -120,7 +120,9 @@ class SimWorld:
 
     # -- the robot ---------------------------------------------------------------------------------
     def blocked(self, x: float, y: float) -> bool:
-        if not self.map.free.contains(x, y):
+        f = self.map.free
+        ix, iy = math.floor((x - f.x_min) / f.resolution), math.floor((y - f.y_min) / f.resolution)
+        if not (0 <= ix < f.width and 0 <= iy < f.height and f.raster[iy, ix]):  # contains(), for one point
             return True
         return any(math.hypot(x - o.x, y - o.y) < o.r + ROBOT_RADIUS_M for o in self.obstacles)
 
@@ -157,16 +159,19 @@ class SimWorld:
         """A lidar fan: free distance along yaw + each relative angle (walls and obstacles)."""
         a = self.pose[2] + np.asarray(rel_angles, float)
         d = self.map.free.clearances(self.pose[0], self.pose[1], a, max_m)
-        dx, dy = np.cos(a), np.sin(a)
-        for o in self.obstacles:
-            ox, oy = o.x - self.pose[0], o.y - self.pose[1]
-            along = ox * dx + oy * dy
-            perp2 = ox * ox + oy * oy - along * along
-            rr = (o.r + ROBOT_RADIUS_M) ** 2
-            hit = (along > 0) & (perp2 < rr)
-            if hit.any():
-                d = np.where(hit, np.minimum(d, np.maximum(0.0, along - np.sqrt(np.maximum(rr - perp2, 0.0)))), d)
-        return d
+        if not self.obstacles:
+            return d
+        # every beam against every obstacle (a disc grown by the robot's radius) at once
+        obs = np.array([(o.x - self.pose[0], o.y - self.pose[1], (o.r + ROBOT_RADIUS_M) ** 2) for o in self.obstacles])
+        dx, dy = np.cos(a)[:, None], np.sin(a)[:, None]
+        along = obs[None, :, 0] * dx + obs[None, :, 1] * dy
+        perp2 = (obs[:, 0] ** 2 + obs[:, 1] ** 2)[None, :] - along**2
+        gap = obs[None, :, 2] - perp2
+        hit = (along > 0) & (gap > 0)
+        if not hit.any():
+            return d
+        dist = np.where(hit, np.maximum(0.0, along - np.sqrt(np.maximum(gap, 0.0))), np.inf)
+        return np.minimum(d, dist.min(1))
 
     # -- kidnaps ----------------------------------------------------------------------------------
     def lift(self) -> None:

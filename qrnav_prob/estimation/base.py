@@ -24,7 +24,6 @@ import numpy as np
 
 from ..config import require
 from ..errors import InputError
-from ..headings import Heading
 from ..mapmodel import MapModel
 from ..perception.payload import parse_payload
 from .models import MotionModelConfig, SightingModel, SightingModelConfig, wrap
@@ -228,9 +227,8 @@ class Estimator(ABC):
         p = float(dist[best])
         pos_std = math.sqrt(max(cov[0, 0], cov[1, 1], 0.0))
         converged = p >= self.config.converged_probability and pos_std <= self.config.converged_std_m
-        names = [f"{n}/{Heading(h).name}" for n in self.map.node_names for h in range(4)]
-        return Belief(node, heading.name, p, dist, names, mean, cov, ess, bool(converged and not self.lifted),
-                      global_uncertainty)
+        return Belief(node, heading.name, p, dist, list(self.map.state_names), mean, cov, ess,
+                      bool(converged and not self.lifted), global_uncertainty)
 
 
 def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

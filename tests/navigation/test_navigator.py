@@ -15,7 +15,7 @@ def belief_at(model, x, y, yaw, p=0.99, global_uncertainty=False):
     node, heading = model.state_name(s)
     dist = np.zeros(model.n_states)
     dist[s] = p
-    names = [f"{n}/{Heading(h).name}" for n in model.node_names for h in range(4)]
+    names = list(model.state_names)
     return Belief(node, heading.name, p, dist, names, np.array([x, y, yaw]), np.eye(3) * 0.01, 1000.0, p >= 0.9,
                   global_uncertainty)
 
