@@ -20,6 +20,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .estimation import DEFAULT_ESTIMATOR
+
     p = _Parser(prog="qrnav", description="Probabilistic QR road-sign navigator for the TurtleBot4.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -49,8 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--seed", type=int, default=1)
     k.add_argument("--workers", type=int, default=2)
     k.add_argument("--out", default="out/kidnap", help="folder for trials.csv/jsonl, summary.json, pictures")
-    k.add_argument("--estimator", default="pf",
-                   help="pf | fg | exact, or several comma-separated (pf,fg): each runs the same trials")
+    k.add_argument("--estimator", default=DEFAULT_ESTIMATOR,
+                   help=f"pf | fg | exact, or several comma-separated (pf,fg): each runs the same trials "
+                        f"(default {DEFAULT_ESTIMATOR})")
     k.add_argument("--put-down", choices=["free", "approach"], default="free",
                    help="random free-space pose, or a random approach point (random heading either way)")
     k.add_argument("--silent", action="store_true", help="the put-down is not announced (no KidnapStatus)")

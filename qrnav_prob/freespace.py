@@ -7,6 +7,7 @@ these two points" cheap numpy indexing for thousands of particles at once.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -58,6 +59,11 @@ class FreeSpace:
         finite = np.isfinite(x) & np.isfinite(y)
         ix, iy, inside = self.cell_of(np.where(finite, x, self.x_min - 1), np.where(finite, y, self.y_min - 1))
         return self.raster[iy, ix] & inside & finite
+
+    def contains_point(self, x: float, y: float) -> bool:
+        """contains() for one finite point, in plain Python (the simulator asks this every step)."""
+        ix, iy = math.floor((x - self.x_min) / self.resolution), math.floor((y - self.y_min) / self.resolution)
+        return bool(0 <= ix < self.width and 0 <= iy < self.height and self.raster[iy, ix])
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """n points uniform over free space, (n, 2)."""

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from qrnav_prob.estimation import DEFAULT_ESTIMATOR
 from qrnav_prob.headings import Heading
 from qrnav_prob.mapmodel import load_map
 
@@ -23,8 +24,8 @@ def run(args) -> int:
     kidnap = KidnapPlan(args.kidnap_at, 5.0, put_down, announced=True)
     print(f"qrnav demo: map {model.name}, seed {args.seed}, start {start[0]}/{start[1].name}, kidnap at "
           f"{args.kidnap_at:.0f} s, put down at {put_down}")
-    res = run_trial(model, args.seed, start, kidnap, "ours", "pf", WorldConfig(camera=args.camera), record=True,
-                    verbose=print)
+    res = run_trial(model, args.seed, start, kidnap, "ours", DEFAULT_ESTIMATOR, WorldConfig(camera=args.camera),
+                    record=True, verbose=print)
     base = run_trial(model, args.seed, start, kidnap, "baseline", "deadreckoning", WorldConfig(camera=args.camera))
     print("\nsummary")
     for r in (res, base):

@@ -27,7 +27,7 @@ YAW_TOL_RAD = 0.05
 FAN = np.linspace(-1.5, 1.5, 21)
 AHEAD_BEAMS = np.array([-0.25, 0.0, 0.25])
 AVOID_BEAMS = np.array([0.6, -0.6])
-SIDE_BEAMS = np.array([math.pi / 3, -math.pi / 3])
+FORWARD_BEAMS = np.array([0.0, math.pi / 3, -math.pi / 3])  # ahead, left, right
 
 
 def _clamp(x: float, limit: float) -> float:
@@ -105,10 +105,10 @@ class GoalExecutor:
             p["odom0"] = self.world.odom.pose.copy()
         o = self.world.odom.pose
         travelled = math.hypot(o[0] - p["odom0"][0], o[1] - p["odom0"][1])
-        ahead = self.world.clearance(0.0)
+        ahead, left, right = self.world.clearances(FORWARD_BEAMS, 3.0)
+        left, right = min(left, 2.0), min(right, 2.0)
         if travelled >= a.distance_m or ahead < 0.45 or self.world.t - p["t0"] > 4 * a.distance_m / SPEED + 10:
             return self._finish_if(True)
-        left, right = self.world.clearances(SIDE_BEAMS, 2.0)
         w = _clamp(0.8 * (left - right), 0.6) if a.explore else 0.0  # keep to the corridor centre
         return min(SPEED, 0.5 * ahead), w
 
@@ -128,21 +128,23 @@ class GoalExecutor:
                 p["wp"] += 1
                 return 0.0, 0.0
             err = wrap(math.atan2(dy, dx) - pose[2])
-            err = self._free_direction(err, dist)
+            # one lidar read per step: the goal direction, then the local planner's beams (capped as each needs)
+            scan = self.world.clearances(np.concatenate([[err], AHEAD_BEAMS, AVOID_BEAMS]), 2.0)
+            err = self._free_direction(err, dist, min(float(scan[0]), 1.5))
             if abs(err) > 0.6:
                 return 0.0, _clamp(2.0 * err, 1.5)
             v = min(SPEED, 0.8 * dist + 0.05)
             w = 2.0 * err
-            return self._avoid(v, w)
+            return self._avoid(v, w, min(float(scan[1:4].min()), 1.5), float(scan[4]), float(scan[5]))
         err = wrap(a.yaw - pose[2])
         if abs(err) < YAW_TOL_RAD:
             return self._finish_if(True)
         return 0.0, _clamp(2.0 * err, 1.5)
 
-    def _free_direction(self, err: float, dist: float) -> float:
+    def _free_direction(self, err: float, dist: float, toward_goal: float) -> float:
         """A gap-seeking local planner: the free direction (lidar) closest to the goal direction."""
         need = min(1.0, dist)
-        if self.world.clearance(err, 1.5) >= need:
+        if toward_goal >= need:
             return err
         fan = FAN
         clear = self.world.clearances(fan, 1.5)
@@ -152,11 +154,10 @@ class GoalExecutor:
         cand = fan[ok]
         return float(cand[int(np.argmin(np.abs(cand - err)))])
 
-    def _avoid(self, v: float, w: float):
+    @staticmethod
+    def _avoid(v: float, w: float, ahead: float, left: float, right: float):
         """Local planner: slow down near anything ahead, steer to the freer side."""
-        ahead = float(self.world.clearances(AHEAD_BEAMS, 1.5).min())
         if ahead < 0.9:
-            left, right = self.world.clearances(AVOID_BEAMS, 2.0)
             v = min(v, max(0.0, 0.4 * (ahead - 0.2)))
             w += 1.2 * (1.0 if left >= right else -1.0) * (0.9 - ahead)
         return min(max(v, 0.0), MAX_SPEED_M_S), _clamp(w, 1.5)

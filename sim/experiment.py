@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from qrnav_prob.errors import QrnavError
-from qrnav_prob.estimation import ESTIMATOR_NAMES
+from qrnav_prob.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
 from qrnav_prob.mapmodel import load_map
 
 from .mission import KidnapPlan, run_trial
@@ -35,7 +35,7 @@ class ExperimentSpec:
     seed: int
     workers: int
     out: str
-    estimator: str = "pf"  # one name, or several comma-separated: every one runs the same trials
+    estimator: str = DEFAULT_ESTIMATOR  # one name, or several comma-separated: every one runs the same trials
     put_down: str = "free"  # free | approach
     announced: bool = True
     camera: str = "analytic"

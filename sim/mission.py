@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from qrnav_prob.estimation import Pose2D, SightingOutcome, make_estimator
+from qrnav_prob.estimation import DEFAULT_ESTIMATOR, Pose2D, SightingOutcome, make_estimator
 from qrnav_prob.estimation.dead_reckoning import DeadReckoning
 from qrnav_prob.headings import Command, Heading
 from qrnav_prob.mapmodel import MapModel
@@ -95,7 +95,7 @@ def oracle_end(model: MapModel, pose) -> str:
 
 
 def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: KidnapPlan | None,
-              navigator: str = "ours", estimator: str = "pf", world_cfg: WorldConfig = WorldConfig(),
+              navigator: str = "ours", estimator: str = DEFAULT_ESTIMATOR, world_cfg: WorldConfig = WorldConfig(),
               nav_cfg: NavigatorConfig = NavigatorConfig(), max_time_s: float = 900.0, exact_shadow: bool = False,
               record: bool = False, n_particles: int = 2000, verbose=None) -> TrialResult:
     node, heading = start

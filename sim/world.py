@@ -56,7 +56,7 @@ class Obstacle:
         if self.vx == 0 and self.vy == 0:
             return
         self.clock += dt
-        if self.clock >= self.span_s or not free.contains(self.x + self.vx * dt, self.y + self.vy * dt):
+        if self.clock >= self.span_s or not free.contains_point(self.x + self.vx * dt, self.y + self.vy * dt):
             self.vx, self.vy, self.clock = -self.vx, -self.vy, 0.0
         self.x += self.vx * dt
         self.y += self.vy * dt
@@ -120,9 +120,7 @@ class SimWorld:
 
     # -- the robot ---------------------------------------------------------------------------------
     def blocked(self, x: float, y: float) -> bool:
-        f = self.map.free
-        ix, iy = math.floor((x - f.x_min) / f.resolution), math.floor((y - f.y_min) / f.resolution)
-        if not (0 <= ix < f.width and 0 <= iy < f.height and f.raster[iy, ix]):  # contains(), for one point
+        if not self.map.free.contains_point(x, y):
             return True
         return any(math.hypot(x - o.x, y - o.y) < o.r + ROBOT_RADIUS_M for o in self.obstacles)
 

@@ -9,6 +9,9 @@ from .base import Estimator, EstimatorConfig, SightingOutcome
 from .records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation
 
 ESTIMATOR_NAMES = ("pf", "fg", "exact")
+# what the navigator runs on unless told otherwise: the factor graph, measured better on DIEM (README, Results:
+# on the same kidnap trials, higher success, fewer wrong transitions, lower tracking error, at ~1.5x the CPU)
+DEFAULT_ESTIMATOR = "fg"
 
 
 def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config: EstimatorConfig | None = None,
@@ -33,4 +36,4 @@ def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config:
 
 __all__ = ["Belief", "Estimator", "EstimatorConfig", "OdometryIncrement", "Pose2D", "Sighting", "SightingOutcome",
            "SignAssociation",
-           "make_estimator", "ESTIMATOR_NAMES"]
+           "make_estimator", "ESTIMATOR_NAMES", "DEFAULT_ESTIMATOR"]

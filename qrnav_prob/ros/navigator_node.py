@@ -30,7 +30,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool, String
 
 from ..errors import InputError, QrnavError
-from ..estimation import OdometryIncrement, Pose2D, Sighting, SignAssociation, make_estimator
+from ..estimation import DEFAULT_ESTIMATOR, OdometryIncrement, Pose2D, Sighting, SignAssociation, make_estimator
 from ..mapmodel import load_map
 from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait
 from ..navigation.discovery import discovery_sequence
@@ -54,7 +54,7 @@ class NavigatorNode(Node):
         from ..estimation.particle_filter import ParticleFilterConfig
 
         # defaults mirror the core's config dataclasses
-        defaults = {"map": "diem", "estimator": "pf", "n_particles": ParticleFilterConfig().n_particles,
+        defaults = {"map": "diem", "estimator": DEFAULT_ESTIMATOR, "n_particles": ParticleFilterConfig().n_particles,
                     "random_seed": 0, "confidence_threshold": NavigatorConfig().confidence_threshold,
                     "frame_id": "map", "tick_hz": 10.0, "particles_hz": 2.0,
                     "goal_tolerance_m": 0.3, "start_mission": True, "camera_timeout_s": 3.0}
