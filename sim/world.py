@@ -199,11 +199,13 @@ class SimWorld:
 
         out = []
         m = self.camera_model
-        idx = np.arange(len(self.sensor.signs))
+        # only signs in range can be seen: the visibility model (field of view, line of sight) runs on those
+        d2 = ((self.sensor._sign_xy - self.pose[None, :2]) ** 2).sum(1)
+        idx = np.nonzero(d2 <= self.sensor.cfg.max_range_m**2)[0]
         r, b, y, vis = self.sensor.expected(self.pose[None, :], idx)
-        for i in np.nonzero(vis[0])[0]:
-            s = self.sensor.signs[i]
-            rng_m, bearing, rel_yaw = float(r[0, i]), float(b[0, i]), float(y[0, i])
+        for j in np.nonzero(vis[0])[0]:
+            s = self.sensor.signs[idx[j]]
+            rng_m, bearing, rel_yaw = float(r[0, j]), float(b[0, j]), float(y[0, j])
             incidence = abs((s.yaw - math.atan2(s.y - self.pose[1], s.x - self.pose[0]) - math.pi + math.pi)
                             % (2 * math.pi) - math.pi)
             ppm = m.px_per_module(rng_m, s.size_m, code_modules(s.payload))
