@@ -424,7 +424,7 @@ class FactorGraphEstimator(Estimator):
         """Poses the sighting implies, per candidate sign and yaw solution: (P, S, 3) draws and (P,) signs.
 
         Sign at s, range r, bearing b, relative sign yaw y: the line of sight
-        leaves the sign at psi = sign yaw - b - y, the robot is at s + r (cos
+        leaves the sign at psi = sign yaw + b - y, the robot is at s + r (cos
         psi, sin psi) with yaw psi + pi - b. Without a measured yaw, psi spans
         the readable cone in cone_step_deg steps.
         """
@@ -439,10 +439,13 @@ class FactorGraphEstimator(Estimator):
             step = math.radians(self.fg.cone_step_deg)
             offsets = np.arange(-self.sensor.readable, self.sensor.readable + 1e-9, step)
             signs = np.repeat(idx, len(offsets))
-            rel = -np.tile(offsets, len(idx))[:, None] + 0.5 * step * (2 * self.rng.random(n_s) - 1)[None, :]
+            cone = np.tile(offsets, len(idx))[:, None] + 0.5 * step * (2 * self.rng.random(n_s) - 1)[None, :]
         r = np.abs(z.range_m + sr * noise[0])[None, :]
         b = (z.bearing_rad + sb * noise[1])[None, :]
-        psi = self.sensor._sign_yaw[signs][:, None] - b - rel
+        if self.sensor.uses_yaw(z):
+            psi = self.sensor._sign_yaw[signs][:, None] + b - rel  # as SightingModel.sample_poses
+        else:
+            psi = self.sensor._sign_yaw[signs][:, None] + cone
         x = self.sensor._sign_xy[signs, 0][:, None] + r * np.cos(psi)
         y = self.sensor._sign_xy[signs, 1][:, None] + r * np.sin(psi)
         return np.stack([x, y, wrap(psi + math.pi - b)], -1), signs

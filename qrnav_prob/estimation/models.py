@@ -258,9 +258,10 @@ class SightingModel:
 
         For sign s: r ~ N(range, sr), b ~ N(bearing, sb). With a sign yaw y
         (either sign when ambiguous), the relative yaw is drawn from N(+-y, sy)
-        and fixes the line-of-sight direction psi; without one, psi is uniform
-        over the sign's readable cone. The robot is at s + r (cos psi, sin psi)
-        with yaw psi + pi - b.
+        and fixes the direction psi from the sign to the robot: with robot yaw
+        t, b = psi + pi - t and rel = sign_yaw - t - pi, so psi = sign_yaw + b -
+        rel. Without one, psi is uniform over the sign's readable cone. The
+        robot is at s + r (cos psi, sin psi) with yaw psi + pi - b.
         """
         sr, sb, sy = self.sigmas(z)
         strata = np.arange(n)
@@ -270,7 +271,7 @@ class SightingModel:
         if self.uses_yaw(z):
             flip = np.where((strata // len(idx)) % 2 == 0, 1.0, -1.0) if z.yaw_ambiguous else 1.0
             rel_yaw = flip * z.sign_yaw_rad + sy * rng.standard_normal(n)
-            psi = self._sign_yaw[which] - b - rel_yaw
+            psi = self._sign_yaw[which] + b - rel_yaw
         else:
             psi = self._sign_yaw[which] + self.readable * (2 * rng.random(n) - 1)
         x = self._sign_xy[which, 0] + r * np.cos(psi)

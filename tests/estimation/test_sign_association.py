@@ -52,7 +52,7 @@ def test_after_a_put_down_the_stop_signs_of_one_node_add_up(diem, name):
     zs = list(robot.look(1))
     run([est], zs)
     assert sum(est.sign_probabilities(zs[-1]).probability.values()) < 0.97
-    for yaw in (0.15, -0.15, 0.0):
+    for yaw in (0.15, -0.15, 0.15, -0.15, 0.0):
         run([est], robot.turn_to(yaw))
     zs = list(robot.look(1))
     run([est], zs)

@@ -1,0 +1,51 @@
+"""The sighting model's sensor proposal: the poses a sighting implies must include where the robot is."""
+
+import math
+
+import numpy as np
+import pytest
+
+from qrnav_prob.estimation import Sighting, make_estimator
+from qrnav_prob.estimation.models import SightingModel
+from qrnav_prob.perception.payload import parse_payload
+
+
+@pytest.mark.parametrize("bearing_deg", [-25.0, 0.0, 20.0])
+def test_the_sensor_proposal_puts_the_robot_where_it_is(diem, bearing_deg):
+    """Off-axis signs (bearing != 0) too: a sign error in psi once put proposals 2 x bearing off."""
+    sensor = SightingModel(diem)
+    sign = next(s for s in diem.signs if s.key == "C/DOWN")
+    k = sensor.sign_index(sign)
+    # a robot 2 m in front of the sign, turned so that the sign is at the bearing asked for
+    psi = sign.yaw + math.radians(10.0)
+    x, y = sign.x + 2.0 * math.cos(psi), sign.y + 2.0 * math.sin(psi)
+    yaw = psi + math.pi - math.radians(bearing_deg)
+    pose = np.array([[x, y, yaw]])
+    r, b, rel, vis = sensor.expected(pose, np.array([k]))
+    assert vis[0, 0] and abs(math.degrees(b[0, 0]) - bearing_deg) < 1e-6
+    z = Sighting(sign.payload, float(r[0, 0]), float(b[0, 0]), 0.01, 0.002, float(rel[0, 0]), 0.01,
+                 yaw_ambiguous=False)
+    draws = sensor.sample_poses(z, np.array([k]), 200, np.random.default_rng(0))
+    err = np.hypot(draws[:, 0] - x, draws[:, 1] - y)
+    yaw_err = np.abs((draws[:, 2] - yaw + math.pi) % (2 * math.pi) - math.pi)
+    # spread by the model's sign-yaw floor (12 deg at 2 m: ~0.4 m); a 2 x bearing error is 40-50 deg and 1.5 m
+    assert np.median(err) < 0.6 and np.median(yaw_err) < math.radians(15.0)
+    # and the density the importance weights divide by is highest there
+    q_true = sensor.proposal_density(pose, z, np.array([k]))[0]
+    assert q_true >= np.percentile(sensor.proposal_density(draws, z, np.array([k])), 50)
+
+
+@pytest.mark.parametrize("name", ["pf", "fg"])
+def test_one_off_axis_sighting_from_a_global_belief_holds_the_truth(diem, name):
+    """Put down anywhere, one sighting of a sign 25 degrees off the camera axis: the true state gets its share."""
+    sign = next(s for s in diem.signs if s.key == "C/DOWN")
+    psi = sign.yaw + math.radians(10.0)
+    x, y = sign.x + 2.0 * math.cos(psi), sign.y + 2.0 * math.sin(psi)
+    pose = np.array([[x, y, psi + math.pi - math.radians(25.0)]])
+    est = make_estimator(name, diem, np.random.default_rng(3))
+    idx = est.sensor.matching(parse_payload(sign.payload).command, None)
+    r, b, rel, _ = est.sensor.expected(pose, np.array([est.sensor.sign_index(sign)]))
+    est.update(Sighting(sign.payload, float(r[0, 0]), float(b[0, 0]), 0.02, 0.005, float(rel[0, 0]), 0.1))
+    truth = int(diem.state_index(pose[:, 0], pose[:, 1], pose[:, 2])[0])
+    # four signs say STRAIGHTON, each with two planar-flip yaws: the truth holds a share of that order
+    assert est.belief().distribution[truth] > 0.5 / (2 * len(idx))
