@@ -22,6 +22,25 @@ def robot_at_approach(model, sensor, node, heading: Heading, seed: int) -> Scrip
     return ScriptedRobot((x, y, model.heading_yaw(heading)), sensor, np.random.default_rng(seed))
 
 
+def drive_from_a_to_b_on_diem(diem, est):
+    """From a global belief: look at A's UP sign, drive into hall A, then on towards B. Returns the robot."""
+    robot = robot_at_approach(diem, est.sensor, "A", Heading.SOUTH, seed=11)
+    run([est], robot.look(2))
+    yield robot
+    run([est], robot.drive_to(-23.75, 0.35))  # into hall A
+    run([est], robot.drive_to(-23.75, -6.5))  # heading EAST towards B
+    yield robot
+
+
+def assert_localised(model, est, robot, p_min: float, tol_m: float) -> None:
+    """The belief names the robot's true (node, heading), sure and converged, its mean within tol_m."""
+    b = est.belief()
+    truth = true_state(model, robot.pose)
+    assert (b.node, b.heading) == (truth[0], truth[1].name), (b.node, b.heading, truth)
+    assert b.probability >= p_min and b.converged
+    assert np.hypot(*(b.mean[:2] - robot.pose[:2])) < tol_m
+
+
 def run(estimators, events, on_sighting=None) -> int:
     n = 0
     for ev in events:

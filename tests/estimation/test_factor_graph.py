@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import robot_at_approach, run, true_state
+from helpers import assert_localised, drive_from_a_to_b_on_diem, robot_at_approach, run, true_state
 
 from qrnav_prob.errors import ConfigError, InputError
 from qrnav_prob.estimation import OdometryIncrement, Pose2D, Sighting, SightingOutcome, make_estimator
@@ -54,16 +54,12 @@ def test_tracks_a_drive_within_tolerance(any_map):
 def test_converges_from_global_on_diem(diem):
     fg = fg_for(diem)
     assert fg.belief().global_uncertainty and not fg.hypotheses
-    robot = robot_at_approach(diem, fg.sensor, "A", Heading.SOUTH, seed=11)
-    run([fg], robot.look(2))
+    steps = drive_from_a_to_b_on_diem(diem, fg)
+    next(steps)
     assert len(fg.hypotheses) >= 4  # every sign with that payload proposed a pose
-    run([fg], robot.drive_to(-23.75, 0.35))
-    run([fg], robot.drive_to(-23.75, -6.5))
-    b = fg.belief()
-    truth = true_state(diem, robot.pose)
-    assert (b.node, b.heading) == ("B", "EAST") == (truth[0], truth[1].name)
-    assert b.probability >= 0.97 and b.converged
-    assert np.hypot(*(b.mean[:2] - robot.pose[:2])) < 0.2
+    robot = next(steps)
+    assert true_state(diem, robot.pose) == ("B", Heading.EAST)
+    assert_localised(diem, fg, robot, p_min=0.97, tol_m=0.2)
 
 
 def test_equally_consistent_associations_keep_two_hypotheses_until_evidence_separates(grid3):

@@ -1,7 +1,7 @@
 
 import numpy as np
 import pytest
-from helpers import robot_at_approach, run, total_variation, true_state
+from helpers import assert_localised, drive_from_a_to_b_on_diem, robot_at_approach, run, total_variation, true_state
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,16 +17,10 @@ def pf_for(model, seed=1, **kw):
 
 def test_converges_from_global_on_diem(diem):
     pf = pf_for(diem)
-    robot = robot_at_approach(diem, pf.sensor, "A", Heading.SOUTH, seed=11)
     assert pf.belief().global_uncertainty and pf.belief().probability < 0.2
-    run([pf], robot.look(2))
-    run([pf], robot.drive_to(-23.75, 0.35))  # into hall A
-    run([pf], robot.drive_to(-23.75, -6.5))  # heading EAST towards B
-    b = pf.belief()
-    truth = true_state(diem, robot.pose)
-    assert (b.node, b.heading) == ("B", "EAST") == (truth[0], truth[1].name)
-    assert b.probability >= 0.9 and b.converged
-    assert np.hypot(*(b.mean[:2] - robot.pose[:2])) < 0.3
+    *_, robot = drive_from_a_to_b_on_diem(diem, pf)
+    assert true_state(diem, robot.pose) == ("B", Heading.EAST)
+    assert_localised(diem, pf, robot, p_min=0.9, tol_m=0.3)
 
 
 def test_equally_consistent_signs_keep_both_modes_until_evidence_separates(grid3):
