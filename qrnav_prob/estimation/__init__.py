@@ -9,9 +9,10 @@ from .base import Estimator, EstimatorConfig, SightingOutcome
 from .records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation
 
 ESTIMATOR_NAMES = ("pf", "fg", "exact")
-# what the navigator runs on unless told otherwise: the factor graph, measured better on DIEM (README, Results:
-# on the same kidnap trials, higher success, fewer wrong transitions, lower tracking error, at ~1.5x the CPU)
-DEFAULT_ESTIMATOR = "fg"
+# what the navigator runs on unless told otherwise: the particle filter, measured best for missions on DIEM
+# (README, Results: on the same 300 kidnap trials, success 0.990 vs fg 0.977, no wrong transition vs 2, at 0.6x
+# the CPU); the factor graph tracks better (RMSE 0.078 vs 0.113 m) and is one parameter away
+DEFAULT_ESTIMATOR = "pf"
 
 
 def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config: EstimatorConfig | None = None,

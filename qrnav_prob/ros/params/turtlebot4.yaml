@@ -12,7 +12,7 @@ qrnav_camera:
 qrnav_navigator:
   ros__parameters:
     map: diem                  # built-in name or a path to a map file
-    estimator: fg              # fg (factor graph) | pf (particle filter) | exact (grid, slow)
+    estimator: pf              # pf (particle filter) | fg (factor graph, gtsam) | exact (grid, slow)
     n_particles: 2000
     random_seed: 0
     confidence_threshold: 0.97  # act on the belief only at or above this probability
