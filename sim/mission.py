@@ -120,8 +120,7 @@ def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: Ki
     cache = {"key": None, "belief": None}
 
     def belief():
-        key = (est.stats["predicts"], est.stats["updates"], est.lifted, getattr(est, "_global_prior", None),
-               getattr(est, "_global", None))
+        key = est.version
         if key != cache["key"]:
             cache["key"], cache["belief"] = key, est.belief()
         return cache["belief"]

@@ -79,6 +79,8 @@ class Estimator(ABC):
         self._since_sighting = (0.0, 0.0)  # travel and turn since sightings were last fused
         self._fused_here: set[str] = set()  # payloads fused since the robot last moved enough
         self.stats = {"predicts": 0, "updates": 0, "refused": 0, "unknown_payloads": 0}
+        self.version = 0  # bumped whenever the belief may have changed (callers cache on it)
+        self._associations: dict[tuple, tuple[int, SignAssociation]] = {}
 
     # -- public interface ------------------------------------------------------------
     def predict(self, odom: OdometryIncrement) -> None:
@@ -122,6 +124,7 @@ class Estimator(ABC):
         self._fused_here.add(parsed.text)
         self._flush_motion()
         self._apply_sighting(z, idx)
+        self.version += 1
         self.stats["updates"] += 1
         return SightingOutcome.USED
 
@@ -130,6 +133,7 @@ class Estimator(ABC):
         if not self.lifted:
             self.lift_pose = self.belief().mean.copy()
         self.lifted = True
+        self.version += 1
         self._pending = np.zeros(3)
         self._pending_moved = (0.0, 0.0)
 
@@ -140,10 +144,12 @@ class Estimator(ABC):
         self._pending = np.zeros(3)
         self._pending_moved = (0.0, 0.0)
         self._go_global(self.lift_pose if self.config.kidnap_prior_mass > 0 else None)
+        self.version += 1
 
     def reset_global(self) -> None:
         """Forget everything: uniform over free space and headings."""
         self._go_global(None)
+        self.version += 1
 
     def set_pose(self, pose: Pose2D, covariance: np.ndarray) -> None:
         """An operator's initial pose (initialpose), as a Gaussian prior."""
@@ -152,6 +158,7 @@ class Estimator(ABC):
             raise InputError("initial pose", "covariance must be a finite, positive semi-definite 3x3 matrix")
         self._pending = np.zeros(3)
         self._set_gaussian(pose.as_array(), cov)
+        self.version += 1
 
     @abstractmethod
     def belief(self) -> Belief: ...
@@ -168,11 +175,24 @@ class Estimator(ABC):
         robot turning at a node has a split heading label but no doubt about
         which sign it faces. Call it after ``update(z)``: with posterior weights
         w_i, P(k) = sum_i w_i L_k(x_i) / (floor + sum_j L_j(x_i)); the rest of
-        the mass is a misread.
+        the mass is a misread. The same payload seen again at about the same
+        range and bearing before the belief changed (a repeat the estimator
+        does not fuse either) gets the same answer.
         """
         parsed = parse_payload(z.payload) if isinstance(z, Sighting) else None
         if parsed is None or self.lifted:
             return SignAssociation()
+        key = (parsed.text, round(z.range_m / 0.25), round(z.bearing_rad / 0.1))
+        cached = self._associations.get(key)
+        if cached is not None and cached[0] == self.version:
+            return cached[1]
+        if len(self._associations) > 64:
+            self._associations.clear()
+        found = self._associate(z, parsed)
+        self._associations[key] = (self.version, found)
+        return found
+
+    def _associate(self, z: Sighting, parsed) -> SignAssociation:
         idx = self.sensor.matching(parsed.command, parsed.sign_id)
         poses, w = self.weighted_poses()
         if len(idx) == 0 or len(poses) == 0:
@@ -194,6 +214,7 @@ class Estimator(ABC):
         self._pending = np.zeros(3)
         self._pending_moved = (0.0, 0.0)
         self._apply_motion(rot1, trans, rot2)
+        self.version += 1
         self.stats["predicts"] += 1
 
     @abstractmethod
