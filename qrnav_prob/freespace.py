@@ -90,7 +90,7 @@ class FreeSpace:
 
     def clearances(self, x: float, y: float, directions_rad: np.ndarray, max_m: float = 5.0) -> np.ndarray:
         """Free distance from (x, y) along each direction (a lidar fan in one call), up to max_m."""
-        d = np.arange(0.0, max_m, self.resolution / 2)
+        d = np.arange(0.0, max_m, self.resolution)  # one sample per cell: walls are at least a cell thick
         a = np.asarray(directions_rad, float)[:, None]
         # the raster lookup of contains(), without its generality (finite inputs, one start point)
         ix = np.floor((x + d[None, :] * np.cos(a) - self.x_min) / self.resolution).astype(np.int64)
