@@ -14,7 +14,7 @@ from collections import deque
 
 import numpy as np
 
-from qrnav_prob.navigation.actions import Cancel, DriveForward, DriveTo, Rotate, Wait
+from qrnav_prob.navigation.actions import Cancel, DriveForward, DriveTo, Rotate, Wait, explore_direction
 
 from .kinematics import MAX_SPEED_M_S, wrap
 from .world import SimWorld
@@ -92,10 +92,9 @@ class GoalExecutor:
         p = self._progress
         if "open" not in p and not a.explore:
             p["open"] = 0.0
-        if "open" not in p:  # facing a wall: first turn to the most open direction (lidar)
+        if "open" not in p:  # first turn to where exploring goes on (lidar): ahead, else the most open side
             angles = np.linspace(-math.pi, math.pi, 16, endpoint=False)
-            clear = self.world.clearances(angles, 12.0)
-            p["open"] = 0.0 if clear[8] >= 0.8 * clear.max() else float(angles[int(np.argmax(clear))])
+            p["open"] = explore_direction(angles, self.world.clearances(angles, 12.0))
         if abs(p["open"]) > 0.05 and "turned" not in p:
             turned = wrap(self.world.odom.pose[2] - p["odom0"][2])
             remaining = p["open"] - turned

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -26,6 +29,28 @@ class DriveForward:
 
     distance_m: float
     explore: bool = True
+
+
+def explore_direction(angles: np.ndarray, clearances: np.ndarray, min_open_m: float = 2.0) -> float:
+    """Where DriveForward(explore=True) heads, relative to the robot, from a lidar fan.
+
+    Ahead if it is nearly as open as the best forward direction; else the most
+    open direction in the forward half-plane; back the way it came only when
+    nothing ahead or sideways is open (a dead end). Always picking the most open
+    direction overall made a robot shuttle along one corridor between its two
+    ends, never seeing a new sign.
+    """
+    angles = np.asarray(angles, float)
+    clearances = np.asarray(clearances, float)
+    forward = np.abs(angles) <= math.pi / 2 + 1e-9
+    ahead = clearances[int(np.argmin(np.abs(angles)))]
+    best_forward = clearances[forward].max() if forward.any() else 0.0
+    if ahead >= 0.8 * best_forward and ahead >= min_open_m:
+        return 0.0
+    if best_forward >= min_open_m:
+        options = np.where(forward, clearances, -1.0)
+        return float(angles[int(np.argmax(options))])
+    return float(angles[int(np.argmax(clearances))])
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from std_msgs.msg import Bool, String
 from ..errors import InputError, QrnavError
 from ..estimation import DEFAULT_ESTIMATOR, OdometryIncrement, Pose2D, Sighting, SignAssociation, make_estimator
 from ..mapmodel import load_map
-from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait
+from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait, explore_direction
 from ..navigation.discovery import discovery_sequence
 from ..navigation.navigator import Navigator, NavigatorConfig
 
@@ -264,7 +264,7 @@ class NavigatorNode(Node):
                 self._set_plan(plan or [])
 
     def _drive_forward(self, a: DriveForward, now: float) -> bool:
-        """Gathering evidence without a map goal: turn to the most open direction (lidar), then follow it."""
+        """Gathering evidence without a map goal: turn to ``explore_direction`` of the lidar fan, then follow it."""
         st = self._action_start
         odom = self._last_odom[0] if self._last_odom else None
         if odom is None:
@@ -274,8 +274,7 @@ class NavigatorNode(Node):
             if self._scan is not None and a.explore:
                 fan = np.linspace(-math.pi, math.pi, 16, endpoint=False)
                 clear = np.array([self._clearance(x, 0.15) for x in fan])
-                if self._clearance(0.0, 0.15) < 0.8 * clear.max():
-                    st["open"] = float(fan[int(np.argmax(clear))])
+                st["open"] = explore_direction(fan, np.where(np.isfinite(clear), clear, 12.0))
             st["yaw0"], st["xy0"] = odom.yaw, (odom.x, odom.y)
         twist = Twist()
         turned = (odom.yaw - st["yaw0"] + math.pi) % (2 * math.pi) - math.pi
