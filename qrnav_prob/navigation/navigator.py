@@ -91,7 +91,7 @@ class Navigator:
     def __post_init__(self):
         self._discoveries = 0
         self._explorations = 0
-        self._pending: tuple[float, Sign, Command] | None = None
+        self._pending: tuple[float, Sign, Command, float] | None = None  # (t, sign, command, probability)
         self._leg: DriveTo | None = None
         self._reapproached: str | None = None  # the node last re-approached after a failed discovery
         self._gave_up_at: str | None = None  # a node where no sign could be read: leaving it, not waiting there
