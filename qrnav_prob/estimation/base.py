@@ -263,6 +263,28 @@ def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
 
 
 
+def _chunked(history: list[tuple[float, float, float]], max_m: float = 0.3,
+             max_rad: float = 0.3) -> list[tuple[float, float, float]]:
+    """Consecutive increments composed into chunks of at most ~max_m travel / max_rad turn.
+
+    Driving poses back through the corridors needs a wall check every few
+    decimetres, not every 0.1 m update; the chunk's noise (PR's model on the
+    composed increment) is a little wider than the pieces', never narrower.
+    """
+    out = []
+    dx = dy = dyaw = moved = turned = 0.0
+    for rot1, trans, rot2 in history:
+        h = dyaw + rot1
+        dx, dy, dyaw = dx + trans * math.cos(h), dy + trans * math.sin(h), dyaw + rot1 + rot2
+        moved, turned = moved + abs(trans), turned + abs(rot1) + abs(rot2)
+        if moved >= max_m or turned >= max_rad:
+            out.append(motion_deltas(dx, dy, dyaw))
+            dx = dy = dyaw = moved = turned = 0.0
+    if moved or turned:
+        out.append(motion_deltas(dx, dy, dyaw))
+    return out
+
+
 def survives_history(poses: np.ndarray, history: list[tuple[float, float, float]], motion: MotionModelConfig,
                      free, rng: np.random.Generator) -> np.ndarray:
     """1.0 where the pose, driven back along the odometry ``history`` (with motion noise), stays in free space.
@@ -272,7 +294,7 @@ def survives_history(poses: np.ndarray, history: list[tuple[float, float, float]
     """
     alive = np.ones(len(poses), bool)
     p = poses.copy()
-    for rot1, trans, rot2 in reversed(history):
+    for rot1, trans, rot2 in reversed(_chunked(history)):
         noise = rng.standard_normal((len(p), 3))
         r1 = rot1 + math.sqrt(motion.alpha1 * rot1**2 + motion.alpha2 * trans**2) * noise[:, 0]
         tr = trans + math.sqrt(motion.alpha3 * trans**2 + motion.alpha4 * (rot1**2 + rot2**2)) * noise[:, 1]
