@@ -16,6 +16,7 @@ decisions), `goal_pose` (PoseStamped, Nav2's bt_navigator listens there),
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -29,7 +30,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool, String
 
-from ..errors import InputError, QrnavError
+from ..errors import ConfigError, InputError, QrnavError
 from ..estimation import DEFAULT_ESTIMATOR, OdometryIncrement, Pose2D, Sighting, SignAssociation, make_estimator
 from ..mapmodel import load_map
 from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait, explore_direction
@@ -47,6 +48,23 @@ def set_yaw(q, yaw: float) -> None:
     q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
 
 
+LIVE_PARAMETERS = ("confidence_threshold", "goal_tolerance_m", "camera_timeout_s")  # may change while running
+
+
+def _parameter_problem(name: str, value) -> str | None:
+    """Why a live parameter's value is refused (None: fine)."""
+    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
+        return f"must be a finite number, got {value!r}"
+    if name == "confidence_threshold":
+        try:
+            NavigatorConfig(confidence_threshold=float(value))
+        except QrnavError as exc:
+            return str(exc)
+    elif value <= 0:
+        return f"must be > 0, got {value!r}"
+    return None
+
+
 class NavigatorNode(Node):
     def __init__(self, context=None, **overrides):
         super().__init__("qrnav_navigator", context=context,
@@ -61,6 +79,10 @@ class NavigatorNode(Node):
         for name, value in defaults.items():
             self.declare_parameter(name, value)
         p = {name: self.get_parameter(name).value for name in defaults}
+        for name in LIVE_PARAMETERS:
+            problem = _parameter_problem(name, p[name])
+            if problem:
+                raise ConfigError(f"parameter {name}", problem)
         self.model = load_map(p["map"])
         self.frame_id = p["frame_id"]
         self.estimator = make_estimator(p["estimator"], self.model, np.random.default_rng(int(p["random_seed"])),
@@ -78,6 +100,7 @@ class NavigatorNode(Node):
         self.camera_silent = False
         self._log_seen = 0
         self.warnings = 0
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_subscription(Odometry, "odom", self._on_odom, 20)
         self.create_subscription(String, "sightings", self._on_sightings, 20)
         self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, 5)
@@ -141,6 +164,26 @@ class NavigatorNode(Node):
         d = np.abs((a - rel_angle + np.pi) % (2 * np.pi) - np.pi)
         sel = r[(d <= width) & np.isfinite(r)]
         return float(sel.min()) if len(sel) else math.inf
+
+    def _on_set_parameters(self, params):
+        """Live parameters are validated and applied; the rest are read at start and refused here."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        for prm in params:
+            if prm.name not in LIVE_PARAMETERS:
+                return SetParametersResult(successful=False, reason=f"{prm.name} is read at start: restart the node")
+            problem = _parameter_problem(prm.name, prm.value)
+            if problem:
+                return SetParametersResult(successful=False, reason=f"{prm.name}: {problem}")
+        for prm in params:
+            if prm.name == "confidence_threshold":
+                self.navigator.config = dataclasses.replace(self.navigator.config,
+                                                            confidence_threshold=float(prm.value))
+            elif prm.name == "goal_tolerance_m":
+                self.goal_tolerance = float(prm.value)
+            elif prm.name == "camera_timeout_s":
+                self.camera_timeout = float(prm.value)
+        return SetParametersResult(successful=True)
 
     def _on_sightings(self, msg: String) -> None:
         self._last_camera = time.monotonic()

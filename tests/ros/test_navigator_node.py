@@ -183,3 +183,24 @@ def test_goals_go_to_goal_pose_without_nav2_msgs(graph):
     ex.shutdown()
     nav.destroy_node()
     peer.destroy_node()
+
+
+def test_parameters_are_validated_when_set(graph):
+    from rclpy.parameter import Parameter
+
+    from qrnav_prob.errors import ConfigError
+
+    nav = NavigatorNode(context=graph, map="diem", start_mission=False)
+    ok = nav.set_parameters([Parameter("confidence_threshold", value=0.99), Parameter("camera_timeout_s", value=5.0)])
+    assert all(r.successful for r in ok)
+    assert nav.navigator.config.confidence_threshold == 0.99 and nav.camera_timeout == 5.0
+    for name, value in [("confidence_threshold", 0.3), ("confidence_threshold", float("nan")),
+                        ("goal_tolerance_m", -1.0), ("camera_timeout_s", 0.0)]:
+        result = nav.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and name in result.reason, (name, value, result.reason)
+    refused = nav.set_parameters([Parameter("map", value="grid3")])[0]
+    assert not refused.successful and "read at start" in refused.reason
+    assert nav.navigator.config.confidence_threshold == 0.99 and nav.model.name == "DIEM"  # nothing changed
+    nav.destroy_node()
+    with pytest.raises(ConfigError, match="goal_tolerance_m"):
+        NavigatorNode(context=graph, map="diem", start_mission=False, goal_tolerance_m=-0.5)
