@@ -32,6 +32,13 @@ def drive_from_a_to_b_on_diem(diem, est):
     yield robot
 
 
+def drive_e_north_on_grid3(grid3, est) -> None:
+    """A short seeded drive on GRID3 (look at E's sign, drive north-east): the reproducibility tests' sequence."""
+    robot = robot_at_approach(grid3, est.sensor, "E", Heading.NORTH, seed=55)
+    run([est], robot.look(1))
+    run([est], robot.drive_to(10.0, 12.0))
+
+
 def assert_localised(model, est, robot, p_min: float, tol_m: float) -> None:
     """The belief names the robot's true (node, heading), sure and converged, its mean within tol_m."""
     b = est.belief()

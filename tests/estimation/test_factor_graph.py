@@ -2,7 +2,14 @@ import math
 
 import numpy as np
 import pytest
-from helpers import assert_localised, drive_from_a_to_b_on_diem, robot_at_approach, run, true_state
+from helpers import (
+    assert_localised,
+    drive_e_north_on_grid3,
+    drive_from_a_to_b_on_diem,
+    robot_at_approach,
+    run,
+    true_state,
+)
 
 from qrnav_prob.errors import ConfigError, InputError
 from qrnav_prob.estimation import OdometryIncrement, Pose2D, Sighting, SightingOutcome, make_estimator
@@ -116,9 +123,7 @@ def test_seeded_runs_are_identical(grid3):
     out = []
     for _ in range(2):
         fg = fg_for(grid3, seed=5)
-        robot = robot_at_approach(grid3, fg.sensor, "E", Heading.NORTH, seed=55)
-        run([fg], robot.look(1))
-        run([fg], robot.drive_to(10.0, 12.0))
+        drive_e_north_on_grid3(grid3, fg)
         out.append((fg.poses.copy(), [h.log_weight for h in fg.hypotheses], fg.belief().distribution))
     assert np.array_equal(out[0][0], out[1][0]) and out[0][1] == out[1][1]
     assert np.array_equal(out[0][2], out[1][2])

@@ -1,7 +1,15 @@
 
 import numpy as np
 import pytest
-from helpers import assert_localised, drive_from_a_to_b_on_diem, robot_at_approach, run, total_variation, true_state
+from helpers import (
+    assert_localised,
+    drive_e_north_on_grid3,
+    drive_from_a_to_b_on_diem,
+    robot_at_approach,
+    run,
+    total_variation,
+    true_state,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -79,9 +87,7 @@ def test_seeded_runs_are_identical(grid3):
     out = []
     for _ in range(2):
         pf = pf_for(grid3, seed=5)
-        robot = robot_at_approach(grid3, pf.sensor, "E", Heading.NORTH, seed=55)
-        run([pf], robot.look(1))
-        run([pf], robot.drive_to(10.0, 12.0))
+        drive_e_north_on_grid3(grid3, pf)
         out.append((pf.poses.copy(), pf.weights.copy()))
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
 
