@@ -92,10 +92,8 @@ class FreeSpace:
         """Free distance from (x, y) along each direction (a lidar fan in one call), up to max_m."""
         d = np.arange(0.0, max_m, self.resolution)  # one sample per cell: walls are at least a cell thick
         a = np.asarray(directions_rad, float)[:, None]
-        # the raster lookup of contains(), without its generality (finite inputs, one start point)
-        ix = np.floor((x + d[None, :] * np.cos(a) - self.x_min) / self.resolution).astype(np.int64)
-        iy = np.floor((y + d[None, :] * np.sin(a) - self.y_min) / self.resolution).astype(np.int64)
-        inside = (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height)
-        ok = inside & self.raster[np.where(inside, iy, 0), np.where(inside, ix, 0)]
+        # contains() without its NaN handling: the ray's points are finite
+        ix, iy, inside = self.cell_of(x + d[None, :] * np.cos(a), y + d[None, :] * np.sin(a))
+        ok = inside & self.raster[iy, ix]
         first_bad = np.where(ok.all(1), len(d), np.argmin(ok, 1))
         return np.where(first_bad < len(d), d[np.minimum(first_bad, len(d) - 1)], float(max_m))

@@ -145,12 +145,11 @@ class GoalExecutor:
         need = min(1.0, dist)
         if toward_goal >= need:
             return err
-        fan = FAN
-        clear = self.world.clearances(fan, 1.5)
+        clear = self.world.clearances(FAN, 1.5)
         ok = clear >= need
         if not ok.any():
-            return float(fan[int(np.argmax(clear))])
-        cand = fan[ok]
+            return float(FAN[int(np.argmax(clear))])
+        cand = FAN[ok]
         return float(cand[int(np.argmin(np.abs(cand - err)))])
 
     @staticmethod
