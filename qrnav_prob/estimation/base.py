@@ -27,7 +27,7 @@ from ..errors import InputError
 from ..mapmodel import MapModel
 from ..perception.payload import parse_payload
 from .models import MotionModelConfig, SightingModel, SightingModelConfig, wrap
-from .records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation, motion_deltas
+from .records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation, motion_deltas, then_move
 
 
 class SightingOutcome(enum.Enum):
@@ -91,10 +91,7 @@ class Estimator(ABC):
             return
         rot1, trans, rot2 = odom.deltas()
         # compose into the pending increment (robot frame of the last applied pose)
-        px, py, pyaw = self._pending
-        heading = pyaw + rot1
-        self._pending = np.array([px + trans * math.cos(heading), py + trans * math.sin(heading),
-                                  pyaw + rot1 + rot2])
+        self._pending = np.array(then_move(*self._pending, rot1, trans, rot2))
         d, a = self._pending_moved
         self._pending_moved = (d + abs(trans), a + abs(rot1) + abs(rot2))
         d, a = self._since_sighting
@@ -274,8 +271,7 @@ def _chunked(history: list[tuple[float, float, float]], max_m: float = 0.3,
     out = []
     dx = dy = dyaw = moved = turned = 0.0
     for rot1, trans, rot2 in history:
-        h = dyaw + rot1
-        dx, dy, dyaw = dx + trans * math.cos(h), dy + trans * math.sin(h), dyaw + rot1 + rot2
+        dx, dy, dyaw = then_move(dx, dy, dyaw, rot1, trans, rot2)
         moved, turned = moved + abs(trans), turned + abs(rot1) + abs(rot2)
         if moved >= max_m or turned >= max_rad:
             out.append(motion_deltas(dx, dy, dyaw))

@@ -67,6 +67,16 @@ class OdometryIncrement:
         return motion_deltas(c * dx + s * dy, -s * dx + c * dy, self.current.yaw - self.previous.yaw)
 
 
+def then_move(dx: float, dy: float, dyaw: float, rot1: float, trans: float,
+              rot2: float) -> tuple[float, float, float]:
+    """The motion (dx, dy, dyaw), in its start pose's frame, followed by (rot1, trans, rot2).
+
+    The inverse of motion_deltas, composed: how odometry increments accumulate.
+    """
+    heading = dyaw + rot1
+    return dx + trans * math.cos(heading), dy + trans * math.sin(heading), dyaw + rot1 + rot2
+
+
 def motion_deltas(dx: float, dy: float, dyaw: float) -> tuple[float, float, float]:
     """(rot1, trans, rot2) of a motion (dx, dy, dyaw) given in the frame of its start pose.
 
