@@ -36,6 +36,7 @@ class FreeSpace:
             cells = np.round((c.polygon - [self.x_min, self.y_min]) / self.resolution - 0.5).astype(np.int32)
             cv2.fillPoly(raster, [cells.reshape(-1, 1, 2)], 1)
         self.raster = raster.astype(bool)  # raster[row=iy, col=ix]
+        self._raster_flat = self.raster.ravel()
         iy, ix = np.nonzero(self.raster)
         self._free_cells = np.stack([ix, iy], 1)
         self.area_m2 = float(len(ix)) * self.resolution**2
@@ -49,16 +50,25 @@ class FreeSpace:
         # ufuncs, not np.clip: this runs per lidar beam in the simulator, where np.clip's wrapper dominates
         return np.minimum(np.maximum(ix, 0), self.width - 1), np.minimum(np.maximum(iy, 0), self.height - 1), inside
 
+    def flat_index(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(index into raster.ravel(), inside_raster) for arrays of points; NaN is outside.
+
+        The particle filters' look-up: one flat take instead of 2-D fancy
+        indexing, and no clipping (outside points are masked by ``inside``).
+        """
+        fx = (x - self.x_min) * (1.0 / self.resolution)
+        fy = (y - self.y_min) * (1.0 / self.resolution)
+        inside = (fx >= 0) & (fx < self.width) & (fy >= 0) & (fy < self.height)  # False for NaN
+        flat = fy.astype(np.int64) * self.width + fx.astype(np.int64)  # truncation is floor where inside
+        return np.minimum(np.maximum(flat, 0), self.width * self.height - 1), inside
+
     def cell_centres(self, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.x_min + (ix + 0.5) * self.resolution, self.y_min + (iy + 0.5) * self.resolution
 
     def contains(self, x, y) -> np.ndarray:
         """Boolean array: which points lie in free space (NaN counts as outside)."""
-        x = np.asarray(x, float)
-        y = np.asarray(y, float)
-        finite = np.isfinite(x) & np.isfinite(y)
-        ix, iy, inside = self.cell_of(np.where(finite, x, self.x_min - 1), np.where(finite, y, self.y_min - 1))
-        return self.raster[iy, ix] & inside & finite
+        flat, inside = self.flat_index(np.asarray(x, float), np.asarray(y, float))
+        return np.take(self._raster_flat, flat) & inside
 
     def contains_point(self, x: float, y: float) -> bool:
         """contains() for one finite point, in plain Python (the simulator asks this every step)."""

@@ -77,10 +77,12 @@ class MapModel:
     stop_node: str | None = None
     node_names: list[str] = field(init=False)
     _labels: np.ndarray = field(init=False, repr=False)
+    _labels_flat: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         self.node_names = list(self.nodes)
         self._labels = self._build_labels()
+        self._labels_flat = self._labels.ravel()
 
     # -- frame -----------------------------------------------------------------------
     def heading_yaw(self, heading: Heading) -> float:
@@ -89,8 +91,8 @@ class MapModel:
 
     def heading_of_yaw(self, yaw) -> np.ndarray:
         """Index (0..3, clockwise from NORTH) of the cardinal heading nearest each yaw."""
-        k = np.round((self.north_yaw - np.asarray(yaw, float)) / (math.pi / 2))
-        return np.mod(k, 4).astype(np.int64)
+        k = np.floor((self.north_yaw - np.asarray(yaw, float)) * (2.0 / math.pi) + 0.5).astype(np.int64)
+        return k & 3  # two's complement: -1 & 3 == 3
 
     # -- graph -----------------------------------------------------------------------
     def neighbour(self, node: str, heading: Heading) -> str | None:
@@ -146,13 +148,16 @@ class MapModel:
     def state_index(self, x, y, yaw) -> np.ndarray:
         """Vectorised (node, heading) state index = node_index * 4 + heading; -1 outside free space."""
         h = self.heading_of_yaw(yaw)
-        ix, iy, inside = self.free.cell_of(x, y)
-        node = self._labels[h, iy, ix]
-        ok = inside & (node >= 0)
-        return np.where(ok, node * 4 + h, -1)
+        flat, inside = self.free.flat_index(np.asarray(x, float), np.asarray(y, float))
+        node = np.take(self._labels_flat, flat + h * (self.free.width * self.free.height))
+        return np.where(inside & (node >= 0), node * 4 + h, -1)
 
     def state_name(self, index: int) -> tuple[str, Heading]:
         return self.node_names[index // 4], Heading(index % 4)
+
+    def state_number(self, node: str, heading: Heading) -> int:
+        """The index of (node, heading) in a belief's distribution (inverse of ``state_name``)."""
+        return self.node_names.index(node) * 4 + int(heading)
 
     def _build_labels(self) -> np.ndarray:
         """(4, H, W) node index of a pose in each cell with each heading (-1: not free)."""

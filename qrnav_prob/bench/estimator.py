@@ -12,10 +12,12 @@ import time
 import numpy as np
 
 from ..estimation import make_estimator
-from ..estimation.records import Sighting
+from ..estimation.records import Pose2D, Sighting
 from ..headings import Heading
 from ..mapmodel import load_map
 from ..perception.payload import parse_payload
+
+START_COV = np.diag([0.02, 0.02, 0.005])  # the tracked start: ~0.14 m and 4 degrees
 
 
 def _tracking_setup(model, seed: int):
@@ -41,16 +43,25 @@ def _tracking_setup(model, seed: int):
     return start, steps
 
 
-def _time_full_updates(est, steps, repeat: int) -> float:
-    t0 = time.perf_counter()
+def _time_full_updates(est, start, steps, repeat: int) -> float:
+    """Full updates per second over ``repeat`` passes of the drive, each from the start pose.
+
+    Each pass starts again from the start pose (not timed): running the
+    odometry on from the end of a pass while the sightings start over would be
+    a silent kidnap, and the filter would (rightly) inject recovery particles.
+    """
+    elapsed = 0.0
     n = 0
     for _ in range(repeat):
+        est.set_pose(Pose2D(*start), START_COV)
+        t0 = time.perf_counter()
         for odom, z in steps:
             est.predict(odom)
             est._fused_here.clear()  # every step is a full update in this benchmark
             est.update(z)
-            n += 1
-    return n / (time.perf_counter() - t0)
+        elapsed += time.perf_counter() - t0
+        n += len(steps)
+    return n / elapsed
 
 
 def _tv_sequences(seed: int) -> list[dict]:
@@ -81,46 +92,40 @@ def _tv_sequences(seed: int) -> list[dict]:
 def run(args) -> int:
     model = load_map(args.map)
     start, steps = _tracking_setup(model, args.seed)
-    from ..estimation.records import Pose2D
-
     print(f"qrnav bench estimator: map {model.name}, seed {args.seed}, {len(steps)} steps per pass")
     results = {}
     for n in (500, 2000, 10000):
         pf = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=n)
-        pf.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
-        _time_full_updates(pf, steps[:3], 1)  # warm-up
-        pf.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
-        results[n] = _time_full_updates(pf, steps, max(1, 6000 // (n // 10 + len(steps))))
+        _time_full_updates(pf, start, steps[:3], 1)  # warm-up
+        results[n] = _time_full_updates(pf, start, steps, max(1, 6000 // (n // 10 + len(steps))))
         print(f"  PF (default: stratified, regularised, refined), {n:>5} particles: {results[n]:7.0f} full updates/s")
     # the same filter as the loop below: motion, ambiguous likelihood, systematic resampling
     core = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=2000, resampler="systematic",
                           regularise=False, refine_factor=1, recovery_enabled=False)
-    core.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
-    core_rate = _time_full_updates(core, steps, 10)
+    core_rate = _time_full_updates(core, start, steps, 10)
     print(f"  PF core (as the loop: systematic resampling only),  2000 particles: {core_rate:7.0f} full updates/s")
 
-    # the per-particle loop baseline, same filter, same steps
+    # the per-particle loop baseline, same filter, the same drive once
     from ..estimation.models import SightingModel
     from .loop_pf import LoopParticleFilter
 
     sensor = SightingModel(model)
     rng = np.random.default_rng(args.seed)
-    init = rng.multivariate_normal(start, np.diag([0.02, 0.02, 0.005]), size=2000)
+    init = rng.multivariate_normal(start, START_COV, size=2000)
     loop = LoopParticleFilter(sensor, make_estimator("pf", model, rng).config.motion, init, rng)
-    k = min(8, len(steps))
     t0 = time.perf_counter()
-    for odom, z in steps[:k]:
+    for odom, z in steps:
         rot1, trans, rot2 = odom.deltas()
         loop.predict(rot1, trans, rot2)
         parsed = parse_payload(z.payload)
         loop.update(z, sensor.matching(parsed.command, parsed.sign_id))
-    loop_rate = k / (time.perf_counter() - t0)
+    loop_rate = len(steps) / (time.perf_counter() - t0)
     speedup = core_rate / loop_rate
     print(f"  per-particle Python loop of the core,               2000 particles: {loop_rate:7.1f} full updates/s"
           f"  (vectorised core {speedup:.0f}x faster)")
 
     ex = make_estimator("exact", model, np.random.default_rng(args.seed))
-    ex.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
+    ex.set_pose(Pose2D(*start), START_COV)
     t0 = time.perf_counter()
     for odom, z in steps[:5]:
         ex.predict(odom)

@@ -74,7 +74,7 @@ class Estimator(ABC):
         self.sensor = SightingModel(model, self.config.sighting)
         self.lifted = False
         self.lift_pose: np.ndarray | None = None
-        self._pending = np.zeros(3)  # accumulated (rot1, trans, rot2)-free increment: dx, dy, dyaw in robot frame
+        self._pending = (0.0, 0.0, 0.0)  # accumulated (rot1, trans, rot2)-free increment: dx, dy, dyaw in robot frame
         self._pending_moved = (0.0, 0.0)
         self._since_sighting = (0.0, 0.0)  # travel and turn since sightings were last fused
         self._fused_here: set[str] = set()  # payloads fused since the robot last moved enough
@@ -91,7 +91,7 @@ class Estimator(ABC):
             return
         rot1, trans, rot2 = odom.deltas()
         # compose into the pending increment (robot frame of the last applied pose)
-        self._pending = np.array(then_move(*self._pending, rot1, trans, rot2))
+        self._pending = then_move(*self._pending, rot1, trans, rot2)
         d, a = self._pending_moved
         self._pending_moved = (d + abs(trans), a + abs(rot1) + abs(rot2))
         d, a = self._since_sighting
@@ -131,14 +131,14 @@ class Estimator(ABC):
             self.lift_pose = self.belief().mean.copy()
         self.lifted = True
         self.version += 1
-        self._pending = np.zeros(3)
+        self._pending = (0.0, 0.0, 0.0)
         self._pending_moved = (0.0, 0.0)
 
     def released(self) -> None:
         """Put down somewhere: the belief becomes global (never a reset to the old node)."""
         self.lifted = False
         self._fused_here.clear()
-        self._pending = np.zeros(3)
+        self._pending = (0.0, 0.0, 0.0)
         self._pending_moved = (0.0, 0.0)
         self._go_global(self.lift_pose if self.config.kidnap_prior_mass > 0 else None)
         self.version += 1
@@ -153,7 +153,7 @@ class Estimator(ABC):
         cov = np.asarray(covariance, float)
         if cov.shape != (3, 3) or not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) < -1e-12):
             raise InputError("initial pose", "covariance must be a finite, positive semi-definite 3x3 matrix")
-        self._pending = np.zeros(3)
+        self._pending = (0.0, 0.0, 0.0)
         self._set_gaussian(pose.as_array(), cov)
         self.version += 1
 
@@ -208,7 +208,7 @@ class Estimator(ABC):
         if self._pending_moved == (0.0, 0.0):
             return
         rot1, trans, rot2 = motion_deltas(*self._pending)
-        self._pending = np.zeros(3)
+        self._pending = (0.0, 0.0, 0.0)
         self._pending_moved = (0.0, 0.0)
         self._apply_motion(rot1, trans, rot2)
         self.version += 1

@@ -150,9 +150,10 @@ class GridBayesFilter(Estimator):
     # -- sightings ---------------------------------------------------------------------------------
     def _apply_sighting(self, z: Sighting, idx: np.ndarray):
         floor = self.sensor.floor(z)
-        # average the likelihood over a cell and a heading bin (uniform variances c^2/6 in 2D, d^2/12)
+        # average the likelihood over a cell and a heading bin (uniform: variance c^2/12 along any direction,
+        # d^2/12 in heading) and soften the visibility gates the same way
         c, d = self.grid.cell_m, self.dtheta
-        inflate = (c * c / 6.0, d * d / 12.0 + c * c / 6.0 / max(z.range_m, 0.3) ** 2, d * d / 12.0)
+        inflate = (c * c / 12.0, d * d / 12.0 + c * c / 12.0 / max(z.range_m, 0.3) ** 2, d * d / 12.0)
         near = [self._near[i] for i in idx]
         union = np.unique(np.concatenate(near))
         extra = np.zeros((self.K, len(union)))
@@ -160,7 +161,8 @@ class GridBayesFilter(Estimator):
             if len(cells) == 0:
                 continue
             poses = self._poses_of(cells)
-            l_s = self.sensor.per_sign_likelihood(poses, z, np.array([sign_i]), inflate)[:, 0].reshape(self.K, -1)
+            rows, _, lik = self.sensor.pair_likelihoods(poses, z, np.array([sign_i]), inflate, (c, d))
+            l_s = np.bincount(rows, lik, len(poses)).reshape(self.K, -1)
             extra[:, np.searchsorted(union, cells)] += l_s
         self.P *= floor
         self.P[:, union] += self.P[:, union] * (extra / floor)

@@ -67,6 +67,8 @@ class SightingModelConfig:
         require("sighting", "misread_probability", self.misread_probability,
                 0 < self.misread_probability < 1, "must be in (0, 1)")
         require("sighting", "half_fov_deg", self.half_fov_deg, self.half_fov_deg < 90, "must be < 90")
+        require("sighting", "readable_angle_deg", self.readable_angle_deg, self.readable_angle_deg < 90,
+                "must be < 90 (a sign is not read edge-on or from behind)")
 
 
 def wrap(a):
@@ -74,22 +76,35 @@ def wrap(a):
     return a - TWO_PI * np.floor((a + np.pi) * (1.0 / TWO_PI))
 
 
+def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
+    """(rows, n) standard normal draws in float32, by Box-Muller from ``rng``'s uniforms.
+
+    The particle filter's motion and kernel noise: numpy's ziggurat costs ~15 ns
+    a draw here, four float32 uniforms-and-SIMD-transcendentals ~5 ns. float32
+    uniforms (24 bits) cut the tails at 5.8 sigma, irrelevant for motion noise.
+    """
+    half = (rows * n + 1) // 2
+    u = rng.random((2, half), dtype=np.float32)
+    radius = np.sqrt(-2.0 * np.log1p(-u[0]))  # u < 1, so log1p(-u) is finite
+    angle = np.float32(TWO_PI) * u[1]
+    return np.concatenate([radius * np.cos(angle), radius * np.sin(angle)])[: rows * n].reshape(rows, n)
+
+
 def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg: MotionModelConfig,
                   rng: np.random.Generator) -> np.ndarray:
     """sample_motion_model_odometry for (N, 3) poses; returns new (N, 3) poses."""
-    n = len(poses)
+    rot1, trans, rot2 = float(rot1), float(trans), float(rot2)
     sd_rot1 = math.sqrt(cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2)
     sd_trans = math.sqrt(cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2))
     sd_rot2 = math.sqrt(cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2)
-    noise = rng.standard_normal((n, 3))
-    r1 = rot1 + sd_rot1 * noise[:, 0]
-    tr = trans + sd_trans * noise[:, 1]
-    r2 = rot2 + sd_rot2 * noise[:, 2]
-    heading = poses[:, 2] + r1
+    noise = standard_normal(rng, 3, len(poses))
+    heading = poses[:, 2] + (rot1 + sd_rot1 * noise[0])
+    tr = trans + sd_trans * noise[1]
+    direction = heading.astype(np.float32)  # float32 cos / sin: SIMD, ~5x faster; ample for a step of < 1 m
     out = np.empty_like(poses)
-    out[:, 0] = poses[:, 0] + tr * np.cos(heading)
-    out[:, 1] = poses[:, 1] + tr * np.sin(heading)
-    out[:, 2] = wrap(heading + r2)
+    out[:, 0] = poses[:, 0] + tr * np.cos(direction)
+    out[:, 1] = poses[:, 1] + tr * np.sin(direction)
+    out[:, 2] = wrap(heading + (rot2 + sd_rot2 * noise[2]))
     return out
 
 
@@ -104,7 +119,13 @@ class SightingModel:
         self.signs = list(model.signs)
         self._sign_xy = np.array([[s.x, s.y] for s in self.signs]).reshape(-1, 2)
         self._sign_yaw = np.array([s.yaw for s in self.signs])
+        self._sign_normal = np.stack([np.cos(self._sign_yaw), np.sin(self._sign_yaw)], 1).reshape(-1, 2)
+        self._sign_xy32 = self._sign_xy.astype(np.float32)
+        self._sign_normal32 = self._sign_normal.astype(np.float32)
+        self._tan_half_fov = math.tan(self.half_fov)
+        self._cos_readable_sq = math.cos(self.readable) ** 2
         self._index = {s.key: i for i, s in enumerate(self.signs)}
+        self._matching: dict[tuple, np.ndarray] = {}
         self._build_line_of_sight()
         # density of a uniform misread over (range, bearing[, yaw]) space
         floor = cfg.misread_probability / (cfg.max_range_m * 2 * self.half_fov)
@@ -125,7 +146,7 @@ class SightingModel:
     def _compute_line_of_sight(self) -> None:
         free = self.map.free
         res = LOS_RESOLUTION_M
-        self._los_x0, self._los_y0 = free.x_min, free.y_min
+        self._los_x0, self._los_y0 = float(free.x_min), float(free.y_min)  # Python floats keep float32 float32
         w = int(math.ceil((free.x_max - free.x_min) / res))
         h = int(math.ceil((free.y_max - free.y_min) / res))
         self._los_shape = (h, w)
@@ -141,18 +162,27 @@ class SightingModel:
             los[i, iy, ix] = free.segment_clear(pts, end, step_m=0.05)
         self._los = los
 
-    def line_of_sight(self, sign_idx: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def line_of_sight(self, sign_idx, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether sign sign_idx (one index, or one per point) is in line of sight from each point."""
         h, w = self._los_shape
-        ix = np.floor((x - self._los_x0) / LOS_RESOLUTION_M).astype(np.int64)
-        iy = np.floor((y - self._los_y0) / LOS_RESOLUTION_M).astype(np.int64)
-        inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
-        return self._los[sign_idx, np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)] & inside
+        fx = (x - self._los_x0) * (1.0 / LOS_RESOLUTION_M)
+        fy = (y - self._los_y0) * (1.0 / LOS_RESOLUTION_M)
+        inside = (fx >= 0) & (fx < w) & (fy >= 0) & (fy < h)  # False for NaN too
+        flat = fy.astype(np.int64) * w + fx.astype(np.int64)  # truncation is floor where inside
+        if np.ndim(sign_idx) == 0:
+            return np.take(self._los[sign_idx].ravel(), flat, mode="clip") & inside
+        return np.take(self._los.ravel(), flat + np.asarray(sign_idx) * (h * w), mode="clip") & inside
 
     # -- the measurement ----------------------------------------------------------------
     def matching(self, command, sign_id: str | None) -> np.ndarray:
-        """Indices of the signs that could have produced this payload."""
-        return np.array([i for i, s in enumerate(self.signs)
-                         if s.command == command and (sign_id is None or s.sign_id == sign_id)], dtype=np.int64)
+        """Indices of the signs that could have produced this payload (cached: asked at every sighting)."""
+        key = (command, sign_id)
+        if key not in self._matching:
+            found = np.array([i for i, s in enumerate(self.signs)
+                              if s.command == command and (sign_id is None or s.sign_id == sign_id)], dtype=np.int64)
+            found.flags.writeable = False  # shared between callers
+            self._matching[key] = found
+        return self._matching[key]
 
     def sigmas(self, z: Sighting, inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[float, float, float]:
         """Range, bearing and sign-yaw sigmas: reported noise, model floors, plus optional extra variances."""
@@ -189,68 +219,134 @@ class SightingModel:
         rng_ = np.hypot(dx, dy)
         los_dir = np.arctan2(dy, dx)
         bearing = wrap(los_dir - poses[:, 2])
-        sign_yaw = self._sign_yaw[sign_idx]
-        rel_yaw = wrap(sign_yaw - poses[:, 2] - np.pi)  # relative to the reverse optical axis
-        incidence = np.abs(wrap(sign_yaw - los_dir - np.pi))  # sign normal vs line of sight
+        rel_yaw = wrap(self._sign_yaw[sign_idx] - poses[:, 2] - np.pi)  # relative to the reverse optical axis
+        incidence = np.abs(wrap(rel_yaw - bearing))  # sign normal vs line of sight
         visible = (rng_ <= self.cfg.max_range_m) & (np.abs(bearing) <= self.half_fov) & (incidence <= self.readable)
         visible &= self.line_of_sight(sign_idx, poses[:, 0], poses[:, 1])
         return rng_, bearing, rel_yaw, visible
 
+    def _cell_visibility(self, r, bearing, incidence, cell: tuple[float, float]) -> np.ndarray:
+        """The share of a grid cell (size m, heading bin rad) around each centre that passes the gates.
+
+        Gaussian approximation of how range, bearing and incidence spread over
+        the cell. A grid filter needs it: at 0.1 m and 5 degrees a 0/1 test of
+        the centre misjudges a sign near the edge of the view by up to half a
+        bin, which shifts mode masses that a point-sampled filter does not shift.
+        """
+        from scipy.special import ndtr
+
+        c, d = cell
+        sd_r = c / math.sqrt(12.0)  # a uniform square cell, projected on a direction
+        sd_dir = sd_r / np.maximum(r, 0.3)  # the line-of-sight direction across the cell
+        sd_b = np.sqrt(sd_dir**2 + d * d / 12.0)  # ... and the heading across the bin
+        return (ndtr((self.cfg.max_range_m - r) / sd_r)
+                * (ndtr((self.half_fov - bearing) / sd_b) - ndtr((-self.half_fov - bearing) / sd_b))
+                * ndtr((self.readable - incidence) / sd_dir))
+
     def per_sign_likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
-                            inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
-        """(N, S) visible-gated Gaussian density of the sighting for each pose and candidate sign."""
-        return self.per_sign_terms(poses, z, idx, inflate)[0]
+                            inflate: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                            cell: tuple[float, float] | None = None) -> np.ndarray:
+        """(N, S) visibility-gated Gaussian density of the sighting for each pose and candidate sign.
 
-    def per_sign_terms(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
-                       inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
-        """(likelihood, visible), each (N, S), for each pose and candidate sign.
+        ``inflate`` adds variances to (range, bearing, yaw) and ``cell`` (see
+        ``_cell_visibility``) softens the visibility gates: a grid filter uses
+        both to average the likelihood over its cells instead of sampling it
+        at their centres.
 
-        ``inflate`` adds variances to (range, bearing, yaw): a grid filter uses
-        it to average the likelihood over its cells instead of sampling it at
-        their centres.
-
-        Only (pose, sign) pairs within max range are evaluated: a tracked cloud
-        is near one sign, so this is ~S times cheaper than the dense product.
+        The hot path of every filter, so it avoids work: signs out of range of
+        the cloud's bounding box are skipped (a tracked cloud is compact); the
+        gates are tested first, in the robot frame and without trigonometry
+        per pair (forward u and left v of the sign; the FOV as |v| <= tan(fov) u;
+        the readable angle as a dot product with the sign's normal); the
+        Gaussian terms are computed for the visible pairs only, with the
+        bearing and yaw errors as one atan2 each of rotated vectors, which is
+        the wrapped difference without a wrap.
         """
         out = np.zeros((len(poses), len(idx)))
-        seen = np.zeros((len(poses), len(idx)), bool)
-        if len(poses) == 0:
-            return out, seen
-        # cull signs out of range of the whole cloud's bounding box first (a tracked cloud is compact)
-        lo, hi = poses[:, :2].min(0), poses[:, :2].max(0)
-        gap = np.maximum(np.maximum(lo - self._sign_xy[idx], self._sign_xy[idx] - hi), 0.0)
-        near = np.nonzero((gap**2).sum(1) <= self.cfg.max_range_m**2)[0]
+        rows, cols, lik = self.pair_likelihoods(poses, z, idx, inflate, cell)
+        out[rows, cols] = lik
+        return out
+
+    def pair_likelihoods(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
+                       inflate: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                       cell: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pose rows, positions in idx, likelihood) of the (pose, sign) pairs that pass the visibility gates.
+
+        The sparse form of ``per_sign_likelihood``: every other pair is 0.
+        """
+        none = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        if len(poses) == 0 or len(idx) == 0:
+            return none
+        soft = cell is not None
+        reach = self.cfg.max_range_m + (cell[0] if soft else 0.0)
+        # single precision for the geometry: ~10 um at 100 m, and numpy's float32 trigonometry is SIMD (~6x faster)
+        x, y, t = np.ascontiguousarray(poses.T, dtype=np.float32)  # contiguous rows: strided ops cost 2x
+        sx, sy_ = self._sign_xy32[idx, 0], self._sign_xy32[idx, 1]
+        gap_x = np.maximum(np.maximum(x.min() - sx, sx - x.max()), 0.0)
+        gap_y = np.maximum(np.maximum(y.min() - sy_, sy_ - y.max()), 0.0)
+        near = np.nonzero(gap_x * gap_x + gap_y * gap_y <= reach**2)[0]
         if len(near) == 0:
-            return out, seen
-        dx = self._sign_xy[idx[near], 0][None, :] - poses[:, 0:1]
-        dy = self._sign_xy[idx[near], 1][None, :] - poses[:, 1:2]
-        pi, si = np.nonzero(dx * dx + dy * dy <= self.cfg.max_range_m**2)
-        si = near[si]
-        if len(pi) == 0:
-            return out, seen
-        sr, sb, sy = self.sigmas(z, inflate)
-        r, b, yaw, vis = self._expected_pairs(poses[pi], idx[si])
-        log_l = -0.5 * (((r - z.range_m) / sr) ** 2 + (wrap(b - z.bearing_rad) / sb) ** 2)
-        norm = 1.0 / (TWO_PI * sr * sb)
-        if self.uses_yaw(z):
-            e1 = wrap(yaw - z.sign_yaw_rad) / sy
-            if z.yaw_ambiguous:  # the planar pose flip: +yaw and -yaw equally likely
-                e2 = wrap(yaw + z.sign_yaw_rad) / sy
-                yaw_term = 0.5 * (np.exp(-0.5 * e1**2) + np.exp(-0.5 * e2**2))
-            else:
-                yaw_term = np.exp(-0.5 * e1**2)
-            lik = norm / (math.sqrt(TWO_PI) * sy) * np.exp(log_l) * yaw_term
+            return none
+        signs = idx[near]
+        cos_t, sin_t = np.cos(t), np.sin(t)
+        dx = self._sign_xy32[signs, 0][None, :] - x[:, None]  # (N, K): robot to sign, map frame
+        dy = self._sign_xy32[signs, 1][None, :] - y[:, None]
+        d2 = dx * dx + dy * dy
+        u = dx * cos_t[:, None] + dy * sin_t[:, None]  # forward
+        v = dy * cos_t[:, None] - dx * sin_t[:, None]  # left
+        w = -(dx * self._sign_normal32[signs, 0] + dy * self._sign_normal32[signs, 1])  # along the sign's normal
+        if soft:
+            gate = d2 <= reach * reach
         else:
-            lik = norm * np.exp(log_l)
-        out[pi, si] = np.where(vis, lik, 0.0)
-        seen[pi, si] = vis
-        return out, seen
+            gate = ((d2 <= self.cfg.max_range_m**2) & (u > 0) & (np.abs(v) <= self._tan_half_fov * u)
+                    & (w > 0) & (w * w >= self._cos_readable_sq * d2))
+        flat = np.flatnonzero(gate)  # 1-D gathers: several times cheaper than 2-D fancy indexing
+        if len(flat) == 0:
+            return none
+        k = len(signs)
+        pi, kj = (flat, np.zeros(len(flat), np.int64)) if k == 1 else np.divmod(flat, k)
+        s = signs[0] if k == 1 else signs[kj]
+        if len(flat) == gate.size:  # every pair passes (a tracked cloud facing its sign): no gathers
+            d2, u, v, w = d2.ravel(), u.ravel(), v.ravel(), w.ravel()
+            xs, ys = (x, y) if k == 1 else (np.repeat(x, k), np.repeat(y, k))
+        else:
+            d2, u, v, w = (np.take(a, flat) for a in (d2, u, v, w))
+            xs, ys = np.take(x, pi), np.take(y, pi)
+        vis = self.line_of_sight(s, xs, ys)
+        r = np.sqrt(d2)
+        if soft:
+            cross = np.take(dx, flat) * self._sign_normal32[s, 1] - np.take(dy, flat) * self._sign_normal32[s, 0]
+            incidence = np.arctan2(np.abs(cross), w)
+            vis = np.where(vis, self._cell_visibility(r, np.arctan2(v, u), incidence, cell), 0.0)
+        sr, sb, sy = self.sigmas(z, inflate)
+        cb, sbz = math.cos(z.bearing_rad), math.sin(z.bearing_rad)
+        bearing_error = np.arctan2(v * cb - u * sbz, u * cb + v * sbz)  # wrap(bearing - measured)
+        e = ((r - float(z.range_m)) * (1.0 / sr)) ** 2 + (bearing_error * (1.0 / sb)) ** 2
+        peak = 1.0 / (TWO_PI * sr * sb)
+        if self.uses_yaw(z):
+            peak /= math.sqrt(TWO_PI) * sy
+            ct, st = (cos_t, sin_t) if len(pi) == len(cos_t) else (np.take(cos_t, pi), np.take(sin_t, pi))
+
+            def yaw_error_sq(measured):
+                # wrap(rel_yaw - measured) with rel_yaw = sign_yaw - pi - t: the angle alpha - t
+                alpha = self._sign_yaw[signs] - np.pi - measured  # per sign, then per pair
+                ca, sa = np.cos(alpha).astype(np.float32), np.sin(alpha).astype(np.float32)
+                ca, sa = (ca[0], sa[0]) if k == 1 else (ca[kj], sa[kj])
+                return (np.arctan2(sa * ct - ca * st, ca * ct + sa * st) * (1.0 / sy)) ** 2
+
+            if z.yaw_ambiguous:  # the planar pose flip: +yaw and -yaw equally likely
+                lik = 0.5 * (np.exp(-0.5 * (e + yaw_error_sq(float(z.sign_yaw_rad))))
+                             + np.exp(-0.5 * (e + yaw_error_sq(-float(z.sign_yaw_rad)))))
+            else:
+                lik = np.exp(-0.5 * (e + yaw_error_sq(float(z.sign_yaw_rad))))
+        else:
+            lik = np.exp(-0.5 * e)
+        return pi, near[kj], peak * lik * vis
 
     def likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """p(z | pose) for (N, 3) poses: floor + sum over candidate signs."""
-        if len(idx) == 0:
-            return np.full(len(poses), self.floor(z))
-        return self.floor(z) + self.per_sign_likelihood(poses, z, idx).sum(1)
+        rows, _, lik = self.pair_likelihoods(poses, z, idx)
+        return self.floor(z) + np.bincount(rows, lik, len(poses))
 
     # -- sensor proposal (for relocalisation from a single sighting) ---------------------
     def sample_poses(self, z: Sighting, idx: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..config import require
 from .base import Estimator, EstimatorConfig, survives_history, weighted_pose_stats
+from .models import sample_motion
 from .records import Belief, Sighting
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
 
@@ -116,8 +117,6 @@ class ParticleFilter(Estimator):
 
     # -- motion ----------------------------------------------------------------------------
     def _apply_motion(self, rot1, trans, rot2):
-        from .models import sample_motion
-
         self.poses = sample_motion(self.poses, rot1, trans, rot2, self.config.motion, self.rng)
         if self._global_prior and len(self._history) < MAX_HISTORY:
             self._history.append((rot1, trans, rot2))
@@ -139,13 +138,14 @@ class ParticleFilter(Estimator):
         lik = self.sensor.likelihood(self.poses, z, idx)
         w_avg = float(self.weights @ lik) / self.sensor.peak_density(z)  # scale-free for augmented MCL
         w = self.weights * lik
-        if self.pf.refine_factor > 1 and effective_sample_size(w) < self.pf.refine_ess_fraction * self.n:
+        total = w.sum()
+        ess = total * total / float(w @ w)
+        if self.pf.refine_factor > 1 and ess < self.pf.refine_ess_fraction * self.n:
             self._refined_update(z, idx, w_avg)
             return
-        self.weights = w / w.sum()
+        self.weights = w / total
         self._update_recovery_averages(w_avg)
-        if (effective_sample_size(self.weights) < self.pf.resample_ess_fraction * self.n
-                or self._injection_probability() > MIN_INJECTION):
+        if ess < self.pf.resample_ess_fraction * self.n or self._injection_probability() > MIN_INJECTION:
             self._resample_with_recovery(z, idx)
 
     def _refined_update(self, z: Sighting, idx: np.ndarray, w_avg: float) -> None:

@@ -12,6 +12,7 @@ control characters) is not a command and never reaches the navigator.
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -38,6 +39,12 @@ def parse_payload(text: object) -> ParsedPayload | None:
     """The command (and id) a payload carries, or None when it is not a sign."""
     if not isinstance(text, str) or not text or len(text) > MAX_PAYLOAD_CHARS:
         return None
+    return _parse_text(text)
+
+
+@functools.lru_cache(maxsize=1024)
+def _parse_text(text: str) -> ParsedPayload | None:
+    """Cached: a filter parses the same few payloads at camera rate."""
     if any(ord(ch) < 32 and ch not in " \t" or ord(ch) == 127 for ch in text):
         return None
     stripped = text.strip()

@@ -76,7 +76,7 @@ def test_equally_consistent_associations_keep_two_hypotheses_until_evidence_sepa
     run([fg], robot.drive_to(0.0, 0.0))
     # the corner A and the T-junction B look the same from here (the exact filter splits 50/50)
     d = fg.belief().distribution
-    a, b = 4 * grid3.node_names.index("A") + 2, 4 * grid3.node_names.index("B") + 2
+    a, b = grid3.state_number("A", Heading.SOUTH), grid3.state_number("B", Heading.SOUTH)
     assert d[a] == pytest.approx(0.5, abs=0.1) and d[b] == pytest.approx(0.5, abs=0.1)
     weights = sorted(math.exp(h.log_weight) for h in fg.hypotheses)[-2:]
     assert weights[0] == pytest.approx(weights[1], rel=0.25)

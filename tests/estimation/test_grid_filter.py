@@ -42,7 +42,13 @@ def test_sightings_localise(exact, grid3):
     run([exact], robot.look(1))
     run([exact], robot.drive_to(20.0, 10.0))
     run([exact], robot.drive_to(12.5, 10.0))  # F's world approaches the cross E, I's world the T at H
-    b = exact.belief()
     truth = true_state(grid3, robot.pose)
-    assert (b.node, b.heading) == (truth[0], truth[1].name) and b.probability >= 0.5
-    assert np.hypot(*(b.mean[:2] - robot.pose[:2])) < 0.2
+    assert truth == ("E", Heading.WEST)
+    # nothing seen on the way tells the two worlds apart: an exact tie, which the argmax must not be asked to break
+    d = exact.belief().distribution
+    p_truth, p_twin = d[grid3.state_number("E", Heading.WEST)], d[grid3.state_number("H", Heading.WEST)]
+    assert p_truth == pytest.approx(0.5, abs=0.02) and p_truth + p_twin >= 0.99
+    poses, w = exact.weighted_poses()
+    mine = grid3.state_index(poses[:, 0], poses[:, 1], poses[:, 2]) == grid3.state_number("E", Heading.WEST)
+    mean_xy = (w[mine, None] * poses[mine, :2]).sum(0) / w[mine].sum()
+    assert np.hypot(*(mean_xy - robot.pose[:2])) < 0.2

@@ -49,3 +49,39 @@ def test_one_off_axis_sighting_from_a_global_belief_holds_the_truth(diem, name):
     truth = int(diem.state_index(pose[:, 0], pose[:, 1], pose[:, 2])[0])
     # four signs say STRAIGHTON, each with two planar-flip yaws: the truth holds a share of that order
     assert est.belief().distribution[truth] > 0.5 / (2 * len(idx))
+
+
+def _reference_likelihood(sensor: SightingModel, poses, z, idx):
+    """The sighting model written out plainly from ``expected`` (angles wrapped explicitly, float64)."""
+    from qrnav_prob.estimation.models import wrap
+
+    r, b, rel, vis = sensor.expected(poses, idx)
+    sr, sb, sy = sensor.sigmas(z)
+    g = np.exp(-0.5 * (((r - z.range_m) / sr) ** 2 + (wrap(b - z.bearing_rad) / sb) ** 2)) / (2 * math.pi * sr * sb)
+    if z.sign_yaw_rad is not None:
+        yaw = np.exp(-0.5 * (wrap(rel - z.sign_yaw_rad) / sy) ** 2)
+        if z.yaw_ambiguous:
+            yaw = 0.5 * (yaw + np.exp(-0.5 * (wrap(rel + z.sign_yaw_rad) / sy) ** 2))
+        g = g * yaw / (math.sqrt(2 * math.pi) * sy)
+    return sensor.floor(z) + np.where(vis, g, 0.0).sum(1)
+
+
+@pytest.mark.parametrize("yaw_mode", ["ambiguous", "signed", "none"])
+def test_the_fast_likelihood_is_the_model_written_out(diem, yaw_mode):
+    """The vectorised hot path (gates in the robot frame, float32 geometry) equals the plain formula."""
+    sensor = SightingModel(diem)
+    rng = np.random.default_rng(4)
+    idx = sensor.matching(parse_payload("STRAIGHTON").command, None)
+    sign = sensor.signs[idx[0]]
+    # poses around one sign (many in view, some not, some behind walls) and all over the map
+    near = np.column_stack([sign.x + rng.uniform(-4, 4, 3000), sign.y + rng.uniform(-4, 4, 3000),
+                            rng.uniform(-math.pi, math.pi, 3000)])
+    anywhere = np.column_stack([diem.free.sample(3000, rng), rng.uniform(-math.pi, math.pi, 3000)])
+    yaw = {"ambiguous": (0.3, True), "signed": (-0.2, False), "none": (None, False)}[yaw_mode]
+    z = Sighting("STRAIGHTON", 1.7, 0.25, 0.03, 0.01, yaw[0], 0.05, yaw_ambiguous=yaw[1])
+    implied = sensor.sample_poses(z, idx, 3000, rng)  # where the sighting says the robot is (some behind walls)
+    poses = np.concatenate([near, anywhere, implied])
+    expected = _reference_likelihood(sensor, poses, z, idx)
+    got = sensor.likelihood(poses, z, idx)
+    assert (expected > sensor.floor(z) * 2).sum() > 500  # the case is not trivial: many poses see a sign
+    np.testing.assert_allclose(got, expected, rtol=2e-4, atol=sensor.floor(z) * 1e-4)

@@ -39,7 +39,7 @@ def test_equally_consistent_signs_keep_both_modes_until_evidence_separates(grid3
     run([pf, ex], robot.drive_to(0.0, 0.0))
     # the corner A and the T-junction B look the same from here: the exact filter splits evenly
     d_ex, d_pf = ex.belief().distribution, pf.belief().distribution
-    a, b = 4 * grid3.node_names.index("A") + 2, 4 * grid3.node_names.index("B") + 2
+    a, b = grid3.state_number("A", Heading.SOUTH), grid3.state_number("B", Heading.SOUTH)
     assert d_ex[a] == pytest.approx(0.5, abs=0.02) and d_ex[b] == pytest.approx(0.5, abs=0.02)
     assert d_pf[a] > 0.25 and d_pf[b] > 0.25 and d_pf[a] + d_pf[b] > 0.95
     # driving on east, A's world shows B's signs, B's world C's: the evidence separates them
@@ -156,6 +156,21 @@ def test_unannounced_kidnap_is_caught_by_augmented_mcl(diem):
         results[recovery] = pf.belief().node
     assert results[True] == "G"
     assert results[False] != "G"
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_approaching_a_sign_while_localised_injects_nothing(diem, seed):
+    """Augmented MCL must not mistake sharper sightings (closing in on a sign from 2.5 m) for a kidnap."""
+    from qrnav_prob.bench.estimator import _tracking_setup
+
+    start, steps = _tracking_setup(diem, seed=seed)
+    pf = pf_for(diem, seed=seed)
+    pf.set_pose(Pose2D(*start), np.diag([0.02, 0.02, 0.005]))
+    for odom, z in steps:
+        pf.predict(odom)
+        pf._fused_here.clear()  # a full update at every step
+        pf.update(z)
+    assert pf.injected == 0 and pf.belief().probability > 0.9
 
 
 def test_tracks_a_drive_within_tolerance(any_map):

@@ -122,7 +122,7 @@ def test_sure_of_the_node_with_a_split_heading_waits_for_its_sign(diem):
     nav = Navigator(diem)
     x, y = diem.approach_point("E", Heading.NORTH)
     b = belief_at(diem, x, y, math.radians(44.0), p=0.5)
-    b.distribution[diem.node_names.index("E") * 4 + Heading.WEST] = 0.49
+    b.distribution[diem.state_number("E", Heading.WEST)] = 0.49
     assert b.node_probability() == 0.99
     nav.start(0.0, b)
     assert nav.on_tick(0.1, b) == [Wait(nav.config.sign_wait_s)] and nav.state == NavState.READING_SIGN
