@@ -37,6 +37,7 @@ class FreeSpace:
             cv2.fillPoly(raster, [cells.reshape(-1, 1, 2)], 1)
         self.raster = raster.astype(bool)  # raster[row=iy, col=ix]
         self._raster_flat = self.raster.ravel()
+        self._ray_steps: dict[float, np.ndarray] = {}
         iy, ix = np.nonzero(self.raster)
         self._free_cells = np.stack([ix, iy], 1)
         self.area_m2 = float(len(ix)) * self.resolution**2
@@ -100,10 +101,12 @@ class FreeSpace:
 
     def clearances(self, x: float, y: float, directions_rad: np.ndarray, max_m: float = 5.0) -> np.ndarray:
         """Free distance from (x, y) along each direction (a lidar fan in one call), up to max_m."""
-        d = np.arange(0.0, max_m, self.resolution)  # one sample per cell: walls are at least a cell thick
-        a = np.asarray(directions_rad, float)[:, None]
-        # contains() without its NaN handling: the ray's points are finite
-        ix, iy, inside = self.cell_of(x + d[None, :] * np.cos(a), y + d[None, :] * np.sin(a))
-        ok = inside & self.raster[iy, ix]
-        first_bad = np.where(ok.all(1), len(d), np.argmin(ok, 1))
-        return np.where(first_bad < len(d), d[np.minimum(first_bad, len(d) - 1)], float(max_m))
+        d = self._ray_steps.get(max_m)
+        if d is None:  # one sample per cell: walls are at least a cell thick
+            d = self._ray_steps.setdefault(max_m, np.arange(0.0, max_m, self.resolution))
+        a = np.asarray(directions_rad, float)
+        flat, inside = self.flat_index(x + np.multiply.outer(np.cos(a), d), y + np.multiply.outer(np.sin(a), d))
+        ok = np.take(self._raster_flat, flat) & inside
+        first_bad = np.argmin(ok, 1)  # 0 when the whole ray is free, told apart below
+        ray_free = ok[np.arange(len(a)), first_bad]
+        return np.where(ray_free, float(max_m), d[first_bad])

@@ -155,12 +155,15 @@ class SimWorld:
 
     def clearances(self, rel_angles: np.ndarray, max_m: float = 3.0) -> np.ndarray:
         """A lidar fan: free distance along yaw + each relative angle (walls and obstacles)."""
+        x, y = float(self.pose[0]), float(self.pose[1])
         a = self.pose[2] + np.asarray(rel_angles, float)
-        d = self.map.free.clearances(self.pose[0], self.pose[1], a, max_m)
-        if not self.obstacles:
+        d = self.map.free.clearances(x, y, a, max_m)
+        reach = max_m + ROBOT_RADIUS_M
+        near = [o for o in self.obstacles if abs(o.x - x) < reach + o.r and abs(o.y - y) < reach + o.r]
+        if not near:
             return d
-        # every beam against every obstacle (a disc grown by the robot's radius) at once
-        obs = np.array([(o.x - self.pose[0], o.y - self.pose[1], (o.r + ROBOT_RADIUS_M) ** 2) for o in self.obstacles])
+        # every beam against every obstacle in reach (a disc grown by the robot's radius) at once
+        obs = np.array([(o.x - x, o.y - y, (o.r + ROBOT_RADIUS_M) ** 2) for o in near])
         dx, dy = np.cos(a)[:, None], np.sin(a)[:, None]
         along = obs[None, :, 0] * dx + obs[None, :, 1] * dy
         perp2 = (obs[:, 0] ** 2 + obs[:, 1] ** 2)[None, :] - along**2
@@ -202,10 +205,12 @@ class SimWorld:
         # only signs in range can be seen: the visibility model (field of view, line of sight) runs on those
         d2 = ((self.sensor._sign_xy - self.pose[None, :2]) ** 2).sum(1)
         idx = np.nonzero(d2 <= self.sensor.cfg.max_range_m**2)[0]
-        r, b, y, vis = self.sensor.expected(self.pose[None, :], idx)
-        for j in np.nonzero(vis[0])[0]:
+        if len(idx) == 0:
+            return out
+        r, b, y, vis = self.sensor._expected_pairs(np.repeat(self.pose[None, :], len(idx), 0), idx)
+        for j in np.nonzero(vis)[0]:
             s = self.sensor.signs[idx[j]]
-            rng_m, bearing, rel_yaw = float(r[0, j]), float(b[0, j]), float(y[0, j])
+            rng_m, bearing, rel_yaw = float(r[j]), float(b[j]), float(y[j])
             incidence = abs((s.yaw - math.atan2(s.y - self.pose[1], s.x - self.pose[0]) - math.pi + math.pi)
                             % (2 * math.pi) - math.pi)
             ppm = m.px_per_module(rng_m, s.size_m, code_modules(s.payload))

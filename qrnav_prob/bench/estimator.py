@@ -64,28 +64,41 @@ def _time_full_updates(est, start, steps, repeat: int) -> float:
     return n / elapsed
 
 
+REFERENCE_CELL_M = 0.05  # the oracle's cells: at the default 0.1 m the grid itself is off by up to ~0.2 (see README)
+
+
 def _tv_sequences(seed: int) -> list[dict]:
+    """PF and FG (and the default 0.1 m grid) against a 0.05 m grid filter, sighting by sighting, on both maps."""
     from sim.scripted import ScriptedRobot
 
     out = []
     for map_name in ("diem", "grid3"):
         model = load_map(map_name)
         for k, (node, heading) in enumerate(model.arrival_states()[2:8:2]):
-            pf = make_estimator("pf", model, np.random.default_rng(seed + k))
-            ex = make_estimator("exact", model, np.random.default_rng(seed + k))
+            ests = {"pf": make_estimator("pf", model, np.random.default_rng(seed + k)),
+                    "fg": make_estimator("fg", model, np.random.default_rng(seed + k)),
+                    "grid_0.1": make_estimator("exact", model, np.random.default_rng(seed + k)),
+                    "reference": make_estimator("exact", model, np.random.default_rng(seed + k),
+                                                cell_m=REFERENCE_CELL_M)}
             x, y = model.approach_point(node, heading)
-            robot = ScriptedRobot((x, y, model.heading_yaw(heading)), pf.sensor, np.random.default_rng(seed + 50 + k))
-            tvs = []
+            robot = ScriptedRobot((x, y, model.heading_yaw(heading)), ests["pf"].sensor,
+                                  np.random.default_rng(seed + 50 + k))
+            tvs: dict[str, list[float]] = {name: [] for name in ests if name != "reference"}
             cx, cy = model.nodes[node].centre
             for events in (robot.look(1), robot.drive_to(cx, cy)):
                 for ev in events:
-                    for est in (pf, ex):
+                    for est in ests.values():
                         est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
                     if isinstance(ev, Sighting):
-                        tvs.append(0.5 * float(np.abs(pf.belief().distribution - ex.belief().distribution).sum()))
-            if tvs:
-                out.append({"map": map_name, "start": f"{node}/{heading.name}", "sightings": len(tvs),
-                            "tv_first": round(tvs[0], 3), "tv_max": round(max(tvs), 3), "tv_final": round(tvs[-1], 3)})
+                        ref = ests["reference"].belief().distribution
+                        for name, series in tvs.items():
+                            series.append(0.5 * float(np.abs(ests[name].belief().distribution - ref).sum()))
+            if tvs["pf"]:
+                row = {"map": map_name, "start": f"{node}/{heading.name}", "sightings": len(tvs["pf"])}
+                for name, series in tvs.items():
+                    row.update({f"{name}_first": round(series[0], 3), f"{name}_max": round(max(series), 3),
+                                f"{name}_final": round(series[-1], 3)})
+                out.append(row)
     return out
 
 
@@ -135,20 +148,26 @@ def run(args) -> int:
     print(f"  exact grid filter ({ex.K} headings x {len(ex.free_flat)} cells): {exact_ms:.1f} ms per full update "
           f"({results[2000] * exact_ms / 1e3:.0f}x the PF at 2000)")
 
-    print("  PF (2000) vs exact: total variation of the (node, heading) distribution along scripted drives")
+    print(f"  total variation of the (node, heading) distribution from a {REFERENCE_CELL_M} m grid filter "
+          "(first / max / final over the sightings of scripted drives)")
     tv = _tv_sequences(args.seed)
     for row in tv:
-        print(f"    {row['map']:<5} from {row['start']:<9} {row['sightings']:3d} sightings: first {row['tv_first']:.3f}"
-              f"  max {row['tv_max']:.3f}  final {row['tv_final']:.3f}")
+        cells = "   ".join(f"{name} {row[name + '_first']:.3f}/{row[name + '_max']:.3f}/{row[name + '_final']:.3f}"
+                           for name in ("pf", "fg", "grid_0.1"))
+        print(f"    {row['map']:<5} from {row['start']:<9} {row['sightings']:3d} sightings: {cells}")
     summary = {
         "map": model.name, "seed": args.seed,
         "updates_per_s_500": round(results[500], 1), "updates_per_s_2000": round(results[2000], 1),
         "updates_per_s_10000": round(results[10000], 1), "core_updates_per_s_2000": round(core_rate, 1),
         "loop_updates_per_s_2000": round(loop_rate, 2),
         "speedup_vs_loop_2000": round(speedup, 1), "exact_ms_per_update": round(exact_ms, 2),
-        "tv_final_max": max(r["tv_final"] for r in tv),
-        "tv_final_median": float(np.median([r["tv_final"] for r in tv])),
-        "tv_max": max(r["tv_max"] for r in tv), "tv_sequences": tv,
+        "tv_reference_cell_m": REFERENCE_CELL_M,
+        "tv_first_max": max(r["pf_first"] for r in tv),
+        "tv_final_max": max(r["pf_final"] for r in tv),
+        "tv_final_median": float(np.median([r["pf_final"] for r in tv])),
+        "tv_max": max(r["pf_max"] for r in tv),
+        "fg_tv_final_max": max(r["fg_final"] for r in tv),
+        "grid_0.1_tv_final_max": max(r["grid_0.1_final"] for r in tv), "tv_sequences": tv,
     }
     if args.json:
         print(json.dumps(summary))

@@ -263,18 +263,20 @@ class SightingModel:
         the wrapped difference without a wrap.
         """
         out = np.zeros((len(poses), len(idx)))
-        rows, cols, lik = self.pair_likelihoods(poses, z, idx, inflate, cell)
+        rows, cols, lik, _ = self.pair_likelihoods(poses, z, idx, inflate, cell)
         out[rows, cols] = lik
         return out
 
     def pair_likelihoods(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
                        inflate: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                       cell: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(pose rows, positions in idx, likelihood) of the (pose, sign) pairs that pass the visibility gates.
+                       cell: tuple[float, float] | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(pose rows, positions in idx, likelihood, visibility) of the (pose, sign) pairs that pass the gates.
 
         The sparse form of ``per_sign_likelihood``: every other pair is 0.
+        Visibility is 0/1 (line of sight), or the cell's share with ``cell``.
         """
-        none = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        none = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
         if len(poses) == 0 or len(idx) == 0:
             return none
         soft = cell is not None
@@ -341,11 +343,11 @@ class SightingModel:
                 lik = np.exp(-0.5 * (e + yaw_error_sq(float(z.sign_yaw_rad))))
         else:
             lik = np.exp(-0.5 * e)
-        return pi, near[kj], peak * lik * vis
+        return pi, near[kj], peak * lik * vis, vis
 
     def likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """p(z | pose) for (N, 3) poses: floor + sum over candidate signs."""
-        rows, _, lik = self.pair_likelihoods(poses, z, idx)
+        rows, _, lik, _ = self.pair_likelihoods(poses, z, idx)
         return self.floor(z) + np.bincount(rows, lik, len(poses))
 
     # -- sensor proposal (for relocalisation from a single sighting) ---------------------

@@ -26,13 +26,13 @@ import numpy as np
 
 from ..config import require
 from .base import Estimator, EstimatorConfig, survives_history, weighted_pose_stats
-from .models import sample_motion
+from .models import sample_motion, standard_normal
 from .records import Belief, Sighting
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
 
 MAX_HISTORY = 3000  # motion increments kept after a put-down for the first sighting's prior
 MIN_MODE_PARTICLES = 20  # modes with fewer particles keep the plain particle update
-COMPACT_STD_M = 0.5  # a mode this compact (position and heading std) gets the Gaussian mass update
+COMPACT_STD_M = 0.5  # a mode this compact (position and heading std) gets its own kernel
 COMPACT_STD_RAD = 0.25
 MIN_INJECTION = 0.01  # resample (and inject) whenever augmented MCL asks for more than this share
 
@@ -135,9 +135,8 @@ class ParticleFilter(Estimator):
         if self._global_prior:
             self._fuse_first_sighting(z, idx)
             return
-        lik = self.sensor.likelihood(self.poses, z, idx)
+        w, lik = self._weights_after(z, idx)
         w_avg = float(self.weights @ lik) / self.sensor.peak_density(z)  # scale-free for augmented MCL
-        w = self.weights * lik
         total = w.sum()
         ess = total * total / float(w @ w)
         if self.pf.refine_factor > 1 and ess < self.pf.refine_ess_fraction * self.n:
@@ -162,11 +161,15 @@ class ParticleFilter(Estimator):
         self.poses = np.repeat(old_poses, k, axis=0)
         self.weights = np.repeat(old_w, k) / k
         self._jitter_modes(old_poses, old_w, np.arange(len(self.poses)) // k, bandwidth_n=len(old_poses))
-        lik = self.sensor.likelihood(self.poses, z, idx)
-        w = self.weights * lik
+        w, _ = self._weights_after(z, idx)
         self.weights = w / w.sum()
         self._update_recovery_averages(w_avg)
         self._resample_with_recovery(z, idx)
+
+    def _weights_after(self, z: Sighting, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(unnormalised posterior weights, per-particle likelihood) of a sighting."""
+        lik = self.sensor.likelihood(self.poses, z, idx)
+        return self.weights * lik, lik
 
     def _injection_probability(self) -> float:
         """Augmented MCL: max(0, 1 - w_fast / w_slow) (Probabilistic Robotics Table 8.3), with a dead band.
@@ -222,24 +225,9 @@ class ParticleFilter(Estimator):
         Vectorised over modes: weighted moments by bincount, batched Cholesky factors gathered per particle.
         """
         k = self.map.n_states + 1  # state -1 (outside free space) becomes the last group
-        old_c = np.where(old_states >= 0, old_states, k - 1)
-        new_c = np.where(new_states >= 0, new_states, k - 1)
-        w = old_w + 1e-300
-        mass = np.bincount(old_c, w, k)
-        count = np.bincount(old_c, minlength=k)
-        safe = np.maximum(mass, 1e-300)
-        mx = np.bincount(old_c, w * old_poses[:, 0], k) / safe
-        my = np.bincount(old_c, w * old_poses[:, 1], k) / safe
-        myaw = np.arctan2(np.bincount(old_c, w * np.sin(old_poses[:, 2]), k),
-                          np.bincount(old_c, w * np.cos(old_poses[:, 2]), k))
-        d = np.stack([old_poses[:, 0] - mx[old_c], old_poses[:, 1] - my[old_c],
-                      (old_poses[:, 2] - myaw[old_c] + np.pi) % (2 * np.pi) - np.pi], 1)
-        cov = np.zeros((k, 3, 3))
-        for i in range(3):
-            for j in range(i, 3):
-                cov[:, i, j] = cov[:, j, i] = np.bincount(old_c, w * d[:, i] * d[:, j], k) / safe
-        compact = ((count >= MIN_MODE_PARTICLES) & (cov[:, 0, 0] <= COMPACT_STD_M**2)
-                   & (cov[:, 1, 1] <= COMPACT_STD_M**2) & (cov[:, 2, 2] <= COMPACT_STD_RAD**2))
+        old_c, new_c = self._groups(old_states), self._groups(new_states)
+        _, count, _, cov = self._moments(old_poses, old_w, old_c, k)
+        compact = self._compact(count, cov)
         if not compact.any():
             return
         n_new = np.bincount(new_c, minlength=k)
@@ -248,11 +236,40 @@ class ParticleFilter(Estimator):
         chol = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
         targets = np.nonzero(compact[new_c])[0]
         c = new_c[targets]
-        noise = self.rng.standard_normal((len(targets), 3))
-        moved = self.poses[targets] + np.einsum("nij,nj->ni", chol[c], noise) * h[c][:, None]
+        noise = standard_normal(self.rng, 3, len(targets))
+        moved = self.poses[targets] + np.einsum("nij,jn->ni", chol[c], noise) * h[c][:, None]
         ok = self.map.free.contains(moved[:, 0], moved[:, 1])
         self.poses[targets[ok]] = moved[ok]
         self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
+
+    def _groups(self, states: np.ndarray) -> np.ndarray:
+        """Mode index per particle: its (node, heading) state, and state -1 (outside free space) last."""
+        return np.where(states >= 0, states, self.map.n_states)
+
+    @staticmethod
+    def _moments(poses, weights, groups, k) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(mass, count, mean (k, 3), covariance (k, 3, 3)) of each mode, by bincount; yaw circular."""
+        w = weights + 1e-300
+        mass = np.bincount(groups, w, k)
+        count = np.bincount(groups, minlength=k)
+        safe = np.maximum(mass, 1e-300)
+        mean = np.stack([np.bincount(groups, w * poses[:, 0], k) / safe,
+                         np.bincount(groups, w * poses[:, 1], k) / safe,
+                         np.arctan2(np.bincount(groups, w * np.sin(poses[:, 2]), k),
+                                    np.bincount(groups, w * np.cos(poses[:, 2]), k))], 1)
+        d = poses - mean[groups]
+        d[:, 2] = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        cov = np.zeros((k, 3, 3))
+        for i in range(3):
+            for j in range(i, 3):
+                cov[:, i, j] = cov[:, j, i] = np.bincount(groups, w * d[:, i] * d[:, j], k) / safe
+        return mass, count, mean, cov
+
+    @staticmethod
+    def _compact(count, cov) -> np.ndarray:
+        """Modes with enough particles and a small spread: a Gaussian describes them."""
+        return ((count >= MIN_MODE_PARTICLES) & (cov[:, 0, 0] <= COMPACT_STD_M**2)
+                & (cov[:, 1, 1] <= COMPACT_STD_M**2) & (cov[:, 2, 2] <= COMPACT_STD_RAD**2))
 
     def _resample_with_recovery(self, z: Sighting | None, idx: np.ndarray):
         states = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
