@@ -105,8 +105,13 @@ class FreeSpace:
         if d is None:  # one sample per cell: walls are at least a cell thick
             d = self._ray_steps.setdefault(max_m, np.arange(0.0, max_m, self.resolution))
         a = np.asarray(directions_rad, float)
-        flat, inside = self.flat_index(x + np.multiply.outer(np.cos(a), d), y + np.multiply.outer(np.sin(a), d))
-        ok = np.take(self._raster_flat, flat) & inside
+        # flat_index inlined, in cell units (this is the simulator's lidar: ~1 call per 0.1 s step)
+        cells = d * (1.0 / self.resolution)
+        fx = np.multiply.outer(np.cos(a), cells) + (x - self.x_min) * (1.0 / self.resolution)
+        fy = np.multiply.outer(np.sin(a), cells) + (y - self.y_min) * (1.0 / self.resolution)
+        inside = (fx >= 0) & (fx < self.width) & (fy >= 0) & (fy < self.height)
+        flat = fy.astype(np.int64) * self.width + fx.astype(np.int64)
+        ok = np.take(self._raster_flat, flat, mode="clip") & inside
         first_bad = np.argmin(ok, 1)  # 0 when the whole ray is free, told apart below
         ray_free = ok[np.arange(len(a)), first_bad]
         return np.where(ray_free, float(max_m), d[first_bad])

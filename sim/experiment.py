@@ -179,23 +179,23 @@ def run(args) -> int:
     t0 = time.time()
     rows, first = [], None
     jobs = [(spec, i) for i in range(spec.trials)]
-    with ProcessPoolExecutor(max_workers=spec.workers) as pool:
+    out = Path(spec.out)
+    # rows are written as trials finish: a run that is stopped keeps every finished trial's rows
+    with ProcessPoolExecutor(max_workers=spec.workers) as pool, open(out / "trials.jsonl", "w") as raw:
         for done, result in enumerate(pool.map(_one, jobs, chunksize=1), 1):
             for d, extra in result:
                 rows.append(d)
+                raw.write(json.dumps(d) + "\n")
                 if extra is not None and d["navigator"] == "ours" and first is None:
                     first = (d, extra)
+            raw.flush()
             _progress(done, spec.trials, t0)
     print(file=sys.stderr)
-    out = Path(spec.out)
     with open(out / "trials.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
             w.writerow({k: json.dumps(v) if isinstance(v, list | dict) else v for k, v in r.items()})
-    with open(out / "trials.jsonl", "w") as f:
-        for r in rows:
-            f.write(json.dumps(r) + "\n")
     per_estimator = {name: summarise(rows, "ours", name) for name in spec.estimators}
     ours, base = per_estimator[spec.estimators[0]], summarise(rows, "baseline") if spec.baseline else None
     exact = [r["exact_relocalise_s"] for r in rows if r.get("exact_relocalise_s") is not None]

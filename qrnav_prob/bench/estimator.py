@@ -67,6 +67,26 @@ def _time_full_updates(est, start, steps, repeat: int) -> float:
 REFERENCE_CELL_M = 0.05  # the oracle's cells: at the default 0.1 m the grid itself is off by up to ~0.2 (see README)
 
 
+def _time_resamplers(pf, seed: int) -> dict[str, float]:
+    """Microseconds per call of each resampler on a tracked cloud's weights (after one more sighting)."""
+    from ..estimation.resampling import filterpy_systematic, state_stratified_resample, systematic_resample
+
+    rng = np.random.default_rng(seed)
+    w = pf.weights * rng.uniform(0.1, 1.0, len(pf.weights))  # unnormalised, as after an update
+    states = pf.map.state_index(pf.poses[:, 0], pf.poses[:, 1], pf.poses[:, 2])
+    calls = {"systematic": lambda: systematic_resample(w, rng),
+             "filterpy systematic": lambda: filterpy_systematic(w, rng),
+             "state-stratified": lambda: state_stratified_resample(w, states, rng)}
+    out = {}
+    for name, call in calls.items():
+        call()
+        t0 = time.perf_counter()
+        for _ in range(200):
+            call()
+        out[name] = (time.perf_counter() - t0) / 200 * 1e6
+    return out
+
+
 def _tv_sequences(seed: int) -> list[dict]:
     """PF and FG (and the default 0.1 m grid) against a 0.05 m grid filter, sighting by sighting, on both maps."""
     from sim.scripted import ScriptedRobot
@@ -137,6 +157,10 @@ def run(args) -> int:
     print(f"  per-particle Python loop of the core,               2000 particles: {loop_rate:7.1f} full updates/s"
           f"  (vectorised core {speedup:.0f}x faster)")
 
+    resampling = _time_resamplers(core, args.seed)
+    print("  resampling 2000 weights: " + ", ".join(f"{name} {us:.0f} us" for name, us in resampling.items())
+          + f"  (filterpy / ours {resampling['filterpy systematic'] / resampling['systematic']:.1f}x)")
+
     ex = make_estimator("exact", model, np.random.default_rng(args.seed))
     ex.set_pose(Pose2D(*start), START_COV)
     t0 = time.perf_counter()
@@ -161,6 +185,7 @@ def run(args) -> int:
         "updates_per_s_10000": round(results[10000], 1), "core_updates_per_s_2000": round(core_rate, 1),
         "loop_updates_per_s_2000": round(loop_rate, 2),
         "speedup_vs_loop_2000": round(speedup, 1), "exact_ms_per_update": round(exact_ms, 2),
+        "resample_us": {name: round(us, 1) for name, us in resampling.items()},
         "tv_reference_cell_m": REFERENCE_CELL_M,
         "tv_first_max": max(r["pf_first"] for r in tv),
         "tv_final_max": max(r["pf_final"] for r in tv),

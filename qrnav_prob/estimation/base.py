@@ -252,11 +252,12 @@ class Estimator(ABC):
 def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Weighted mean (circular in yaw) and covariance of (N, 3) poses."""
     w = w / w.sum()
-    mx, my = w @ poses[:, 0], w @ poses[:, 1]
-    myaw = math.atan2(w @ np.sin(poses[:, 2]), w @ np.cos(poses[:, 2]))
-    d = np.stack([poses[:, 0] - mx, poses[:, 1] - my, wrap(poses[:, 2] - myaw)], 1)
-    cov = (d * w[:, None]).T @ d
-    return np.array([mx, my, myaw]), cov
+    x, y, t = poses.T
+    t32 = t.astype(np.float32)  # float32 sin / cos: SIMD; the circular mean needs no more
+    myaw = math.atan2(float(w @ np.sin(t32)), float(w @ np.cos(t32)))
+    d = np.array([x - w @ x, y - w @ y, wrap(t - myaw)])  # (3, N)
+    cov = (d * w) @ d.T
+    return np.array([w @ x, w @ y, myaw]), cov
 
 
 

@@ -23,6 +23,8 @@ MAX_SIGHTING_RANGE_M = 50.0
 
 
 def _finite(where: str, **values: float) -> None:
+    if all(isinstance(v, float) and math.isfinite(v) for v in values.values()):
+        return  # the common case, checked first: every record passes here at sensor rate
     for name, v in values.items():
         if v is None or not isinstance(v, int | float | np.floating | np.integer) or not math.isfinite(v):
             raise InputError(where, f"{name}={v!r} is not a finite number")
