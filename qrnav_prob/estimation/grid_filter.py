@@ -161,7 +161,7 @@ class GridBayesFilter(Estimator):
             if len(cells) == 0:
                 continue
             poses = self._poses_of(cells)
-            rows, _, lik, _ = self.sensor.pair_likelihoods(poses, z, np.array([sign_i]), inflate, (c, d))
+            rows, _, lik = self.sensor.pair_likelihoods(poses, z, np.array([sign_i]), inflate, (c, d))
             l_s = np.bincount(rows, lik, len(poses)).reshape(self.K, -1)
             extra[:, np.searchsorted(union, cells)] += l_s
         self.P *= floor

@@ -252,31 +252,28 @@ class SightingModel:
         ``_cell_visibility``) softens the visibility gates: a grid filter uses
         both to average the likelihood over its cells instead of sampling it
         at their centres.
-
-        The hot path of every filter, so it avoids work: signs out of range of
-        the cloud's bounding box are skipped (a tracked cloud is compact); the
-        gates are tested first, in the robot frame and without trigonometry
-        per pair (forward u and left v of the sign; the FOV as |v| <= tan(fov) u;
-        the readable angle as a dot product with the sign's normal); the
-        Gaussian terms are computed for the visible pairs only, with the
-        bearing and yaw errors as one atan2 each of rotated vectors, which is
-        the wrapped difference without a wrap.
         """
         out = np.zeros((len(poses), len(idx)))
-        rows, cols, lik, _ = self.pair_likelihoods(poses, z, idx, inflate, cell)
+        rows, cols, lik = self.pair_likelihoods(poses, z, idx, inflate, cell)
         out[rows, cols] = lik
         return out
 
     def pair_likelihoods(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
-                       inflate: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                       cell: tuple[float, float] | None = None
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(pose rows, positions in idx, likelihood, visibility) of the (pose, sign) pairs that pass the gates.
+                         inflate: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                         cell: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pose rows, positions in idx, likelihood) of the (pose, sign) pairs that pass the visibility gates.
 
-        The sparse form of ``per_sign_likelihood``: every other pair is 0.
-        Visibility is 0/1 (line of sight), or the cell's share with ``cell``.
+        The sparse form of ``per_sign_likelihood`` (every other pair is 0), and
+        the hot path of every filter, so it avoids work: signs out of range of
+        the cloud's bounding box are skipped (a tracked cloud is compact); the
+        gates are tested first, in the robot frame and without trigonometry
+        per pair (forward u and left v of the sign; the field of view as
+        |v| <= tan(half fov) u; the readable angle as a dot product with the
+        sign's normal); the Gaussian terms follow for the pairs that pass, the
+        bearing and yaw errors as one atan2 each of rotated vectors (the
+        wrapped difference without a wrap).
         """
-        none = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        none = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         if len(poses) == 0 or len(idx) == 0:
             return none
         soft = cell is not None
@@ -308,9 +305,9 @@ class SightingModel:
         k = len(signs)
         pi, kj = (flat, np.zeros(len(flat), np.int64)) if k == 1 else np.divmod(flat, k)
         s = signs[0] if k == 1 else signs[kj]
-        if len(flat) == gate.size:  # every pair passes (a tracked cloud facing its sign): no gathers
-            d2, u, v, w = d2.ravel(), u.ravel(), v.ravel(), w.ravel()
-            xs, ys = (x, y) if k == 1 else (np.repeat(x, k), np.repeat(y, k))
+        every_pair = k == 1 and len(flat) == gate.size
+        if every_pair:  # a tracked cloud facing its one sign: no gathers
+            d2, u, v, w, xs, ys = d2.ravel(), u.ravel(), v.ravel(), w.ravel(), x, y
         else:
             d2, u, v, w = (np.take(a, flat) for a in (d2, u, v, w))
             xs, ys = np.take(x, pi), np.take(y, pi)
@@ -327,7 +324,7 @@ class SightingModel:
         peak = 1.0 / (TWO_PI * sr * sb)
         if self.uses_yaw(z):
             peak /= math.sqrt(TWO_PI) * sy
-            ct, st = (cos_t, sin_t) if len(pi) == len(cos_t) else (np.take(cos_t, pi), np.take(sin_t, pi))
+            ct, st = (cos_t, sin_t) if every_pair else (np.take(cos_t, pi), np.take(sin_t, pi))
 
             def yaw_error_sq(measured):
                 # wrap(rel_yaw - measured) with rel_yaw = sign_yaw - pi - t: the angle alpha - t
@@ -343,11 +340,11 @@ class SightingModel:
                 lik = np.exp(-0.5 * (e + yaw_error_sq(float(z.sign_yaw_rad))))
         else:
             lik = np.exp(-0.5 * e)
-        return pi, near[kj], peak * lik * vis, vis
+        return pi, near[kj], peak * lik * vis
 
     def likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """p(z | pose) for (N, 3) poses: floor + sum over candidate signs."""
-        rows, _, lik, _ = self.pair_likelihoods(poses, z, idx)
+        rows, _, lik = self.pair_likelihoods(poses, z, idx)
         return self.floor(z) + np.bincount(rows, lik, len(poses))
 
     # -- sensor proposal (for relocalisation from a single sighting) ---------------------
