@@ -9,11 +9,16 @@ particle filter, evaluated on the grid:
   interpolated, so repeated small steps do not smear the belief; the motion
   noise is applied as Gaussian blur once its accumulated variance is worth half
   a cell (or half a bin);
-- a sighting multiplies every state by the exact likelihood, computed only near
-  the candidate signs (elsewhere it is the misread floor, a constant).
+- a sighting multiplies every state by the likelihood averaged over each cell
+  and bin (Gaussian terms widened by the cell's spread, visibility gates by the
+  share of the cell that passes them), computed only near the candidate signs
+  (elsewhere it is the misread floor, a constant).
 
-Costly (tens of ms per update) but free of sampling error: the oracle in tests
-and the limit in experiments.
+Costly (~0.2 s per update at 0.1 m) but free of sampling error: the oracle in
+tests and the limit in experiments. Its own error is resolution: a sighting at
+0.5 m pins the robot down to a few cm, finer than 0.1 m cells, and on DIEM the
+0.1 m grid is off from a 0.05 m one by up to TV 0.22 (``qrnav bench estimator``
+uses 0.05 m as its reference).
 """
 
 from __future__ import annotations

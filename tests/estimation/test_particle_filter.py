@@ -189,14 +189,15 @@ def test_tracks_a_drive_within_tolerance(any_map):
 def test_pf_agrees_with_the_reference(any_map, reference):
     """Total variation distance of the (node, heading) distributions, PF (2000) vs the grid filter.
 
-    Issue target: 0.05 throughout. Measured (qrnav bench estimator): the first
-    sighting after a put-down agrees to ~0.05-0.15; along a drive the grid's
-    5 degree heading bins bias which of two near-identical halls wins (a 20000
-    particle PF sides with the 2000 one), so on DIEM the reference is a 20000
-    particle PF, and on the axis-aligned GRID3 both.
+    Issue target: 0.05 throughout. Measured (qrnav bench estimator, against a
+    0.05 m grid): the first sighting after a put-down agrees to <= 0.03; along
+    close-range drives the default 0.1 m grid is itself off by up to 0.22 on
+    DIEM (its cells are wider than what a sighting at 0.5 m pins down), so on
+    DIEM the reference is a 20000 particle PF, and on the axis-aligned GRID3
+    (0.1 m grid within 0.01 of the 0.05 m one) both.
     """
     if reference == "exact" and any_map.name == "DIEM":
-        pytest.skip("measured: the 5 degree grid misjudges DIEM's near-identical halls (see docstring)")
+        pytest.skip("measured: the 0.1 m grid is off by up to TV 0.22 on DIEM's close-range sightings (docstring)")
     pf = pf_for(any_map, seed=4)
     ex = (make_estimator("exact", any_map, np.random.default_rng(4)) if reference == "exact"
           else pf_for(any_map, seed=40, n_particles=20000))
