@@ -55,12 +55,14 @@ class FreeSpace:
         """(index into raster.ravel(), inside_raster) for arrays of points; NaN is outside.
 
         The particle filters' look-up: one flat take instead of 2-D fancy
-        indexing, and no clipping (outside points are masked by ``inside``).
+        indexing. Indices of outside points are clipped into range (so a take
+        never fails) and masked by ``inside``.
         """
         fx = (x - self.x_min) * (1.0 / self.resolution)
         fy = (y - self.y_min) * (1.0 / self.resolution)
         inside = (fx >= 0) & (fx < self.width) & (fy >= 0) & (fy < self.height)  # False for NaN
-        flat = fy.astype(np.int64) * self.width + fx.astype(np.int64)  # truncation is floor where inside
+        with np.errstate(invalid="ignore"):  # NaN / inf cast to some integer: masked by inside
+            flat = fy.astype(np.int64) * self.width + fx.astype(np.int64)  # truncation is floor where inside
         return np.minimum(np.maximum(flat, 0), self.width * self.height - 1), inside
 
     def cell_centres(self, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

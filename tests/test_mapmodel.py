@@ -179,3 +179,26 @@ def test_bad_yaml_syntax(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(MapError, match="no such file"):
         load_map(tmp_path / "nope.yaml")
+
+
+def test_free_space_lookups_agree_with_plain_python(diem):
+    """contains() (flat raster look-ups) and the lidar fan against one point at a time, NaN and far points too."""
+    free = diem.free
+    rng = np.random.default_rng(5)
+    x = rng.uniform(free.x_min - 2, free.x_max + 2, 3000)
+    y = rng.uniform(free.y_min - 2, free.y_max + 2, 3000)
+    x[:5] = [np.nan, np.inf, -np.inf, 0.0, np.nan]
+    y[:5] = [0.0, 0.0, 0.0, np.nan, np.nan]
+    got = free.contains(x, y)
+    expected = [bool(np.isfinite(a) and np.isfinite(b) and free.contains_point(a, b))
+                for a, b in zip(x, y, strict=True)]
+    assert got.tolist() == expected and 100 < got.sum() < 2900
+    # the lidar: the first step along each ray that leaves free space, one sample per cell
+    px, py = diem.approach_point("C", Heading.NORTH)
+    angles = np.linspace(-np.pi, np.pi, 24, endpoint=False)
+    fan = free.clearances(px, py, angles, 3.0)
+    for a, d in zip(angles, fan, strict=True):
+        steps = np.arange(0.0, 3.0, free.resolution)
+        bad = [s for s in steps if not free.contains_point(px + s * np.cos(a), py + s * np.sin(a))]
+        assert d == pytest.approx(bad[0] if bad else 3.0)
+    assert fan.min() < 1.5 and fan.max() == 3.0  # walls on some sides, open corridor on others
