@@ -60,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--camera", choices=["analytic", "render"], default="analytic")
     k.add_argument("--exact-every", type=int, default=0, metavar="K",
                    help="also run the exact filter on every K-th trial, for the relocalisation gap")
+    k.add_argument("--exact-cell", type=float, default=0.1, metavar="M",
+                   help="the exact filter's cell size [m] (0.05: 4x the cost, no close-range grid error)")
+    k.add_argument("--first-trial", type=int, default=0, metavar="I",
+                   help="run trials I .. I+N-1 (same seeds as in a longer run: rerun a trial alone)")
     k.add_argument("--no-baseline", action="store_true")
     k.add_argument("--max-time", type=float, default=900.0, help="simulated seconds per trial")
     k.add_argument("--odometry-noise", type=float, default=1.0, help="scale of the default odometry drift")

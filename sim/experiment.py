@@ -43,6 +43,8 @@ class ExperimentSpec:
     baseline: bool = True
     max_time_s: float = 900.0
     odometry_noise_scale: float = 1.0
+    exact_cell_m: float = 0.1  # the exact shadow's cells (0.05 m: 4x the cost, no close-range grid error)
+    first_trial: int = 0  # trials first_trial .. first_trial + trials - 1 (their seeds follow the index)
 
     @property
     def estimators(self) -> list[str]:
@@ -79,16 +81,18 @@ def _one(args):
                                                                 n.rot_per_m * spec.odometry_noise_scale))
     seed = int(np.random.default_rng([spec.seed, index, 7]).integers(2**31))
     rows = []
+    first = index == spec.first_trial  # its trajectory and particles are drawn
     for k, name in enumerate(spec.estimators):
-        rows.append(_guarded(model, seed, start, kidnap, "ours", name, wc, spec, record=index == 0 and k == 0,
-                             exact_shadow=bool(spec.exact_every) and index % spec.exact_every == 0 and k == 0))
+        rows.append(_guarded(model, seed, start, kidnap, "ours", name, wc, spec, record=first and k == 0,
+                             exact_shadow=bool(spec.exact_every) and index % spec.exact_every == 0 and k == 0,
+                             exact_cell_m=spec.exact_cell_m))
     if spec.baseline:
-        rows.append(_guarded(model, seed, start, kidnap, "baseline", "deadreckoning", wc, spec, record=index == 0))
+        rows.append(_guarded(model, seed, start, kidnap, "baseline", "deadreckoning", wc, spec, record=first))
     out = []
     for r in rows:
         d = r.row()
         d["trial"] = index
-        out.append((d, (r.trajectory, r.particles_at) if index == 0 else None))
+        out.append((d, (r.trajectory, r.particles_at) if first else None))
     return out
 
 
@@ -116,6 +120,10 @@ def validate(args) -> ExperimentSpec:
         raise QrnavError("--workers", f"must be > 0, got {args.workers}")
     if args.odometry_noise < 0:
         raise QrnavError("--odometry-noise", f"must be >= 0, got {args.odometry_noise}")
+    if not 0.02 <= args.exact_cell <= 1.0:
+        raise QrnavError("--exact-cell", f"must be in [0.02, 1] m, got {args.exact_cell}")
+    if args.first_trial < 0:
+        raise QrnavError("--first-trial", f"must be >= 0, got {args.first_trial}")
     names = args.estimator.split(",")
     for name in names:
         if name not in ESTIMATOR_NAMES:
@@ -133,7 +141,7 @@ def validate(args) -> ExperimentSpec:
         raise QrnavError("--out", f"cannot write to {out}: {exc.strerror}") from None
     return ExperimentSpec(str(args.map), args.trials, args.seed, args.workers, str(out), args.estimator,
                           args.put_down, not args.silent, args.camera, args.exact_every, not args.no_baseline,
-                          args.max_time, args.odometry_noise)
+                          args.max_time, args.odometry_noise, args.exact_cell, args.first_trial)
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -178,7 +186,7 @@ def run(args) -> int:
           f"camera {spec.camera}, {spec.workers} workers -> {spec.out}", flush=True)
     t0 = time.time()
     rows, first = [], None
-    jobs = [(spec, i) for i in range(spec.trials)]
+    jobs = [(spec, i) for i in range(spec.first_trial, spec.first_trial + spec.trials)]
     out = Path(spec.out)
     # rows are written as trials finish: a run that is stopped keeps every finished trial's rows
     with ProcessPoolExecutor(max_workers=spec.workers) as pool, open(out / "trials.jsonl", "w") as raw:

@@ -97,7 +97,7 @@ def oracle_end(model: MapModel, pose) -> str:
 def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: KidnapPlan | None,
               navigator: str = "ours", estimator: str = DEFAULT_ESTIMATOR, world_cfg: WorldConfig = WorldConfig(),
               nav_cfg: NavigatorConfig = NavigatorConfig(), max_time_s: float = 900.0, exact_shadow: bool = False,
-              record: bool = False, n_particles: int = 2000, verbose=None) -> TrialResult:
+              record: bool = False, n_particles: int = 2000, verbose=None, exact_cell_m: float = 0.1) -> TrialResult:
     node, heading = start
     x, y = model.approach_point(node, heading)
     start_pose = (x, y, model.heading_yaw(heading))
@@ -109,7 +109,8 @@ def run_trial(model: MapModel, seed: int, start: tuple[str, Heading], kidnap: Ki
         opts = {"n_particles": n_particles} if estimator == "pf" else {}
         est = make_estimator(estimator, model, np.random.default_rng([seed, 2]), **opts)
         nav = Navigator(model, nav_cfg)
-    shadow = make_estimator("exact", model, np.random.default_rng([seed, 3])) if exact_shadow else None
+    shadow = make_estimator("exact", model, np.random.default_rng([seed, 3]), cell_m=exact_cell_m) if exact_shadow \
+        else None
     exe = GoalExecutor(world)
     res = TrialResult(model.name, seed, navigator, est.name, f"{node}/{heading.name}",
                       kidnap.lift_time_s if kidnap else None, list(kidnap.put_down) if kidnap else None,

@@ -47,6 +47,21 @@ def test_experiment_smoke(tmp_path):
     assert (out / "trajectory_trial0.png").stat().st_size > 5000
 
 
+def test_a_trial_reruns_alone_with_its_seed(tmp_path):
+    """--first-trial I --trials 1 is trial I of a longer run: the same plan, the same outcome."""
+    runs = {}
+    for name, extra in (("all", ["--trials", "2"]), ("alone", ["--trials", "1", "--first-trial", "1"])):
+        r = qrnav("experiment", "kidnap", "--map", "grid3", "--seed", "4", "--workers", "1", "--no-baseline",
+                  "--out", str(tmp_path / name), *extra)
+        assert r.returncode == 0, r.stderr
+        runs[name] = [json.loads(line) for line in (tmp_path / name / "trials.jsonl").read_text().splitlines()]
+    alone, = runs["alone"]
+    again = next(row for row in runs["all"] if row["trial"] == 1)
+    for key in ("cpu_s", "update_ms_median", "update_cpu_ms_median"):
+        alone.pop(key), again.pop(key)
+    assert alone == again
+
+
 def test_experiment_compares_estimators_on_the_same_trials(tmp_path):
     out = tmp_path / "cmp"
     r = qrnav("experiment", "kidnap", "--map", "grid3", "--trials", "2", "--seed", "4", "--workers", "2",
@@ -66,6 +81,7 @@ def test_experiment_compares_estimators_on_the_same_trials(tmp_path):
     (["--map", "nowhere.yaml"], "no such file"), (["--trials", "0"], "--trials"),
     (["--estimator", "pf,kalman"], "--estimator"), (["--estimator", "pf,pf"], "--estimator"),
     (["--odometry-noise", "-1"], "--odometry-noise"), (["--out", "/proc/forbidden"], "--out"),
+    (["--exact-cell", "0"], "--exact-cell"), (["--first-trial", "-3"], "--first-trial"),
 ])
 def test_experiment_bad_arguments_exit_2(tmp_path, args, what):
     base = ["experiment", "kidnap", "--trials", "1", "--out", str(tmp_path / "o")]
