@@ -154,6 +154,7 @@ class Estimator(ABC):
         if cov.shape != (3, 3) or not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) < -1e-12):
             raise InputError("initial pose", "covariance must be a finite, positive semi-definite 3x3 matrix")
         self._pending = (0.0, 0.0, 0.0)
+        self._fused_here.clear()  # a new prior: what was seen may be fused into it
         self._set_gaussian(pose.as_array(), cov)
         self.version += 1
 

@@ -49,6 +49,7 @@ def set_yaw(q, yaw: float) -> None:
 
 
 LIVE_PARAMETERS = ("confidence_threshold", "goal_tolerance_m", "camera_timeout_s")  # may change while running
+RECENT_SIGHTING_S = 1.0  # a reading this fresh (ROS time) is read again under an operator's initial pose
 
 
 def _parameter_problem(name: str, value) -> str | None:
@@ -94,6 +95,7 @@ class NavigatorNode(Node):
         self._action = None
         self._action_start: dict = {}
         self._published_relocalised = False
+        self._recent: tuple[float, list[Sighting]] = (-math.inf, [])  # the last sightings message, for initialpose
         self._own_initialposes: set[tuple[int, int]] = set()  # stamps we published: never fed back to us
         self.camera_timeout = float(p["camera_timeout_s"])
         self._last_camera = time.monotonic()  # the camera node sends `sightings` for every frame it reads
@@ -206,14 +208,19 @@ class NavigatorNode(Node):
         except QrnavError as exc:
             self._warn(f"sightings: {exc}; dropped")
             return
+        if records:
+            self._recent = (self._now(), records)
         for z in records:
-            self.estimator.update(z)
-            belief = self.estimator.belief()
-            signs = self.estimator.sign_probabilities(z)
-            self._publish_belief(belief, signs)  # what the navigator acts on goes out before it acts
-            plan = self.navigator.on_sighting(self._now(), z, belief, signs)
-            if plan is not None:
-                self._set_plan(plan)
+            self._fuse(z)
+
+    def _fuse(self, z: Sighting) -> None:
+        self.estimator.update(z)
+        belief = self.estimator.belief()
+        signs = self.estimator.sign_probabilities(z)
+        self._publish_belief(belief, signs)  # what the navigator acts on goes out before it acts
+        plan = self.navigator.on_sighting(self._now(), z, belief, signs)
+        if plan is not None:
+            self._set_plan(plan)
 
     def _on_kidnap(self, lifted: bool) -> None:
         if lifted and not self.estimator.lifted:
@@ -236,6 +243,13 @@ class NavigatorNode(Node):
             self.estimator.set_pose(Pose2D(p.position.x, p.position.y, yaw_of(p.orientation)), cov)
         except InputError as exc:
             self._warn(f"initialpose: {exc.what}; ignored")
+            return
+        # The camera reads a sign once and does not repeat it for 15 s; when the operator's pose arrives just
+        # after that reading (DDS discovery order at start-up), read it again under the new prior.
+        stamp, records = self._recent
+        if self._now() - stamp <= RECENT_SIGHTING_S:
+            for z in records:
+                self._fuse(z)
 
     # -- actions --------------------------------------------------------------------------------------
     def _set_plan(self, plan) -> None:
