@@ -22,6 +22,22 @@ class Corridor:
     polygon: np.ndarray  # (K, 2)
 
 
+def raster_flat_index(x, y, x0: float, y0: float, resolution: float, width: int,
+                      height: int) -> tuple[np.ndarray, np.ndarray]:
+    """(index into a (height, width) raster's ravel(), inside) for arrays of points; NaN and inf are outside.
+
+    The filters' and the lidar's look-up: one flat take instead of 2-D fancy
+    indexing. Indices of outside points are clipped into range (so a take
+    never fails) and masked by ``inside``.
+    """
+    fx = (x - x0) * (1.0 / resolution)
+    fy = (y - y0) * (1.0 / resolution)
+    inside = (fx >= 0) & (fx < width) & (fy >= 0) & (fy < height)  # False for NaN
+    with np.errstate(invalid="ignore"):  # NaN / inf cast to some integer: masked by inside
+        flat = fy.astype(np.int64) * width + fx.astype(np.int64)  # truncation is floor where inside
+    return np.minimum(np.maximum(flat, 0), width * height - 1), inside
+
+
 class FreeSpace:
     def __init__(self, corridors: list[Corridor], resolution_m: float = 0.05, margin_m: float = 1.0):
         self.corridors = list(corridors)
@@ -43,27 +59,9 @@ class FreeSpace:
         self.area_m2 = float(len(ix)) * self.resolution**2
 
     # -- indexing ----------------------------------------------------------------
-    def cell_of(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(ix, iy, inside_raster) for arrays of points."""
-        ix = np.floor((np.asarray(x) - self.x_min) / self.resolution).astype(np.int64)
-        iy = np.floor((np.asarray(y) - self.y_min) / self.resolution).astype(np.int64)
-        inside = (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height)
-        # ufuncs, not np.clip: this runs per lidar beam in the simulator, where np.clip's wrapper dominates
-        return np.minimum(np.maximum(ix, 0), self.width - 1), np.minimum(np.maximum(iy, 0), self.height - 1), inside
-
     def flat_index(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(index into raster.ravel(), inside_raster) for arrays of points; NaN is outside.
-
-        The particle filters' look-up: one flat take instead of 2-D fancy
-        indexing. Indices of outside points are clipped into range (so a take
-        never fails) and masked by ``inside``.
-        """
-        fx = (x - self.x_min) * (1.0 / self.resolution)
-        fy = (y - self.y_min) * (1.0 / self.resolution)
-        inside = (fx >= 0) & (fx < self.width) & (fy >= 0) & (fy < self.height)  # False for NaN
-        with np.errstate(invalid="ignore"):  # NaN / inf cast to some integer: masked by inside
-            flat = fy.astype(np.int64) * self.width + fx.astype(np.int64)  # truncation is floor where inside
-        return np.minimum(np.maximum(flat, 0), self.width * self.height - 1), inside
+        """(index into raster.ravel(), inside_raster) for arrays of points; NaN is outside."""
+        return raster_flat_index(x, y, self.x_min, self.y_min, self.resolution, self.width, self.height)
 
     def cell_centres(self, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.x_min + (ix + 0.5) * self.resolution, self.y_min + (iy + 0.5) * self.resolution
@@ -107,13 +105,8 @@ class FreeSpace:
         if d is None:  # one sample per cell: walls are at least a cell thick
             d = self._ray_steps.setdefault(max_m, np.arange(0.0, max_m, self.resolution))
         a = np.asarray(directions_rad, float)
-        # flat_index inlined, in cell units (this is the simulator's lidar: ~1 call per 0.1 s step)
-        cells = d * (1.0 / self.resolution)
-        fx = np.multiply.outer(np.cos(a), cells) + (x - self.x_min) * (1.0 / self.resolution)
-        fy = np.multiply.outer(np.sin(a), cells) + (y - self.y_min) * (1.0 / self.resolution)
-        inside = (fx >= 0) & (fx < self.width) & (fy >= 0) & (fy < self.height)
-        flat = fy.astype(np.int64) * self.width + fx.astype(np.int64)
-        ok = np.take(self._raster_flat, flat, mode="clip") & inside
+        flat, inside = self.flat_index(x + np.multiply.outer(np.cos(a), d), y + np.multiply.outer(np.sin(a), d))
+        ok = np.take(self._raster_flat, flat) & inside
         first_bad = np.argmin(ok, 1)  # 0 when the whole ray is free, told apart below
         ray_free = ok[np.arange(len(a)), first_bad]
         return np.where(ray_free, float(max_m), d[first_bad])

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import require
+from ..freespace import raster_flat_index
 from ..mapmodel import MapModel, Sign
 from .records import Sighting
 
@@ -165,13 +166,10 @@ class SightingModel:
     def line_of_sight(self, sign_idx, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Whether sign sign_idx (one index, or one per point) is in line of sight from each point."""
         h, w = self._los_shape
-        fx = (x - self._los_x0) * (1.0 / LOS_RESOLUTION_M)
-        fy = (y - self._los_y0) * (1.0 / LOS_RESOLUTION_M)
-        inside = (fx >= 0) & (fx < w) & (fy >= 0) & (fy < h)  # False for NaN too
-        flat = fy.astype(np.int64) * w + fx.astype(np.int64)  # truncation is floor where inside
+        flat, inside = raster_flat_index(x, y, self._los_x0, self._los_y0, LOS_RESOLUTION_M, w, h)
         if np.ndim(sign_idx) == 0:
-            return np.take(self._los[sign_idx].ravel(), flat, mode="clip") & inside
-        return np.take(self._los.ravel(), flat + np.asarray(sign_idx) * (h * w), mode="clip") & inside
+            return np.take(self._los[sign_idx].ravel(), flat) & inside
+        return np.take(self._los.ravel(), flat + np.asarray(sign_idx) * (h * w)) & inside
 
     # -- the measurement ----------------------------------------------------------------
     def matching(self, command, sign_id: str | None) -> np.ndarray:
