@@ -22,24 +22,24 @@ class Corridor:
     polygon: np.ndarray  # (K, 2)
 
 
-def raster_flat_index(x, y, x0: float, y0: float, resolution: float, width: int,
-                      height: int) -> tuple[np.ndarray, np.ndarray]:
-    """(index into a (height, width) raster's ravel(), inside) for arrays of points; NaN and inf are outside.
+def raster_flat_index(x, y, x0: float, y0: float, resolution: float, width: int, height: int) -> np.ndarray:
+    """Index into a (height, width) raster's ravel() for arrays of points, clamped onto the raster.
 
     The filters' and the lidar's look-up: one flat take instead of 2-D fancy
-    indexing. Indices of outside points are clipped into range (so a take
-    never fails) and masked by ``inside``.
+    indexing, and no inside mask: a point off the raster (NaN too: fmax/fmin
+    drop it for 0) lands on a border cell, and every raster looked up this way
+    (free space, labels, line of sight) keeps its border outside (FreeSpace's
+    margin of non-free cells), so that cell answers "outside".
     """
-    fx = (x - x0) * (1.0 / resolution)
-    fy = (y - y0) * (1.0 / resolution)
-    inside = (fx >= 0) & (fx < width) & (fy >= 0) & (fy < height)  # False for NaN
-    with np.errstate(invalid="ignore"):  # NaN / inf cast to some integer: masked by inside
-        flat = fy.astype(np.int64) * width + fx.astype(np.int64)  # truncation is floor where inside
-    return np.minimum(np.maximum(flat, 0), width * height - 1), inside
+    fx = np.fmin(np.fmax((x - x0) * (1.0 / resolution), 0.0), width - 0.5)
+    fy = np.fmin(np.fmax((y - y0) * (1.0 / resolution), 0.0), height - 0.5)
+    return fy.astype(np.int64) * width + fx.astype(np.int64)  # truncation is floor for these non-negatives
 
 
 class FreeSpace:
     def __init__(self, corridors: list[Corridor], resolution_m: float = 0.05, margin_m: float = 1.0):
+        if margin_m < 2 * resolution_m:  # raster_flat_index relies on a border of non-free cells
+            raise ValueError(f"free space margin {margin_m} m must be at least two cells ({2 * resolution_m} m)")
         self.corridors = list(corridors)
         self.resolution = float(resolution_m)
         pts = np.concatenate([c.polygon for c in corridors])
@@ -59,8 +59,8 @@ class FreeSpace:
         self.area_m2 = float(len(ix)) * self.resolution**2
 
     # -- indexing ----------------------------------------------------------------
-    def flat_index(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(index into raster.ravel(), inside_raster) for arrays of points; NaN is outside."""
+    def flat_index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Index into raster.ravel() for arrays of points; off the raster and NaN land on its (non-free) border."""
         return raster_flat_index(x, y, self.x_min, self.y_min, self.resolution, self.width, self.height)
 
     def cell_centres(self, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -68,8 +68,7 @@ class FreeSpace:
 
     def contains(self, x, y) -> np.ndarray:
         """Boolean array: which points lie in free space (NaN counts as outside)."""
-        flat, inside = self.flat_index(np.asarray(x, float), np.asarray(y, float))
-        return np.take(self._raster_flat, flat) & inside
+        return np.take(self._raster_flat, self.flat_index(np.asarray(x, float), np.asarray(y, float)))
 
     def contains_point(self, x: float, y: float) -> bool:
         """contains() for one finite point, in plain Python (the simulator asks this every step)."""
@@ -105,8 +104,8 @@ class FreeSpace:
         if d is None:  # one sample per cell: walls are at least a cell thick
             d = self._ray_steps.setdefault(max_m, np.arange(0.0, max_m, self.resolution))
         a = np.asarray(directions_rad, float)
-        flat, inside = self.flat_index(x + np.multiply.outer(np.cos(a), d), y + np.multiply.outer(np.sin(a), d))
-        ok = np.take(self._raster_flat, flat) & inside
+        ok = np.take(self._raster_flat, self.flat_index(x + np.multiply.outer(np.cos(a), d),
+                                                        y + np.multiply.outer(np.sin(a), d)))
         first_bad = np.argmin(ok, 1)  # 0 when the whole ray is free, told apart below
         ray_free = ok[np.arange(len(a)), first_bad]
         return np.where(ray_free, float(max_m), d[first_bad])

@@ -148,9 +148,9 @@ class MapModel:
     def state_index(self, x, y, yaw) -> np.ndarray:
         """Vectorised (node, heading) state index = node_index * 4 + heading; -1 outside free space."""
         h = self.heading_of_yaw(yaw)
-        flat, inside = self.free.flat_index(np.asarray(x, float), np.asarray(y, float))
+        flat = self.free.flat_index(np.asarray(x, float), np.asarray(y, float))
         node = np.take(self._labels_flat, flat + h * (self.free.width * self.free.height))
-        return np.where(inside & (node >= 0), node * 4 + h, -1)
+        return np.where(node >= 0, node * 4 + h, -1)
 
     def state_name(self, index: int) -> tuple[str, Heading]:
         return self.node_names[index // 4], Heading(index % 4)

@@ -193,6 +193,11 @@ def test_free_space_lookups_agree_with_plain_python(diem):
     expected = [bool(np.isfinite(a) and np.isfinite(b) and free.contains_point(a, b))
                 for a, b in zip(x, y, strict=True)]
     assert got.tolist() == expected and 100 < got.sum() < 2900
+    # labels and line of sight use the same clamped look-up: off the raster is outside for them too
+    assert ((diem.state_index(x, y, np.zeros_like(x)) >= 0) == got).all()
+    from qrnav_prob.estimation.models import SightingModel
+
+    assert not SightingModel(diem).line_of_sight(0, x[~got], y[~got]).any()
     # the lidar: the first step along each ray that leaves free space, one sample per cell
     px, py = diem.approach_point("C", Heading.NORTH)
     angles = np.linspace(-np.pi, np.pi, 24, endpoint=False)
@@ -202,3 +207,16 @@ def test_free_space_lookups_agree_with_plain_python(diem):
         bad = [s for s in steps if not free.contains_point(px + s * np.cos(a), py + s * np.sin(a))]
         assert d == pytest.approx(bad[0] if bad else 3.0)
     assert fan.min() < 1.5 and fan.max() == 3.0  # walls on some sides, open corridor on others
+
+
+def test_free_space_needs_a_border_of_non_free_cells():
+    """The clamped raster look-ups answer 'outside' from the border cells, so a map may not fill them."""
+    from qrnav_prob.freespace import Corridor, FreeSpace
+
+    square = Corridor("c", np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]]))
+    with pytest.raises(ValueError, match="margin 0.05 m must be at least two cells"):
+        FreeSpace([square], resolution_m=0.05, margin_m=0.05)
+    free = FreeSpace([square], resolution_m=0.05, margin_m=0.1)
+    assert not free.raster[[0, -1], :].any() and not free.raster[:, [0, -1]].any()
+    assert free.contains(np.array([1.0, -5.0, 9.0, np.nan]), np.array([0.5, 0.5, 0.5, 0.5])).tolist() == [
+        True, False, False, False]

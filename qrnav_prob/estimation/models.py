@@ -166,10 +166,10 @@ class SightingModel:
     def line_of_sight(self, sign_idx, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Whether sign sign_idx (one index, or one per point) is in line of sight from each point."""
         h, w = self._los_shape
-        flat, inside = raster_flat_index(x, y, self._los_x0, self._los_y0, LOS_RESOLUTION_M, w, h)
+        flat = raster_flat_index(x, y, self._los_x0, self._los_y0, LOS_RESOLUTION_M, w, h)
         if np.ndim(sign_idx) == 0:
-            return np.take(self._los[sign_idx].ravel(), flat) & inside
-        return np.take(self._los.ravel(), flat + np.asarray(sign_idx) * (h * w)) & inside
+            return np.take(self._los[sign_idx].ravel(), flat)
+        return np.take(self._los.ravel(), flat + np.asarray(sign_idx) * (h * w))
 
     # -- the measurement ----------------------------------------------------------------
     def matching(self, command, sign_id: str | None) -> np.ndarray:
