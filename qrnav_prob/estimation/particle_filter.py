@@ -11,10 +11,17 @@
   of a proposed pose accounts for the odometry since the put-down: the pose is
   driven back along it (with motion noise) and loses its prior if that path
   leaves free space, as the exact filter's walls would have removed it.
+  Those draws (first_sighting_oversample x n) stay the cloud for the next
+  settle_sightings sightings and only then come down to n: the second sighting
+  is the sharp one, and each of ~10 modes judged on its ~200 share of n
+  particles keeps the chance bias of that judgement for the rest of the drive.
 - Unannounced kidnaps: augmented MCL (Probabilistic Robotics Table 8.3) with
   short/long-term likelihood averages w_fast / w_slow; injected particles come
   from the same sensor proposal (sensor resetting). On by default, unlike AMCL.
-- Resampling: systematic, when ESS < resample_ess_fraction * N.
+- Resampling: state-stratified (each (node, heading) keeps its mass), when
+  ESS < resample_ess_fraction * N, then per-mode kernel jitter (regularised PF);
+  with rival modes, each compact mode's new particles get back the mean and
+  covariance it had, so that chance in resampling does not pick the twin.
 """
 
 from __future__ import annotations
@@ -48,6 +55,7 @@ class ParticleFilterConfig:
     defensive_fraction: float = 0.1  # share of the put-down proposal drawn from the prior
     resampler: str = "state_stratified"  # or "systematic", "filterpy"
     first_sighting_oversample: int = 8  # proposal draws per particle for the first sighting after a put-down
+    settle_sightings: int = 4  # sightings after the first for which those draws are kept, before coming down to n
     regularise: bool = True  # kernel jitter after resampling (regularised PF)
     refine_factor: int = 8  # kernel upsampling for a sighting much sharper than the cloud (1: off)
     refine_ess_fraction: float = 0.1  # ... when the update would leave ESS below this share of N
@@ -61,6 +69,8 @@ class ParticleFilterConfig:
                 "need 0 <= alpha_slow < alpha_fast <= 1")
         require("particle_filter", "recovery_ratio", self.recovery_ratio, 0 < self.recovery_ratio <= 1,
                 "must be in (0, 1]")
+        require("particle_filter", "settle_sightings", self.settle_sightings, self.settle_sightings >= 0,
+                "must be >= 0")
         require("particle_filter", "defensive_fraction", self.defensive_fraction,
                 0 < self.defensive_fraction < 1, "must be in (0, 1)")
         require("particle_filter", "resampler", self.resampler,
@@ -82,6 +92,7 @@ class ParticleFilter(Estimator):
         self.w_slow = 0.0
         self.w_fast = 0.0
         self.injected = 0
+        self._settle = 0  # sightings left before the put-down's large cloud comes down to n_particles
         self._go_global(None)
 
     # -- global / gaussian priors ---------------------------------------------------------
@@ -98,6 +109,8 @@ class ParticleFilter(Estimator):
         return np.column_stack([xy, yaw])
 
     def _go_global(self, lift_pose):
+        self.n = self.pf.n_particles
+        self._settle = 0
         self.poses = self._sample_prior(self.n, lift_pose)
         self.weights = np.full(self.n, 1.0 / self.n)
         self._global_prior = True
@@ -107,6 +120,8 @@ class ParticleFilter(Estimator):
         self.w_slow = self.w_fast = 0.0
 
     def _set_gaussian(self, mean, cov):
+        self.n = self.pf.n_particles
+        self._settle = 0
         self.poses = self.rng.multivariate_normal(mean, cov, size=self.n, method="eigh")
         self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
         free = self.map.free.contains(self.poses[:, 0], self.poses[:, 1])
@@ -139,6 +154,13 @@ class ParticleFilter(Estimator):
         w_avg = float(self.weights @ lik) / self.sensor.peak_density(z)  # scale-free for augmented MCL
         total = w.sum()
         ess = total * total / float(w @ w)
+        if self._settle > 0:  # still the put-down's large cloud: fuse on it, come down to n when settled
+            self._settle -= 1
+            self.weights = w / total
+            self._update_recovery_averages(w_avg)
+            if self._settle == 0 or ess < self.pf.resample_ess_fraction * self.n:
+                self._resample_with_recovery(z, idx)
+            return
         if self.pf.refine_factor > 1 and ess < self.pf.refine_ess_fraction * self.n:
             self._refined_update(z, idx, w_avg)
             return
@@ -196,7 +218,7 @@ class ParticleFilter(Estimator):
     def _fuse_first_sighting(self, z: Sighting, idx: np.ndarray):
         """Importance sampling from beta * prior + (1 - beta) * sensor proposal."""
         beta = self.pf.defensive_fraction
-        draws = self.n * self.pf.first_sighting_oversample
+        draws = self.pf.n_particles * self.pf.first_sighting_oversample
         n_prior = int(round(beta * draws))
         cloud = self._resample(self.weights, self.rng)
         from_cloud = self.poses[cloud[self.rng.integers(0, len(cloud), n_prior)]]
@@ -211,8 +233,13 @@ class ParticleFilter(Estimator):
         self.poses = poses
         self.weights = w / w.sum()
         self._global_prior = False
-        self.n = self.pf.n_particles
-        self._resample_with_recovery(None, idx)  # down to n particles, every mode keeping its mass
+        # Keep all the draws for the next settle_sightings sightings: the second sighting after a
+        # put-down is the sharp one (each mode shrinks ~5x per axis), and a mode's mass factor from it
+        # is only as good as the prior particles where it lands; n particles shared by ~10 modes
+        # leave ~200 per mode, and their chance spread then biases that mode at every later sighting.
+        self._settle = self.pf.settle_sightings
+        if self._settle == 0:
+            self._resample_with_recovery(None, idx)  # down to n, every mode keeping its mass
 
     def _jitter_modes(self, old_poses, old_w, parent: np.ndarray, bandwidth_n: int) -> None:
         """Jitter self.poses (copies of old_poses[parent]) with each parent's mode kernel."""
@@ -226,7 +253,7 @@ class ParticleFilter(Estimator):
         """
         k = self.map.n_states + 1  # state -1 (outside free space) becomes the last group
         old_c, new_c = self._groups(old_states), self._groups(new_states)
-        _, count, _, cov = self._moments(old_poses, old_w, old_c, k)
+        _, count, mean, cov = self._moments(old_poses, old_w, old_c, k)
         compact = self._compact(count, cov)
         if not compact.any():
             return
@@ -240,6 +267,30 @@ class ParticleFilter(Estimator):
         moved = self.poses[targets] + np.einsum("nij,jn->ni", chol[c], noise) * h[c][:, None]
         ok = self.map.free.contains(moved[:, 0], moved[:, 1])
         self.poses[targets[ok]] = moved[ok]
+        self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        if np.count_nonzero(compact) > 1:  # one mode has no rival whose mass its chance shape could take
+            self._restore_moments(targets, c, mean, chol, compact, k)
+
+    def _restore_moments(self, targets, c, old_mean, old_chol, compact, k) -> None:
+        """Give each compact mode's new particles the mean and covariance the mode had before resampling.
+
+        Resampling moves a mode's sample mean by chance and the kernel widens it
+        by (1 + h^2); left alone, that chance shape decides the mode's mass at
+        every later sighting (the twin whose cloud happens to sit nearer the
+        truth keeps gaining). An affine map per mode, x -> m + L_old L_new^-1 (x - m_new),
+        keeps what the weighted cloud said and only the diversity of the jitter.
+        """
+        modes = np.nonzero(compact)[0]
+        slot = np.full(k, -1)
+        slot[modes] = np.arange(len(modes))
+        j = slot[c]  # targets are exactly the new particles of compact modes
+        _, _, mean, cov = self._moments(self.poses[targets], self.weights[targets], j, len(modes))
+        gain = old_chol[modes] @ np.linalg.inv(np.linalg.cholesky(cov + 1e-10 * np.eye(3)))
+        d = self.poses[targets] - mean[j]
+        d[:, 2] = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        moved = old_mean[modes][j] + np.einsum("nij,nj->ni", gain[j], d)
+        inside = self.map.free.contains(moved[:, 0], moved[:, 1])
+        self.poses[targets[inside]] = moved[inside]
         self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
 
     def _groups(self, states: np.ndarray) -> np.ndarray:
@@ -273,10 +324,11 @@ class ParticleFilter(Estimator):
 
     def _resample_with_recovery(self, z: Sighting | None, idx: np.ndarray):
         states = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
+        size = len(self.poses) if self._settle > 0 else self.pf.n_particles
         if self.pf.resampler == "state_stratified":
-            keep, new_w = state_stratified_resample(self.weights, states, self.rng, self.pf.n_particles)
+            keep, new_w = state_stratified_resample(self.weights, states, self.rng, size)
         else:
-            keep, new_w = self._resample(self.weights, self.rng, self.pf.n_particles), None
+            keep, new_w = self._resample(self.weights, self.rng, size), None
         old_poses, old_w = self.poses, self.weights
         self.poses = self.poses[keep]
         self.n = len(self.poses)
