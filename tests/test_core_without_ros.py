@@ -26,3 +26,14 @@ def test_core_imports_with_rclpy_absent():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "'C'" in r.stdout
+
+
+def test_importing_the_package_first_keeps_openblas_to_one_thread():
+    """Thread pools spin on arrays this small; set before numpy loads, unless the user chose otherwise."""
+    env = {k: v for k, v in __import__("os").environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    code = "import os, qrnav_prob, numpy; print(os.environ['OPENBLAS_NUM_THREADS'])"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert r.returncode == 0 and r.stdout.strip() == "1", r.stderr
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       env={**env, "OPENBLAS_NUM_THREADS": "3"})
+    assert r.stdout.strip() == "3"
