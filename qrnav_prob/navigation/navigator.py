@@ -92,6 +92,7 @@ class Navigator:
         self._discoveries = 0
         self._explorations = 0
         self._pending: tuple[float, Sign, Command, float] | None = None  # (t, sign, command, probability)
+        self._approached: tuple[Sign, Command, float] | None = None  # the sure sign an approach drives up to
         self._leg: DriveTo | None = None
         self._reapproached: str | None = None  # the node last re-approached after a failed discovery
         self._gave_up_at: str | None = None  # a node where no sign could be read: leaving it, not waiting there
@@ -134,6 +135,7 @@ class Navigator:
             return None
         # sure which sign, not that it is read from its node: turn to it and drive up to it
         self._approaches += 1
+        self._approached = (sign, parsed.command, p)
         self.state = NavState.APPROACHING
         self._say(t, f"{sign.command.value} of {sign.node} read from {z.range_m:.1f} m (p={p:.2f}, from within "
                      f"its radius {p_near:.2f}): approaching it")
@@ -145,6 +147,14 @@ class Navigator:
         if self.state == NavState.DRIVING:
             return self._arrived(t, belief)
         if self.state == NavState.APPROACHING:
+            approached, self._approached = self._approached, None
+            if approached is not None and approached[0].node == belief.node and self._sure_at_node(belief):
+                # in front of the sign it was sure of, and now sure of being at its node: that is the
+                # reading from within the node (the camera does not repeat a payload it has just sent)
+                sign, command, p = approached
+                self._say(t, f"in front of {sign.command.value} of {sign.node}, now sure of the node "
+                             f"(p={belief.node_probability():.2f})")
+                return self._execute(t, sign, command, min(p, belief.node_probability()))
             self.state = NavState.READING_SIGN  # in front of the sign: read it again from here
             return [Wait(self.config.sign_wait_s)]
         if self.state == NavState.READING_SIGN:
@@ -178,7 +188,7 @@ class Navigator:
         if self.state not in (NavState.STOPPED, NavState.FAILED):
             self._say(t, "kidnapped: goal cancelled, waiting to be put down")
             self.state = NavState.KIDNAPPED
-        self._pending = None
+        self._pending = self._approached = None
         return []
 
     def on_released(self, t: float, belief: Belief) -> list[Action]:

@@ -117,6 +117,24 @@ def test_a_sure_sign_read_from_afar_is_approached_before_it_is_obeyed(diem):
     assert nav.state == NavState.STOPPED and nav.transitions[0].probability == 0.99
 
 
+def test_an_approach_that_ends_sure_of_the_signs_node_obeys_the_sign(diem):
+    """The camera does not repeat a payload: arriving in front of the sign, sure of its node, is the reading."""
+    nav = Navigator(diem)
+    nav.start(0.0, belief_at(diem, 33.0, -0.9, 0.0, p=0.4))
+    far = reading(diem, ("G/DOWN", 0.5), ("G/UP", 0.49), near=False)
+    nav.on_sighting(1.0, Sighting("STOP", 3.6, 0.2, 0.03, 0.005), belief_at(diem, 33.0, -0.9, 0.0, p=0.4), far)
+    assert nav.state == NavState.APPROACHING
+    cx, cy = diem.nodes["G"].centre
+    assert nav.on_done(9.0, belief_at(diem, cx - 0.5, cy, 0.0)) == []
+    assert nav.state == NavState.STOPPED and nav.stop_reason == "STOP at G"
+    assert nav.transitions[0].probability == 0.99
+    # an approach that ends unsure (or at another node) reads the sign again, as before
+    nav = Navigator(diem)
+    nav.start(0.0, belief_at(diem, 33.0, -0.9, 0.0, p=0.4))
+    nav.on_sighting(1.0, Sighting("STOP", 3.6, 0.2, 0.03, 0.005), belief_at(diem, 33.0, -0.9, 0.0, p=0.4), far)
+    assert nav.on_done(9.0, belief_at(diem, cx - 0.5, cy, 0.0, p=0.6)) == [Wait(nav.config.sign_wait_s)]
+
+
 def test_sure_of_the_node_with_a_split_heading_waits_for_its_sign(diem):
     """Turning at a node splits the (node, heading) label; the node is what decides waiting there."""
     nav = Navigator(diem)
