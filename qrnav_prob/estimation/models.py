@@ -14,6 +14,7 @@ for thousands of poses is one index.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -77,6 +78,19 @@ def wrap(a):
     return a - TWO_PI * np.floor((a + np.pi) * (1.0 / TWO_PI))
 
 
+_NO_PAIRS = tuple(np.zeros(0, dtype) for dtype in (np.int64, np.int64, np.float64))
+for _a in _NO_PAIRS:
+    _a.flags.writeable = False
+
+
+@functools.lru_cache(maxsize=8)
+def _every_row(n: int) -> np.ndarray:
+    """arange(n), read-only and cached: the pair rows when every pose sees its one candidate sign."""
+    rows = np.arange(n, dtype=np.int64)
+    rows.flags.writeable = False
+    return rows
+
+
 def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
     """(rows, n) standard normal draws in float32, by Box-Muller from ``rng``'s uniforms.
 
@@ -87,8 +101,11 @@ def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
     half = (rows * n + 1) // 2
     u = rng.random((2, half), dtype=np.float32)
     radius = np.sqrt(-2.0 * np.log1p(-u[0]))  # u < 1, so log1p(-u) is finite
-    angle = np.float32(TWO_PI) * u[1]
-    return np.concatenate([radius * np.cos(angle), radius * np.sin(angle)])[: rows * n].reshape(rows, n)
+    angle = np.multiply(u[1], np.float32(TWO_PI), out=u[1])
+    out = np.empty(2 * half, np.float32)
+    np.multiply(radius, np.cos(angle), out=out[:half])
+    np.multiply(radius, np.sin(angle, out=angle), out=out[half:])
+    return out[: rows * n].reshape(rows, n)
 
 
 def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg: MotionModelConfig,
@@ -271,7 +288,11 @@ class SightingModel:
         bearing and yaw errors as one atan2 each of rotated vectors (the
         wrapped difference without a wrap).
         """
-        none = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        return self._pairs(poses, z, idx, inflate, cell)[:3]
+
+    def _pairs(self, poses, z, idx, inflate, cell):
+        """pair_likelihoods, and whether the pairs are every pose with one sign, in order (rows = arange)."""
+        none = (*_NO_PAIRS, False)
         if len(poses) == 0 or len(idx) == 0:
             return none
         soft = cell is not None
@@ -297,14 +318,17 @@ class SightingModel:
         else:
             gate = ((d2 <= self.cfg.max_range_m**2) & (u > 0) & (np.abs(v) <= self._tan_half_fov * u)
                     & (w > 0) & (w * w >= self._cos_readable_sq * d2))
-        flat = np.flatnonzero(gate)  # 1-D gathers: several times cheaper than 2-D fancy indexing
+        k = len(signs)
+        every_pair = k == 1 and gate.all()
+        if every_pair:  # a tracked cloud facing its one sign: no gathers
+            flat = _every_row(len(x))
+        else:
+            flat = np.flatnonzero(gate)  # 1-D gathers: several times cheaper than 2-D fancy indexing
         if len(flat) == 0:
             return none
-        k = len(signs)
         pi, kj = (flat, np.zeros(len(flat), np.int64)) if k == 1 else np.divmod(flat, k)
         s = signs[0] if k == 1 else signs[kj]
-        every_pair = k == 1 and len(flat) == gate.size
-        if every_pair:  # a tracked cloud facing its one sign: no gathers
+        if every_pair:
             d2, u, v, w, xs, ys = d2.ravel(), u.ravel(), v.ravel(), w.ravel(), x, y
         else:
             d2, u, v, w = (np.take(a, flat) for a in (d2, u, v, w))
@@ -324,25 +348,27 @@ class SightingModel:
             peak /= math.sqrt(TWO_PI) * sy
             ct, st = (cos_t, sin_t) if every_pair else (np.take(cos_t, pi), np.take(sin_t, pi))
 
-            def yaw_error_sq(measured):
-                # wrap(rel_yaw - measured) with rel_yaw = sign_yaw - pi - t: the angle alpha - t
-                alpha = self._sign_yaw[signs] - np.pi - measured  # per sign, then per pair
-                ca, sa = np.cos(alpha).astype(np.float32), np.sin(alpha).astype(np.float32)
-                ca, sa = (ca[0], sa[0]) if k == 1 else (ca[kj], sa[kj])
-                return (np.arctan2(sa * ct - ca * st, ca * ct + sa * st) * (1.0 / sy)) ** 2
-
+            measured = float(z.sign_yaw_rad)
+            # wrap(rel_yaw - measured) with rel_yaw = sign_yaw - pi - t: the angle alpha - t, one atan2
+            alpha = self._sign_yaw[signs] - np.pi - measured  # per sign, then per pair
+            ca, sa = np.cos(alpha).astype(np.float32), np.sin(alpha).astype(np.float32)
+            ca, sa = (ca[0], sa[0]) if k == 1 else (ca[kj], sa[kj])
+            yaw_error = np.arctan2(sa * ct - ca * st, ca * ct + sa * st)
             if z.yaw_ambiguous:  # the planar pose flip: +yaw and -yaw equally likely
-                lik = 0.5 * (np.exp(-0.5 * (e + yaw_error_sq(float(z.sign_yaw_rad))))
-                             + np.exp(-0.5 * (e + yaw_error_sq(-float(z.sign_yaw_rad)))))
+                flipped = wrap(yaw_error + np.float32(2.0 * measured))  # the error against -measured
+                lik = 0.5 * (np.exp(-0.5 * (e + (yaw_error * (1.0 / sy)) ** 2))
+                             + np.exp(-0.5 * (e + (flipped * (1.0 / sy)) ** 2)))
             else:
-                lik = np.exp(-0.5 * (e + yaw_error_sq(float(z.sign_yaw_rad))))
+                lik = np.exp(-0.5 * (e + (yaw_error * (1.0 / sy)) ** 2))
         else:
             lik = np.exp(-0.5 * e)
-        return pi, near[kj], peak * lik * vis
+        return pi, near[kj], peak * lik * vis, every_pair
 
     def likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """p(z | pose) for (N, 3) poses: floor + sum over candidate signs."""
-        rows, _, lik = self.pair_likelihoods(poses, z, idx)
+        rows, _, lik, every_pair = self._pairs(poses, z, idx, (0.0, 0.0, 0.0), None)
+        if every_pair:  # one pair per pose, in order
+            return self.floor(z) + lik
         return self.floor(z) + np.bincount(rows, lik, len(poses))
 
     # -- sensor proposal (for relocalisation from a single sighting) ---------------------

@@ -56,6 +56,7 @@ class ParticleFilterConfig:
     resampler: str = "state_stratified"  # or "systematic", "filterpy"
     first_sighting_oversample: int = 8  # proposal draws per particle for the first sighting after a put-down
     settle_sightings: int = 4  # sightings after the first for which those draws are kept, before coming down to n
+    settle_motion_steps: int = 10  # ... and at most this many odometry updates (update_min_d / _a each: ~1 m, 1 rad)
     regularise: bool = True  # kernel jitter after resampling (regularised PF)
     refine_factor: int = 8  # kernel upsampling for a sighting much sharper than the cloud (1: off)
     refine_ess_fraction: float = 0.1  # ... when the update would leave ESS below this share of N
@@ -71,6 +72,8 @@ class ParticleFilterConfig:
                 "must be in (0, 1]")
         require("particle_filter", "settle_sightings", self.settle_sightings, self.settle_sightings >= 0,
                 "must be >= 0")
+        require("particle_filter", "settle_motion_steps", self.settle_motion_steps, self.settle_motion_steps >= 1,
+                "must be >= 1")
         require("particle_filter", "defensive_fraction", self.defensive_fraction,
                 0 < self.defensive_fraction < 1, "must be in (0, 1)")
         require("particle_filter", "resampler", self.resampler,
@@ -93,6 +96,7 @@ class ParticleFilter(Estimator):
         self.w_fast = 0.0
         self.injected = 0
         self._settle = 0  # sightings left before the put-down's large cloud comes down to n_particles
+        self._settle_moves = 0  # ... and odometry updates left
         self._go_global(None)
 
     # -- global / gaussian priors ---------------------------------------------------------
@@ -136,14 +140,20 @@ class ParticleFilter(Estimator):
         if self._global_prior and len(self._history) < MAX_HISTORY:
             self._history.append((rot1, trans, rot2))
         free = self.map.free.contains(self.poses[:, 0], self.poses[:, 1])
-        w = np.where(free, self.weights, 0.0)
-        total = w.sum()
-        if total <= 0:  # every particle hit a wall: we are lost, start over
-            self._go_global(None)
-            return
-        if self._global_prior:
-            self._survival *= total
-        self.weights = w / total
+        if not free.all():  # the common case (nobody drove into a wall) leaves the weights as they are
+            w = np.where(free, self.weights, 0.0)
+            total = w.sum()
+            if total <= 0:  # every particle hit a wall: we are lost, start over
+                self._go_global(None)
+                return
+            if self._global_prior:
+                self._survival *= total
+            self.weights = w / total
+        if self._settle > 0:
+            self._settle_moves -= 1
+            if self._settle_moves <= 0:  # the sharp sightings did not come soon: not worth the large cloud
+                self._settle = 0
+                self._resample_with_recovery(None, np.zeros(0, np.int64))
 
     # -- sightings --------------------------------------------------------------------------
     def _apply_sighting(self, z: Sighting, idx: np.ndarray):
@@ -237,7 +247,7 @@ class ParticleFilter(Estimator):
         # put-down is the sharp one (each mode shrinks ~5x per axis), and a mode's mass factor from it
         # is only as good as the prior particles where it lands; n particles shared by ~10 modes
         # leave ~200 per mode, and their chance spread then biases that mode at every later sighting.
-        self._settle = self.pf.settle_sightings
+        self._settle, self._settle_moves = self.pf.settle_sightings, self.pf.settle_motion_steps
         if self._settle == 0:
             self._resample_with_recovery(None, idx)  # down to n, every mode keeping its mass
 
