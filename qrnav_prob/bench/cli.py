@@ -10,6 +10,10 @@ def add_bench_parser(sub) -> None:
     e.add_argument("--json", action="store_true", help="last line: one JSON object")
     e.add_argument("--seed", type=int, default=1)
     e.add_argument("--map", default="diem")
+    e.add_argument("--tv-seeds", type=int, default=8, metavar="N",
+                   help="PF seeds per drive in the total-variation part (0: skip it; it takes ~1.5 min)")
+    e.add_argument("--tv-cell", type=float, default=0.05, metavar="M",
+                   help="the reference grid's cells [m] (0.025: finer, ~6x slower)")
     e.set_defaults(func=lambda a: __import__("qrnav_prob.bench.estimator", fromlist=["run"]).run(a))
     p = bsub.add_parser("perception", help="decode rate vs distance/yaw for each backend, latency, pose error")
     p.add_argument("--json", action="store_true", help="last line: one JSON object")

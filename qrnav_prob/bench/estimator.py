@@ -64,7 +64,6 @@ def _time_full_updates(est, start, steps, repeat: int) -> float:
     return n / elapsed
 
 
-REFERENCE_CELL_M = 0.05  # the oracle's cells: at the default 0.1 m the grid itself is off by up to ~0.2 (see README)
 
 
 def _time_resamplers(pf, seed: int) -> dict[str, float]:
@@ -87,63 +86,63 @@ def _time_resamplers(pf, seed: int) -> dict[str, float]:
     return out
 
 
-def _tv_sequences(seed: int) -> list[dict]:
-    """PF and FG (and the default 0.1 m grid) against a 0.05 m grid filter, sighting by sighting, on both maps."""
+def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
+    """PF (pf_seeds seeds), FG and the default 0.1 m grid against a finer grid filter, sighting by sighting.
+
+    Three drives on each map, each from a global belief: a look at a sign, then
+    into the node. One row per drive; the PF's figures per seed, since its
+    error is mostly chance (which twin mode gains) and one seed says little.
+    """
     from sim.scripted import ScriptedRobot
+
+    from ..estimation.models import SightingModel
 
     out = []
     for map_name in ("diem", "grid3"):
         model = load_map(map_name)
         for k, (node, heading) in enumerate(model.arrival_states()[2:8:2]):
-            ests = {"pf": make_estimator("pf", model, np.random.default_rng(seed + k)),
-                    "fg": make_estimator("fg", model, np.random.default_rng(seed + k)),
-                    "grid_0.1": make_estimator("exact", model, np.random.default_rng(seed + k)),
-                    "reference": make_estimator("exact", model, np.random.default_rng(seed + k),
-                                                cell_m=REFERENCE_CELL_M)}
             x, y = model.approach_point(node, heading)
-            robot = ScriptedRobot((x, y, model.heading_yaw(heading)), ests["pf"].sensor,
+            robot = ScriptedRobot((x, y, model.heading_yaw(heading)), SightingModel(model),
                                   np.random.default_rng(seed + 50 + k))
-            tvs: dict[str, list[float]] = {name: [] for name in ests if name != "reference"}
             cx, cy = model.nodes[node].centre
-            for events in (robot.look(1), robot.drive_to(cx, cy)):
-                for ev in events:
-                    for est in ests.values():
-                        est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
-                    if isinstance(ev, Sighting):
-                        ref = ests["reference"].belief().distribution
-                        for name, series in tvs.items():
-                            series.append(0.5 * float(np.abs(ests[name].belief().distribution - ref).sum()))
-            if tvs["pf"]:
-                row = {"map": map_name, "start": f"{node}/{heading.name}", "sightings": len(tvs["pf"])}
-                for name, series in tvs.items():
-                    row.update({f"{name}_first": round(series[0], 3), f"{name}_max": round(max(series), 3),
-                                f"{name}_final": round(series[-1], 3)})
-                out.append(row)
+            events = [*robot.look(1), *robot.drive_to(cx, cy)]
+            ests = {"fg": make_estimator("fg", model, np.random.default_rng(seed + k)),
+                    "grid_0.1": make_estimator("exact", model, np.random.default_rng(seed + k)),
+                    "reference": make_estimator("exact", model, np.random.default_rng(seed + k), cell_m=cell_m)}
+            ests.update({f"pf{j}": make_estimator("pf", model, np.random.default_rng(seed + k + 100 * j))
+                         for j in range(pf_seeds)})
+            tvs: dict[str, list[float]] = {name: [] for name in ests if name != "reference"}
+            for ev in events:
+                for est in ests.values():
+                    est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
+                if isinstance(ev, Sighting):
+                    ref = ests["reference"].belief().distribution
+                    for name, series in tvs.items():
+                        series.append(0.5 * float(np.abs(ests[name].belief().distribution - ref).sum()))
+            if not tvs["fg"]:
+                continue
+            row = {"map": map_name, "start": f"{node}/{heading.name}", "sightings": len(tvs["fg"])}
+            for name in ("fg", "grid_0.1"):
+                series = tvs[name]
+                row.update({f"{name}_first": round(series[0], 3), f"{name}_max": round(max(series), 3),
+                            f"{name}_final": round(series[-1], 3)})
+            pf = [tvs[f"pf{j}"] for j in range(pf_seeds)]
+            row.update({"pf_first": [round(t[0], 3) for t in pf], "pf_max": [round(max(t), 3) for t in pf],
+                        "pf_final": [round(t[-1], 3) for t in pf]})
+            out.append(row)
     return out
 
 
-def run(args) -> int:
-    model = load_map(args.map)
-    start, steps = _tracking_setup(model, args.seed)
-    print(f"qrnav bench estimator: map {model.name}, seed {args.seed}, {len(steps)} steps per pass")
-    results = {}
-    for n in (500, 2000, 10000):
-        pf = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=n)
-        _time_full_updates(pf, start, steps[:3], 1)  # warm-up
-        results[n] = _time_full_updates(pf, start, steps, max(1, 6000 // (n // 10 + len(steps))))
-        print(f"  PF (default: stratified, regularised, refined), {n:>5} particles: {results[n]:7.0f} full updates/s")
-    # the same filter as the loop below: motion, ambiguous likelihood, systematic resampling
-    core = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=2000, resampler="systematic",
-                          regularise=False, refine_factor=1, recovery_enabled=False)
-    core_rate = _time_full_updates(core, start, steps, 10)
-    print(f"  PF core (as the loop: systematic resampling only),  2000 particles: {core_rate:7.0f} full updates/s")
+ROUNDS = 5  # timed rounds, interleaved between the filters compared; each rate is the best round
 
-    # the per-particle loop baseline, same filter, the same drive once
+
+def _loop_rate(model, start, steps, seed: int) -> float:
+    """Full updates per second of the per-particle Python loop (same filter as the core), the drive once."""
     from ..estimation.models import SightingModel
     from .loop_pf import LoopParticleFilter
 
     sensor = SightingModel(model)
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng(seed)
     init = rng.multivariate_normal(start, START_COV, size=2000)
     loop = LoopParticleFilter(sensor, make_estimator("pf", model, rng).config.motion, init, rng)
     t0 = time.perf_counter()
@@ -152,10 +151,43 @@ def run(args) -> int:
         loop.predict(rot1, trans, rot2)
         parsed = parse_payload(z.payload)
         loop.update(z, sensor.matching(parsed.command, parsed.sign_id))
-    loop_rate = len(steps) / (time.perf_counter() - t0)
+    return len(steps) / (time.perf_counter() - t0)
+
+
+def run(args) -> int:
+    from ..config import require
+
+    require("bench estimator", "--tv-seeds", args.tv_seeds, args.tv_seeds >= 0, "must be >= 0")
+    require("bench estimator", "--tv-cell", args.tv_cell, 0.02 <= args.tv_cell <= 0.1, "must be in [0.02, 0.1] m")
+    model = load_map(args.map)
+    start, steps = _tracking_setup(model, args.seed)
+    print(f"qrnav bench estimator: map {model.name}, seed {args.seed}, {len(steps)} steps per pass, "
+          f"best of {ROUNDS} interleaved rounds (a shared machine is noisy; the ratios are what to read)")
+    results = {}
+    filters = {n: make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=n)
+               for n in (500, 2000, 10000)}
+    # the same filter as the loop below: motion, ambiguous likelihood, systematic resampling
+    core = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=2000, resampler="systematic",
+                          regularise=False, refine_factor=1, recovery_enabled=False)
+    for est in (*filters.values(), core):
+        _time_full_updates(est, start, steps[:3], 1)  # warm-up
+    rates: dict[str, list[float]] = {}
+    for _ in range(ROUNDS):
+        for n, est in filters.items():
+            passes = max(1, 1200 // (n // 10 + len(steps)))
+            rates.setdefault(n, []).append(_time_full_updates(est, start, steps, passes))
+        rates.setdefault("core", []).append(_time_full_updates(core, start, steps, 2))
+        rates.setdefault("loop", []).append(_loop_rate(model, start, steps, args.seed))
+    for n in filters:
+        results[n] = max(rates[n])
+        print(f"  PF (default: stratified, regularised, refined), {n:>5} particles: {results[n]:7.0f} full updates/s")
+    core_rate, loop_rate = max(rates["core"]), max(rates["loop"])
+    print(f"  PF core (as the loop: systematic resampling only),  2000 particles: {core_rate:7.0f} full updates/s")
     speedup = core_rate / loop_rate
+    per_round = [round(c / lo, 1) for c, lo in zip(rates["core"], rates["loop"], strict=True)]
     print(f"  per-particle Python loop of the core,               2000 particles: {loop_rate:7.1f} full updates/s"
-          f"  (vectorised core {speedup:.0f}x faster)")
+          f"  (vectorised core {speedup:.0f}x faster; per round "
+          + " ".join(f"{r:.0f}x" for r in per_round) + ")")
 
     resampling = _time_resamplers(core, args.seed)
     print("  resampling 2000 weights: " + ", ".join(f"{name} {us:.0f} us" for name, us in resampling.items())
@@ -172,28 +204,48 @@ def run(args) -> int:
     print(f"  exact grid filter ({ex.K} headings x {len(ex.free_flat)} cells): {exact_ms:.1f} ms per full update "
           f"({results[2000] * exact_ms / 1e3:.0f}x the PF at 2000)")
 
-    print(f"  total variation of the (node, heading) distribution from a {REFERENCE_CELL_M} m grid filter "
-          "(first / max / final over the sightings of scripted drives)")
-    tv = _tv_sequences(args.seed)
+    tv = []
+    if args.tv_seeds > 0:
+        print(f"  total variation of the (node, heading) distribution from a {args.tv_cell} m grid filter over the "
+              f"sightings of scripted drives from a global belief (PF: {args.tv_seeds} seeds, median [max] of "
+              "first / max / final)")
+        tv = _tv_sequences(args.seed, args.tv_seeds, args.tv_cell)
     for row in tv:
-        cells = "   ".join(f"{name} {row[name + '_first']:.3f}/{row[name + '_max']:.3f}/{row[name + '_final']:.3f}"
-                           for name in ("pf", "fg", "grid_0.1"))
-        print(f"    {row['map']:<5} from {row['start']:<9} {row['sightings']:3d} sightings: {cells}")
+        pf = "/".join(f"{np.median(row['pf_' + key]):.3f}" for key in ("first", "max", "final"))
+        pf_worst = "/".join(f"{max(row['pf_' + key]):.3f}" for key in ("first", "max", "final"))
+        others = "   ".join(f"{name} {row[name + '_first']:.3f}/{row[name + '_max']:.3f}/{row[name + '_final']:.3f}"
+                           for name in ("fg", "grid_0.1"))
+        print(f"    {row['map']:<5} from {row['start']:<9} {row['sightings']:3d} sightings: pf {pf} [{pf_worst}]"
+              f"   {others}")
+    pf_all = {key: [v for r in tv for v in r["pf_" + key]] for key in ("first", "max", "final")}
+    if tv:
+        print(f"  PF over all drives and seeds: first <= {max(pf_all['first']):.3f}; final median "
+              f"{np.median(pf_all['final']):.3f}, 90th percentile {np.percentile(pf_all['final'], 90):.3f}, max "
+              f"{max(pf_all['final']):.3f}; max along a drive median {np.median(pf_all['max']):.3f}, "
+              f"max {max(pf_all['max']):.3f}; share of drives within 0.05 throughout "
+              f"{np.mean(np.array(pf_all['max']) <= 0.05):.2f}")
     summary = {
         "map": model.name, "seed": args.seed,
         "updates_per_s_500": round(results[500], 1), "updates_per_s_2000": round(results[2000], 1),
         "updates_per_s_10000": round(results[10000], 1), "core_updates_per_s_2000": round(core_rate, 1),
         "loop_updates_per_s_2000": round(loop_rate, 2),
-        "speedup_vs_loop_2000": round(speedup, 1), "exact_ms_per_update": round(exact_ms, 2),
+        "speedup_vs_loop_2000": round(speedup, 1),
+        "speedup_vs_loop_2000_per_round": per_round,
+        "exact_ms_per_update": round(exact_ms, 2),
         "resample_us": {name: round(us, 1) for name, us in resampling.items()},
-        "tv_reference_cell_m": REFERENCE_CELL_M,
-        "tv_first_max": max(r["pf_first"] for r in tv),
-        "tv_final_max": max(r["pf_final"] for r in tv),
-        "tv_final_median": float(np.median([r["pf_final"] for r in tv])),
-        "tv_max": max(r["pf_max"] for r in tv),
-        "fg_tv_final_max": max(r["fg_final"] for r in tv),
-        "grid_0.1_tv_final_max": max(r["grid_0.1_final"] for r in tv), "tv_sequences": tv,
     }
+    if tv:
+        summary.update({
+            "tv_reference_cell_m": args.tv_cell, "tv_pf_seeds": args.tv_seeds,
+            "tv_first_max": max(pf_all["first"]),
+            "tv_final_max": max(pf_all["final"]),
+            "tv_final_median": round(float(np.median(pf_all["final"])), 3),
+            "tv_final_p90": round(float(np.percentile(pf_all["final"], 90)), 3),
+            "tv_max": max(pf_all["max"]),
+            "tv_share_within_0.05_throughout": round(float(np.mean(np.array(pf_all["max"]) <= 0.05)), 3),
+            "fg_tv_final_max": max(r["fg_final"] for r in tv),
+            "grid_0.1_tv_final_max": max(r["grid_0.1_final"] for r in tv), "tv_sequences": tv,
+        })
     if args.json:
         print(json.dumps(summary))
     return 0
