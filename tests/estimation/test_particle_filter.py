@@ -237,6 +237,14 @@ def test_the_put_down_cloud_comes_back_to_n_particles_after_settle_sightings(gri
     pf.kidnapped()
     pf.released()
     assert len(pf.poses) == 500 and pf.belief().global_uncertainty
+    # when the sharp sightings do not come, the large cloud lasts settle_motion_steps odometry updates
+    pf = pf_for(grid3, seed=6, n_particles=500, settle_sightings=2, settle_motion_steps=3)
+    robot = robot_at_approach(grid3, pf.sensor, "E", Heading.NORTH, seed=66)
+    run([pf], robot.look(1))
+    assert len(pf.poses) == 4000
+    for k in range(3):
+        pf.predict(OdometryIncrement(Pose2D(0.2 * k, 0, 0), Pose2D(0.2 * (k + 1), 0, 0), k, k + 1.0))
+    assert len(pf.poses) == 500 and np.isclose(pf.weights.sum(), 1.0)
 
 
 def test_resampling_keeps_the_moments_of_rival_modes(grid3):
