@@ -160,9 +160,9 @@ class ParticleFilter(Estimator):
         if self._global_prior:
             self._fuse_first_sighting(z, idx)
             return
-        w, lik = self._weights_after(z, idx)
-        w_avg = float(self.weights @ lik) / self.sensor.peak_density(z)  # scale-free for augmented MCL
-        total = w.sum()
+        w = self._weights_after(z, idx)
+        total = float(w.sum())  # = weights @ likelihood: the weights sum to 1
+        w_avg = total / self.sensor.peak_density(z) if self.pf.recovery_enabled else 0.0  # scale-free
         ess = total * total / float(w @ w)
         if self._settle > 0:  # still the put-down's large cloud: fuse on it, come down to n when settled
             self._settle -= 1
@@ -193,15 +193,14 @@ class ParticleFilter(Estimator):
         self.poses = np.repeat(old_poses, k, axis=0)
         self.weights = np.repeat(old_w, k) / k
         self._jitter_modes(old_poses, old_w, np.arange(len(self.poses)) // k, bandwidth_n=len(old_poses))
-        w, _ = self._weights_after(z, idx)
+        w = self._weights_after(z, idx)
         self.weights = w / w.sum()
         self._update_recovery_averages(w_avg)
         self._resample_with_recovery(z, idx)
 
-    def _weights_after(self, z: Sighting, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(unnormalised posterior weights, per-particle likelihood) of a sighting."""
-        lik = self.sensor.likelihood(self.poses, z, idx)
-        return self.weights * lik, lik
+    def _weights_after(self, z: Sighting, idx: np.ndarray) -> np.ndarray:
+        """Unnormalised posterior weights of a sighting."""
+        return self.weights * self.sensor.likelihood(self.poses, z, idx)
 
     def _injection_probability(self) -> float:
         """Augmented MCL: max(0, 1 - w_fast / w_slow) (Probabilistic Robotics Table 8.3), with a dead band.
