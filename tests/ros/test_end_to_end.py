@@ -20,6 +20,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 
 import pytest
 
@@ -71,10 +72,12 @@ def start_pose_msg(model):
 def test_kidnapped_mission_over_dds():
     try:
         _kidnapped_mission_over_dds()
-    except AssertionError:
-        # One retry, for a known race (README, Limits): the camera node does not repeat a payload for 15 s, so a
-        # reading that comes just before the navigator can use it (start-up, the end of an approach) is lost;
-        # here about one run in four. Two failures in a row fail the test.
+    except AssertionError as first:
+        # One retry, kept as a guard for DDS timing on a loaded CI machine, and said aloud when used. The race it
+        # was added for (the camera does not repeat a payload for 15 s, so a reading just before the navigator
+        # could use it was lost: ~1 run in 4) is fixed in the navigator (initialpose re-reads the last second;
+        # an approach that ends sure of the sign's node obeys it): 12 of 12 runs passed without the retry.
+        warnings.warn(f"end-to-end mission failed once, retrying: {first}", stacklevel=1)
         _kidnapped_mission_over_dds()
 
 
