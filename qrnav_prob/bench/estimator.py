@@ -64,8 +64,6 @@ def _time_full_updates(est, start, steps, repeat: int) -> float:
     return n / elapsed
 
 
-
-
 def _time_resamplers(pf, seed: int) -> dict[str, float]:
     """Microseconds per call of each resampler on a tracked cloud's weights (after one more sighting)."""
     from ..estimation.resampling import filterpy_systematic, state_stratified_resample, systematic_resample
