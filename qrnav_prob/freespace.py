@@ -36,6 +36,22 @@ def raster_flat_index(x, y, x0: float, y0: float, resolution: float, width: int,
     return fy.astype(np.int64) * width + fx.astype(np.int64)  # truncation is floor for these non-negatives
 
 
+def raster_box_all(raster: np.ndarray, lo_x, hi_x, lo_y, hi_y, x0: float, y0: float, resolution: float) -> bool:
+    """Whether every cell of a (height, width) boolean raster that a point in the box can land on is True.
+
+    The box's corners go through the same arithmetic (and dtype) as
+    raster_flat_index, which is monotonic, so every point within the box looks
+    up a cell inside this window: True here means True for each of them, and a
+    cloud well inside a corridor is answered by one small window instead of a
+    look-up per particle.
+    """
+    height, width = raster.shape
+    corners_x, corners_y = np.array([lo_x, hi_x]), np.array([lo_y, hi_y])  # float32 corners stay float32
+    fx = np.fmin(np.fmax((corners_x - x0) * (1.0 / resolution), 0.0), width - 0.5).astype(np.int64)
+    fy = np.fmin(np.fmax((corners_y - y0) * (1.0 / resolution), 0.0), height - 0.5).astype(np.int64)
+    return bool(raster[fy[0]:fy[1] + 1, fx[0]:fx[1] + 1].all())
+
+
 class FreeSpace:
     def __init__(self, corridors: list[Corridor], resolution_m: float = 0.05, margin_m: float = 1.0):
         if margin_m < 2 * resolution_m:  # raster_flat_index relies on a border of non-free cells
@@ -69,6 +85,10 @@ class FreeSpace:
     def contains(self, x, y) -> np.ndarray:
         """Boolean array: which points lie in free space (NaN counts as outside)."""
         return np.take(self._raster_flat, self.flat_index(np.asarray(x, float), np.asarray(y, float)))
+
+    def contains_box(self, lo_x, hi_x, lo_y, hi_y) -> bool:
+        """True when every point of the box [lo_x, hi_x] x [lo_y, hi_y] is in free space (as contains() says)."""
+        return raster_box_all(self.raster, lo_x, hi_x, lo_y, hi_y, self.x_min, self.y_min, self.resolution)
 
     def contains_point(self, x: float, y: float) -> bool:
         """contains() for one finite point, in plain Python (the simulator asks this every step)."""

@@ -209,6 +209,28 @@ def test_free_space_lookups_agree_with_plain_python(diem):
     assert fan.min() < 1.5 and fan.max() == 3.0  # walls on some sides, open corridor on others
 
 
+def test_a_box_that_is_wholly_free_or_in_sight_means_every_point_in_it_is(diem):
+    """The filters' shortcut for compact clouds: one raster window instead of a look-up per particle."""
+    from qrnav_prob.estimation.models import SightingModel
+
+    sensor, free, rng = SightingModel(diem), diem.free, np.random.default_rng(8)
+    answers = {"free": set(), "seen": set()}
+    for _ in range(400):
+        sign = int(rng.integers(len(diem.signs)))
+        centre = np.array([diem.signs[sign].x, diem.signs[sign].y]) + rng.normal(0, 1.5, 2)
+        for dtype in (np.float64, np.float32):
+            pts = (centre + rng.normal(0, rng.uniform(0.01, 0.4), (300, 2))).astype(dtype)
+            x, y = pts[:, 0], pts[:, 1]
+            whole_free = free.contains_box(x.min(), x.max(), y.min(), y.max())
+            whole_seen = sensor.sees_from_box(sign, x.min(), x.max(), y.min(), y.max())
+            answers["free"].add(whole_free)
+            answers["seen"].add(whole_seen)
+            assert not whole_free or free.contains(x, y).all()
+            assert not whole_seen or sensor.line_of_sight(sign, x, y).all()
+    assert answers == {"free": {True, False}, "seen": {True, False}}  # both answers were exercised
+    assert not free.contains_box(np.nan, np.nan, 0.0, 0.0)
+
+
 def test_free_space_needs_a_border_of_non_free_cells():
     """The clamped raster look-ups answer 'outside' from the border cells, so a map may not fill them."""
     from qrnav_prob.freespace import Corridor, FreeSpace

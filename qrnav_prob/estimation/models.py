@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import require
-from ..freespace import raster_flat_index
+from ..freespace import raster_box_all, raster_flat_index
 from ..mapmodel import MapModel, Sign
 from .records import Sighting
 
@@ -188,6 +188,11 @@ class SightingModel:
             return np.take(self._los[sign_idx].ravel(), flat)
         return np.take(self._los.ravel(), flat + np.asarray(sign_idx) * (h * w))
 
+    def sees_from_box(self, sign_idx: int, lo_x, hi_x, lo_y, hi_y) -> bool:
+        """True when sign sign_idx is in line of sight from every point of the box (as line_of_sight says)."""
+        return raster_box_all(self._los[sign_idx], lo_x, hi_x, lo_y, hi_y, self._los_x0, self._los_y0,
+                              LOS_RESOLUTION_M)
+
     # -- the measurement ----------------------------------------------------------------
     def matching(self, command, sign_id: str | None) -> np.ndarray:
         """Indices of the signs that could have produced this payload (cached: asked at every sighting)."""
@@ -300,8 +305,9 @@ class SightingModel:
         # single precision for the geometry: ~10 um at 100 m, and numpy's float32 trigonometry is SIMD (~6x faster)
         x, y, t = np.ascontiguousarray(poses.T, dtype=np.float32)  # contiguous rows: strided ops cost 2x
         sx, sy_ = self._sign_xy32[idx, 0], self._sign_xy32[idx, 1]
-        gap_x = np.maximum(np.maximum(x.min() - sx, sx - x.max()), 0.0)
-        gap_y = np.maximum(np.maximum(y.min() - sy_, sy_ - y.max()), 0.0)
+        box = x.min(), x.max(), y.min(), y.max()
+        gap_x = np.maximum(np.maximum(box[0] - sx, sx - box[1]), 0.0)
+        gap_y = np.maximum(np.maximum(box[2] - sy_, sy_ - box[3]), 0.0)
         near = np.nonzero(gap_x * gap_x + gap_y * gap_y <= reach**2)[0]
         if len(near) == 0:
             return none
@@ -333,7 +339,8 @@ class SightingModel:
         else:
             d2, u, v, w = (np.take(a, flat) for a in (d2, u, v, w))
             xs, ys = np.take(x, pi), np.take(y, pi)
-        vis = self.line_of_sight(s, xs, ys)
+        # a tracked cloud whose whole box sees its sign needs no look-up per particle
+        vis = 1.0 if every_pair and self.sees_from_box(s, *box) else self.line_of_sight(s, xs, ys)
         r = np.sqrt(d2)
         if soft:
             cross = np.take(dx, flat) * self._sign_normal32[s, 1] - np.take(dy, flat) * self._sign_normal32[s, 0]

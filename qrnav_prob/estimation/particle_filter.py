@@ -99,6 +99,17 @@ class ParticleFilter(Estimator):
         self._settle_moves = 0  # ... and odometry updates left
         self._go_global(None)
 
+    @property
+    def poses(self) -> np.ndarray:
+        """(N, 3) particle poses (x, y, yaw) in the map frame, stored column-major."""
+        return self._poses
+
+    @poses.setter
+    def poses(self, value: np.ndarray) -> None:
+        # column-major: every hot-path operation reads a whole column (x, y or yaw); contiguous columns make
+        # those ~10 us cheaper per full update than rows of three
+        self._poses = np.asfortranarray(value, dtype=float)
+
     # -- global / gaussian priors ---------------------------------------------------------
     def _sample_prior(self, n: int, lift_pose: np.ndarray | None) -> np.ndarray:
         xy = self.map.free.sample(n, self.rng)
@@ -139,8 +150,10 @@ class ParticleFilter(Estimator):
         self.poses = sample_motion(self.poses, rot1, trans, rot2, self.config.motion, self.rng)
         if self._global_prior and len(self._history) < MAX_HISTORY:
             self._history.append((rot1, trans, rot2))
-        free = self.map.free.contains(self.poses[:, 0], self.poses[:, 1])
-        if not free.all():  # the common case (nobody drove into a wall) leaves the weights as they are
+        x, y = self.poses[:, 0], self.poses[:, 1]
+        # the common case, a cloud inside a corridor: one window of the raster, and the weights stand
+        free = None if self.map.free.contains_box(x.min(), x.max(), y.min(), y.max()) else self.map.free.contains(x, y)
+        if free is not None and not free.all():
             w = np.where(free, self.weights, 0.0)
             total = w.sum()
             if total <= 0:  # every particle hit a wall: we are lost, start over
