@@ -132,6 +132,7 @@ def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
 
 
 ROUNDS = 5  # timed rounds, interleaved between the filters compared; each rate is the best round
+# Every round times ~0.15-0.4 s (the loop's one drive ~0.3 s): a best of short rounds would favour the fast side.
 
 
 def _loop_rate(model, start, steps, seed: int) -> float:
@@ -172,9 +173,9 @@ def run(args) -> int:
     rates: dict[str, list[float]] = {}
     for _ in range(ROUNDS):
         for n, est in filters.items():
-            passes = max(1, 1200 // (n // 10 + len(steps)))
+            passes = max(1, 6000 // (n // 10 + len(steps)))  # ~0.2-0.4 s a round, as long as the loop's
             rates.setdefault(n, []).append(_time_full_updates(est, start, steps, passes))
-        rates.setdefault("core", []).append(_time_full_updates(core, start, steps, 2))
+        rates.setdefault("core", []).append(_time_full_updates(core, start, steps, 25))
         rates.setdefault("loop", []).append(_loop_rate(model, start, steps, args.seed))
     for n in filters:
         results[n] = max(rates[n])
