@@ -49,6 +49,8 @@ def raster_box_all(raster: np.ndarray, lo_x, hi_x, lo_y, hi_y, x0: float, y0: fl
     corners_x, corners_y = np.array([lo_x, hi_x]), np.array([lo_y, hi_y])  # float32 corners stay float32
     fx = np.fmin(np.fmax((corners_x - x0) * (1.0 / resolution), 0.0), width - 0.5).astype(np.int64)
     fy = np.fmin(np.fmax((corners_y - y0) * (1.0 / resolution), 0.0), height - 0.5).astype(np.int64)
+    if fx[1] < fx[0] or fy[1] < fy[0]:  # not a box (lo > hi): an empty window would say True
+        return False
     return bool(raster[fy[0]:fy[1] + 1, fx[0]:fx[1] + 1].all())
 
 

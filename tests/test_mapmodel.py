@@ -229,6 +229,8 @@ def test_a_box_that_is_wholly_free_or_in_sight_means_every_point_in_it_is(diem):
             assert not whole_seen or sensor.line_of_sight(sign, x, y).all()
     assert answers == {"free": {True, False}, "seen": {True, False}}  # both answers were exercised
     assert not free.contains_box(np.nan, np.nan, 0.0, 0.0)
+    x, y = diem.nodes["C"].centre
+    assert free.contains_box(x - 0.1, x + 0.1, y - 0.1, y + 0.1) and not free.contains_box(x + 0.1, x - 0.1, y, y)
 
 
 def test_free_space_needs_a_border_of_non_free_cells():
