@@ -39,19 +39,18 @@ def raster_flat_index(x, y, x0: float, y0: float, resolution: float, width: int,
 def raster_box_all(raster: np.ndarray, lo_x, hi_x, lo_y, hi_y, x0: float, y0: float, resolution: float) -> bool:
     """Whether every cell of a (height, width) boolean raster that a point in the box can land on is True.
 
-    The box's corners go through the same arithmetic (and dtype) as
-    raster_flat_index, which is monotonic, so every point within the box looks
-    up a cell inside this window: True here means True for each of them, and a
-    cloud well inside a corridor is answered by one small window instead of a
-    look-up per particle.
+    The box's corners go through raster_flat_index itself (same arithmetic,
+    same dtype: float32 corners stay float32), which is monotonic, so every
+    point within the box looks up a cell inside this window: True here means
+    True for each of them, and a cloud well inside a corridor is answered by one
+    small window instead of a look-up per particle.
     """
     height, width = raster.shape
-    corners_x, corners_y = np.array([lo_x, hi_x]), np.array([lo_y, hi_y])  # float32 corners stay float32
-    fx = np.fmin(np.fmax((corners_x - x0) * (1.0 / resolution), 0.0), width - 0.5).astype(np.int64)
-    fy = np.fmin(np.fmax((corners_y - y0) * (1.0 / resolution), 0.0), height - 0.5).astype(np.int64)
-    if fx[1] < fx[0] or fy[1] < fy[0]:  # not a box (lo > hi): an empty window would say True
+    iy, ix = np.divmod(raster_flat_index(np.array([lo_x, hi_x]), np.array([lo_y, hi_y]), x0, y0, resolution,
+                                         width, height), width)
+    if ix[1] < ix[0] or iy[1] < iy[0]:  # not a box (lo > hi): an empty window would say True
         return False
-    return bool(raster[fy[0]:fy[1] + 1, fx[0]:fx[1] + 1].all())
+    return bool(raster[iy[0]:iy[1] + 1, ix[0]:ix[1] + 1].all())
 
 
 class FreeSpace:
