@@ -89,8 +89,7 @@ class ParticleFilter(Estimator):
         super().__init__(model, rng, config)
         self.pf = pf_config or ParticleFilterConfig()
         self._resample = RESAMPLERS.get(self.pf.resampler, RESAMPLERS["systematic"])
-        self.n = self.pf.n_particles
-        self.poses = np.zeros((self.n, 3))
+        self.poses = np.zeros((self.pf.n_particles, 3))
         self.weights = np.full(self.n, 1.0 / self.n)
         self.w_slow = 0.0
         self.w_fast = 0.0
@@ -98,6 +97,11 @@ class ParticleFilter(Estimator):
         self._settle = 0  # sightings left before the put-down's large cloud comes down to n_particles
         self._settle_moves = 0  # ... and odometry updates left
         self._go_global(None)
+
+    @property
+    def n(self) -> int:
+        """Particles now: n_particles, or more while a put-down's cloud settles."""
+        return len(self._poses)
 
     @property
     def poses(self) -> np.ndarray:
@@ -124,9 +128,8 @@ class ParticleFilter(Estimator):
         return np.column_stack([xy, yaw])
 
     def _go_global(self, lift_pose):
-        self.n = self.pf.n_particles
         self._settle = 0
-        self.poses = self._sample_prior(self.n, lift_pose)
+        self.poses = self._sample_prior(self.pf.n_particles, lift_pose)
         self.weights = np.full(self.n, 1.0 / self.n)
         self._global_prior = True
         self._global_lift = lift_pose
@@ -135,9 +138,8 @@ class ParticleFilter(Estimator):
         self.w_slow = self.w_fast = 0.0
 
     def _set_gaussian(self, mean, cov):
-        self.n = self.pf.n_particles
         self._settle = 0
-        self.poses = self.rng.multivariate_normal(mean, cov, size=self.n, method="eigh")
+        self.poses = self.rng.multivariate_normal(mean, cov, size=self.pf.n_particles, method="eigh")
         self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
         free = self.map.free.contains(self.poses[:, 0], self.poses[:, 1])
         self.weights = np.where(free, 1.0, 0.0) if free.any() else np.ones(self.n)
@@ -177,19 +179,16 @@ class ParticleFilter(Estimator):
         total = float(w.sum())  # = weights @ likelihood: the weights sum to 1
         w_avg = total / self.sensor.peak_density(z) if self.pf.recovery_enabled else 0.0  # scale-free
         ess = total * total / float(w @ w)
-        if self._settle > 0:  # still the put-down's large cloud: fuse on it, come down to n when settled
-            self._settle -= 1
-            self.weights = w / total
-            self._update_recovery_averages(w_avg)
-            if self._settle == 0 or ess < self.pf.resample_ess_fraction * self.n:
-                self._resample_with_recovery(z, idx)
-            return
-        if self.pf.refine_factor > 1 and ess < self.pf.refine_ess_fraction * self.n:
-            self._refined_update(z, idx, w_avg)
+        if self._settle == 0 and self.pf.refine_factor > 1 and ess < self.pf.refine_ess_fraction * self.n:
+            self._refined_update(z, idx, w_avg)  # (a settling cloud is already dense enough)
             return
         self.weights = w / total
         self._update_recovery_averages(w_avg)
-        if ess < self.pf.resample_ess_fraction * self.n or self._injection_probability() > MIN_INJECTION:
+        if self._settle > 0:  # still the put-down's large cloud: come down to n once settled, or once its
+            self._settle -= 1  # effective size has fallen to what n particles would resample at
+            if self._settle == 0 or ess < self.pf.resample_ess_fraction * self.pf.n_particles:
+                self._resample_with_recovery(z, idx)
+        elif ess < self.pf.resample_ess_fraction * self.n or self._injection_probability() > MIN_INJECTION:
             self._resample_with_recovery(z, idx)
 
     def _refined_update(self, z: Sighting, idx: np.ndarray, w_avg: float) -> None:
@@ -353,7 +352,6 @@ class ParticleFilter(Estimator):
             keep, new_w = self._resample(self.weights, self.rng, size), None
         old_poses, old_w = self.poses, self.weights
         self.poses = self.poses[keep]
-        self.n = len(self.poses)
         self.weights = np.full(self.n, 1.0 / self.n) if new_w is None else new_w
         if self.pf.regularise:
             # Regularised PF (Musso et al. 2001): resampling duplicates the particles that happened
