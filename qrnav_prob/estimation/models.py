@@ -23,6 +23,7 @@ import numpy as np
 from ..config import require
 from ..freespace import raster_box_all, raster_flat_index
 from ..mapmodel import MapModel, Sign
+from .quasi_random import grouped_uniform_points, normal_from_uniform
 from .records import Sighting
 
 TWO_PI = 2.0 * math.pi
@@ -391,15 +392,19 @@ class SightingModel:
         """
         sr, sb, sy = self.sigmas(z)
         strata = np.arange(n)
-        which = idx[strata % len(idx)]  # stratified: equal share per candidate sign
-        r = np.abs(z.range_m + sr * rng.standard_normal(n))
-        b = z.bearing_rad + sb * rng.standard_normal(n)
+        which = idx[strata % len(idx)]  # stratified: equal share per candidate sign (and per yaw flip)
+        # quasi-random noise, evenly spread within each (sign, flip) group: each group becomes a mode whose
+        # mass later sightings judge on its cloud, and i.i.d. draws would leave that cloud off by chance
+        u = grouped_uniform_points(n, 3, 2 * len(idx), rng)
+        g = normal_from_uniform(u)
+        r = np.abs(z.range_m + sr * g[:, 0])
+        b = z.bearing_rad + sb * g[:, 1]
         if self.uses_yaw(z):
             flip = np.where((strata // len(idx)) % 2 == 0, 1.0, -1.0) if z.yaw_ambiguous else 1.0
-            rel_yaw = flip * z.sign_yaw_rad + sy * rng.standard_normal(n)
+            rel_yaw = flip * z.sign_yaw_rad + sy * g[:, 2]
             psi = self._sign_yaw[which] + b - rel_yaw
         else:
-            psi = self._sign_yaw[which] + self.readable * (2 * rng.random(n) - 1)
+            psi = self._sign_yaw[which] + self.readable * (2 * u[:, 2] - 1)
         x = self._sign_xy[which, 0] + r * np.cos(psi)
         y = self._sign_xy[which, 1] + r * np.sin(psi)
         return np.stack([x, y, wrap(psi + np.pi - b)], 1)
