@@ -33,7 +33,8 @@ import numpy as np
 
 from ..config import require
 from .base import Estimator, EstimatorConfig, survives_history, weighted_pose_stats
-from .models import sample_motion, standard_normal
+from .models import sample_motion, standard_normal, wrap
+from .quasi_random import normal_points
 from .records import Belief, Sighting
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
 
@@ -41,6 +42,8 @@ MAX_HISTORY = 3000  # motion increments kept after a put-down for the first sigh
 MIN_MODE_PARTICLES = 20  # modes with fewer particles keep the plain particle update
 COMPACT_STD_M = 0.5  # a mode this compact (position and heading std) gets its own kernel
 COMPACT_STD_RAD = 0.25
+RIVAL_SPAN_M = 1.0  # modes closer than this are not rivals (twin signs stand metres apart)
+RIVAL_SPREAD_M = 0.3  # rivals need a cloud this spread (std in x or y): mass p at distance d gives d sqrt(p (1 - p))
 MIN_INJECTION = 0.01  # resample (and inject) whenever augmented MCL asks for more than this share
 
 
@@ -60,6 +63,8 @@ class ParticleFilterConfig:
     regularise: bool = True  # kernel jitter after resampling (regularised PF)
     refine_factor: int = 8  # kernel upsampling for a sighting much sharper than the cloud (1: off)
     refine_ess_fraction: float = 0.1  # ... when the update would leave ESS below this share of N
+    rival_moments: bool = True  # rival modes take their posterior mean / covariance from quasi-Monte Carlo
+    rival_moment_points: int = 256  # ... points per mode (512: the same TV figures, 1.5x the cost)
 
     def __post_init__(self):
         require("particle_filter", "n_particles", self.n_particles, self.n_particles >= 10, "must be >= 10")
@@ -74,11 +79,30 @@ class ParticleFilterConfig:
                 "must be >= 0")
         require("particle_filter", "settle_motion_steps", self.settle_motion_steps, self.settle_motion_steps >= 1,
                 "must be >= 1")
+        require("particle_filter", "rival_moment_points", self.rival_moment_points, self.rival_moment_points >= 64,
+                "must be >= 64")
         require("particle_filter", "defensive_fraction", self.defensive_fraction,
                 0 < self.defensive_fraction < 1, "must be in (0, 1)")
         require("particle_filter", "resampler", self.resampler,
                 self.resampler in RESAMPLERS or self.resampler == "state_stratified",
                 f"one of state_stratified, {', '.join(RESAMPLERS)}")
+
+
+def _per_particle_affine(offset, matrices, mode, v, per_particle_offset: bool = False) -> list[np.ndarray]:
+    """[offset + M v] per particle, axis by axis, with M = matrices[mode] (3 x 3) for each particle's mode.
+
+    Nine gathered coefficients and multiply-adds over contiguous columns: several times cheaper than
+    einsum over an (N, 3, 3) stack of gathered matrices. ``offset`` is (modes, 3), or (N, 3) per particle.
+    """
+    out = []
+    for a in range(3):
+        acc = offset[:, a].copy() if per_particle_offset else offset[mode, a]
+        for b in range(3):
+            coef = matrices[:, a, b]
+            if coef.any():  # (Cholesky factors: the upper triangle is zero)
+                acc += coef[mode] * v[b]
+        out.append(acc)
+    return out
 
 
 class ParticleFilter(Estimator):
@@ -175,6 +199,7 @@ class ParticleFilter(Estimator):
         if self._global_prior:
             self._fuse_first_sighting(z, idx)
             return
+        rivals = self._rival_posteriors(z, idx) if self.pf.rival_moments else None
         w = self._weights_after(z, idx)
         total = float(w.sum())  # = weights @ likelihood: the weights sum to 1
         w_avg = total / self.sensor.peak_density(z) if self.pf.recovery_enabled else 0.0  # scale-free
@@ -183,6 +208,8 @@ class ParticleFilter(Estimator):
             self._refined_update(z, idx, w_avg)  # (a settling cloud is already dense enough)
             return
         self.weights = w / total
+        if rivals is not None:
+            self._take_rival_posteriors(*rivals)
         self._update_recovery_averages(w_avg)
         if self._settle > 0:  # still the put-down's large cloud: come down to n once settled, or once its
             self._settle -= 1  # effective size has fallen to what n particles would resample at
@@ -209,6 +236,72 @@ class ParticleFilter(Estimator):
         self.weights = w / w.sum()
         self._update_recovery_averages(w_avg)
         self._resample_with_recovery(z, idx)
+
+    def _rival_posteriors(self, z: Sighting, idx: np.ndarray):
+        """Each rival compact mode's posterior mean and covariance after z, by quasi-Monte Carlo on its Gaussian.
+
+        The weighted particles of a mode give its posterior moments only to
+        ~1/sqrt(ESS) of its spread, and on an ambiguous map that error is what
+        decides the twins: every later sighting takes mass from the twin whose
+        cloud sits off, a little each time and always from the same twin. The
+        same integral over evenly spread points of the mode's Gaussian
+        (rival_moment_points, common to all modes, so that twins that see the
+        same thing move the same) has a far smaller error; the particles then
+        get these moments back (the affine map of ``_restore_moments``) and keep
+        their own shape and the masses the particle update gives. A mode the
+        sighting pins down much more sharply than the Gaussian's points resolve
+        keeps its particle moments. Rivals are compact modes at least RIVAL_SPAN_M
+        from another one (two halves of one mode on either side of a label
+        boundary are not). Returns (groups, means, Cholesky factors, which modes,
+        number of groups), or None without two rivals.
+        """
+        x, y, w = self.poses[:, 0], self.poses[:, 1], self.weights
+        mx, my = float(w @ x), float(w @ y)  # the weights sum to 1
+        if float(w @ (x * x)) - mx * mx < RIVAL_SPREAD_M**2 and float(w @ (y * y)) - my * my < RIVAL_SPREAD_M**2:
+            return None  # one mode (with at most a few stray particles): the common case, not worth the moments
+        states = self.map.state_index(x, y, self.poses[:, 2])
+        k = self.map.n_states + 1
+        groups = self._groups(states)
+        _, count, mean, cov = self._moments(self.poses, self.weights, groups, k)
+        compact = self._compact(count, cov)
+        modes = np.nonzero(compact)[0]
+        # rivals: compact modes with another one at least RIVAL_SPAN_M away (not one mode cut by a label boundary)
+        gap = np.hypot(*(mean[modes, None, :2] - mean[None, modes, :2]).transpose(2, 0, 1))
+        modes = modes[(gap >= RIVAL_SPAN_M).any(1)]
+        if len(modes) < 2:
+            return None
+        compact[:] = False
+        compact[modes] = True
+        m = self.pf.rival_moment_points
+        chol = np.linalg.cholesky(cov[modes] + 1e-10 * np.eye(3))
+        points = mean[modes][:, None, :] + normal_points(m, 3, self.rng) @ chol.transpose(0, 2, 1)  # (K, m, 3)
+        flat = points.reshape(-1, 3)  # yaw unwrapped around each mode's mean: the likelihood takes cos / sin
+        lik = self.sensor.likelihood(flat, z, idx) * self.map.free.contains(flat[:, 0], flat[:, 1])
+        lik = lik.reshape(len(modes), m)
+        total = lik.sum(1, keepdims=True)
+        q = lik / np.maximum(total, 1e-300)
+        resolved = (total[:, 0] > 0) & (1.0 / np.maximum((q * q).sum(1), 1e-300) >= m / 8)
+        post_mean = (q[:, None, :] @ points)[:, 0]
+        d = points - post_mean[:, None, :]
+        post_cov = (d * q[:, :, None]).transpose(0, 2, 1) @ d
+        modes = modes[resolved]
+        compact[:] = False
+        compact[modes] = True
+        mean[modes] = post_mean[resolved]
+        post_chol = np.zeros((k, 3, 3))
+        post_chol[modes] = np.linalg.cholesky(post_cov[resolved] + 1e-10 * np.eye(3))
+        return groups, mean, post_chol, compact, k
+
+    def _take_rival_posteriors(self, groups, mean, chol, compact, k) -> None:
+        """Give the rival modes of ``_rival_posteriors`` those moments, where the updated weights still
+        spread over enough particles to carry a covariance (an affine map of two or three would blow up)."""
+        w = self.weights
+        ess = np.bincount(groups, w, k) ** 2 / np.maximum(np.bincount(groups, w * w, k), 1e-300)
+        compact = compact & (ess >= MIN_MODE_PARTICLES)
+        if not compact.any():
+            return
+        targets = np.nonzero(compact[groups])[0]
+        self._restore_moments(targets, groups[targets], mean, chol, compact, k)
 
     def _weights_after(self, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """Unnormalised posterior weights of a sighting."""
@@ -285,10 +378,11 @@ class ParticleFilter(Estimator):
         targets = np.nonzero(compact[new_c])[0]
         c = new_c[targets]
         noise = standard_normal(self.rng, 3, len(targets))
-        moved = self.poses[targets] + np.einsum("nij,jn->ni", chol[c], noise) * h[c][:, None]
-        ok = self.map.free.contains(moved[:, 0], moved[:, 1])
-        self.poses[targets[ok]] = moved[ok]
-        self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        moved = _per_particle_affine(self.poses[targets], chol * h[:, None, None], c, noise, per_particle_offset=True)
+        ok = self.map.free.contains(moved[0], moved[1])
+        for axis in range(3):
+            self.poses[targets[ok], axis] = moved[axis][ok]
+        self.poses[:, 2] = wrap(self.poses[:, 2])
         if np.count_nonzero(compact) > 1:  # one mode has no rival whose mass its chance shape could take
             self._restore_moments(targets, c, mean, chol, compact, k)
 
@@ -305,14 +399,15 @@ class ParticleFilter(Estimator):
         slot = np.full(k, -1)
         slot[modes] = np.arange(len(modes))
         j = slot[c]  # targets are exactly the new particles of compact modes
-        _, _, mean, cov = self._moments(self.poses[targets], self.weights[targets], j, len(modes))
+        sub = self.poses[targets]
+        _, _, mean, cov = self._moments(sub, self.weights[targets], j, len(modes))
         gain = old_chol[modes] @ np.linalg.inv(np.linalg.cholesky(cov + 1e-10 * np.eye(3)))
-        d = self.poses[targets] - mean[j]
-        d[:, 2] = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
-        moved = old_mean[modes][j] + np.einsum("nij,nj->ni", gain[j], d)
-        inside = self.map.free.contains(moved[:, 0], moved[:, 1])
-        self.poses[targets[inside]] = moved[inside]
-        self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        d = (sub[:, 0] - mean[j, 0], sub[:, 1] - mean[j, 1], wrap(sub[:, 2] - mean[j, 2]))
+        moved = _per_particle_affine(old_mean[modes], gain, j, d)
+        inside = self.map.free.contains(moved[0], moved[1])
+        for axis in range(3):
+            self.poses[targets[inside], axis] = moved[axis][inside]
+        self.poses[:, 2] = wrap(self.poses[:, 2])
 
     def _groups(self, states: np.ndarray) -> np.ndarray:
         """Mode index per particle: its (node, heading) state, and state -1 (outside free space) last."""
@@ -320,21 +415,26 @@ class ParticleFilter(Estimator):
 
     @staticmethod
     def _moments(poses, weights, groups, k) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(mass, count, mean (k, 3), covariance (k, 3, 3)) of each mode, by bincount; yaw circular."""
+        """(mass, count, mean (k, 3), covariance (k, 3, 3)) of each mode, by bincount; yaw circular.
+
+        Column by column (the poses are stored column-major); float32 sin / cos for the circular mean, as in
+        ``weighted_pose_stats``.
+        """
         w = weights + 1e-300
         mass = np.bincount(groups, w, k)
         count = np.bincount(groups, minlength=k)
-        safe = np.maximum(mass, 1e-300)
-        mean = np.stack([np.bincount(groups, w * poses[:, 0], k) / safe,
-                         np.bincount(groups, w * poses[:, 1], k) / safe,
-                         np.arctan2(np.bincount(groups, w * np.sin(poses[:, 2]), k),
-                                    np.bincount(groups, w * np.cos(poses[:, 2]), k))], 1)
-        d = poses - mean[groups]
-        d[:, 2] = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
-        cov = np.zeros((k, 3, 3))
-        for i in range(3):
-            for j in range(i, 3):
-                cov[:, i, j] = cov[:, j, i] = np.bincount(groups, w * d[:, i] * d[:, j], k) / safe
+        inv = 1.0 / np.maximum(mass, 1e-300)
+        x, y, t = poses[:, 0], poses[:, 1], poses[:, 2]
+        t32 = t.astype(np.float32)
+        mean = np.column_stack([np.bincount(groups, w * x, k) * inv, np.bincount(groups, w * y, k) * inv,
+                                np.arctan2(np.bincount(groups, w * np.sin(t32), k),
+                                           np.bincount(groups, w * np.cos(t32), k))])
+        d = (x - mean[groups, 0], y - mean[groups, 1], wrap(t - mean[groups, 2]))
+        wd = [w * di for di in d]
+        cov = np.empty((k, 3, 3))
+        for a in range(3):
+            for b in range(a, 3):
+                cov[:, a, b] = cov[:, b, a] = np.bincount(groups, wd[a] * d[b], k) * inv
         return mass, count, mean, cov
 
     @staticmethod

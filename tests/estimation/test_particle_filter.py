@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from qrnav_prob.errors import InputError
 from qrnav_prob.estimation import OdometryIncrement, Pose2D, Sighting, SightingOutcome, make_estimator
 from qrnav_prob.headings import Heading
+from qrnav_prob.perception.payload import parse_payload
 from sim.kinematics import unicycle_step
 
 
@@ -191,12 +192,11 @@ def test_pf_agrees_with_the_reference(any_map, reference):
 
     Issue target: 0.05 throughout. On GRID3 the reference is the exact grid
     filter (its 0.1 m grid within 0.01 of a 0.05 m one there) or a 20000
-    particle PF; measured over PF seeds 4-7: <= 0.027 at every sighting. On
-    DIEM the 0.1 m grid is itself off by up to 0.22 (cells wider than what a
-    sighting at 0.5 m pins down), so the reference is the 20000 particle PF;
-    measured over seeds 4-7: <= 0.04 after the look, <= 0.025 at the end, but
-    up to 0.096 on the way in one seed of four (twin-mode drift, see the README),
-    hence the looser bound there.
+    particle PF; on DIEM the 0.1 m grid is itself off by up to 0.22 (cells
+    wider than what a sighting at 0.5 m pins down), so the reference is the
+    20000 particle PF. Measured over PF seeds 4-11: <= 0.024 at every sighting
+    on both maps (before the rival modes' quasi-Monte Carlo moments, DIEM
+    reached 0.062 on the way in one seed of four).
     """
     if reference == "exact" and any_map.name == "DIEM":
         pytest.skip("measured: the 0.1 m grid is off by up to TV 0.22 on DIEM's close-range sightings (docstring)")
@@ -221,7 +221,7 @@ def test_pf_agrees_with_the_reference(any_map, reference):
     truth = true_state(any_map, robot.pose)
     assert (pf.belief().node, pf.belief().heading) == (truth[0], truth[1].name)
     assert len(tv) >= 15 and tv[-1] <= 0.05
-    assert max(tv) <= (0.05 if any_map.name == "GRID3" else 0.1)
+    assert max(tv) <= 0.05
 
 
 def test_the_put_down_cloud_comes_back_to_n_particles_after_settle_sightings(grid3):
@@ -268,3 +268,66 @@ def test_resampling_keeps_the_moments_of_rival_modes(grid3):
         # chance alone moves a resampled mean by ~1e-3 here (0.03 / sqrt(500)); the filter's yaw mean is circular
         assert np.average(pf.poses[sel], axis=0, weights=pf.weights[sel]) == pytest.approx(mean, abs=1e-5)
         assert np.cov(pf.poses[sel].T, aweights=pf.weights[sel], bias=True) == pytest.approx(cov, rel=1e-3, abs=1e-9)
+
+
+def _twin_pose(pf, pose, z):
+    """The pose that sees z from another sign with the same payload exactly as ``pose`` sees it from its own."""
+    parsed = parse_payload(z.payload)
+    idx = pf.sensor.matching(parsed.command, parsed.sign_id)
+    own = idx[np.argmax(pf.sensor.per_sign_likelihood(pose[None], z, idx)[0])]
+    xy, yaw = pf.sensor._sign_xy, pf.sensor._sign_yaw
+    for other in idx[idx != own]:
+        turn = yaw[other] - yaw[own]
+        c, s = np.cos(turn), np.sin(turn)
+        d = pose[:2] - xy[own]
+        twin = np.array([xy[other][0] + c * d[0] - s * d[1], xy[other][1] + s * d[0] + c * d[1], pose[2] + turn])
+        if pf.map.free.contains(twin[:1], twin[1:2])[0] and pf.sensor.likelihood(twin[None], z, idx)[0] > 0.5 * \
+                pf.sensor.likelihood(pose[None], z, idx)[0]:
+            return twin
+    raise AssertionError("no twin sign sees z alike")
+
+
+def _gaussian_posterior_mean(pf, mean, cov, z, rng, n=400_000):
+    """A mode's posterior mean under z if its prior is the Gaussian (mean, cov): plain importance sampling, large n."""
+    draws = rng.multivariate_normal(mean, cov, n)
+    parsed = parse_payload(z.payload)
+    idx = pf.sensor.matching(parsed.command, parsed.sign_id)
+    lik = pf.sensor.likelihood(draws, z, idx) * pf.map.free.contains(draws[:, 0], draws[:, 1])
+    return (lik[:, None] * draws).sum(0) / lik.sum()
+
+
+def _rival_mode_mean_errors(grid3, rival_moments: bool, seeds) -> list[float]:
+    """Twin modes at A / C SOUTH see one sighting: how far each mode's posterior mean is from its Gaussian's."""
+    errors = []
+    for seed in seeds:
+        pf = pf_for(grid3, seed=seed, n_particles=1000, rival_moments=rival_moments)
+        robot = robot_at_approach(grid3, pf.sensor, "A", Heading.SOUTH, seed=200 + seed)
+        z = next(ev for ev in robot.look(1) if isinstance(ev, Sighting))
+        rng = np.random.default_rng(300 + seed)
+        centres = [robot.pose.copy(), _twin_pose(pf, robot.pose, z)]
+        pf.poses = np.concatenate([c + rng.normal(0, [0.15, 0.15, 0.08], (500, 3)) for c in centres])
+        pf.weights = np.full(1000, 1e-3)
+        pf._global_prior = False
+        states = grid3.state_index(*pf.poses.T)
+        priors = {s: (np.average(pf.poses[states == s], axis=0, weights=pf.weights[states == s]),
+                      np.cov(pf.poses[states == s].T, aweights=pf.weights[states == s], bias=True))
+                  for s in set(states) if np.count_nonzero(states == s) > 100}
+        assert len(priors) == 2
+        pf.update(z)
+        after = grid3.state_index(*pf.poses.T)  # (resampling reorders the particles)
+        for s, (mean, cov) in priors.items():
+            got = np.average(pf.poses[after == s], axis=0, weights=pf.weights[after == s])
+            errors.append(float(np.abs(got[:2] - _gaussian_posterior_mean(pf, mean, cov, z, rng)[:2]).max()))
+    return errors
+
+
+def test_rival_modes_take_their_posterior_moments_from_quasi_monte_carlo(grid3):
+    """Each twin mode's posterior mean is its Gaussian's, closer than the weighted particles alone give it.
+
+    The particles' chance error (~sigma / sqrt(ESS)) is what later sightings
+    turn into mass for one twin; measured (seeds 0-5): median 1.9 mm with the
+    quasi-Monte Carlo moments, 8.2 mm without (worst 4.6 vs 14 mm).
+    """
+    with_qmc = _rival_mode_mean_errors(grid3, True, range(6))
+    without = _rival_mode_mean_errors(grid3, False, range(6))
+    assert np.median(with_qmc) < 0.5 * np.median(without) and max(with_qmc) < 0.006
