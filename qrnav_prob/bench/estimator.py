@@ -131,6 +131,46 @@ def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
     return out
 
 
+def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
+    """Microseconds per full update of a 2000 particle PF holding eight twin modes, rival moments on / off.
+
+    DIEM from C/WEST (a TV drive): a look and the drive in, stopped once the
+    put-down cloud has settled to 2000 particles; the rest of the drive's
+    updates are timed on copies of that filter, the median of ``repeats``.
+    """
+    import copy
+    import dataclasses
+
+    from sim.scripted import ScriptedRobot
+
+    from ..estimation.models import SightingModel
+
+    model = load_map("diem")
+    robot = ScriptedRobot((*model.approach_point("C", Heading.WEST), model.heading_yaw(Heading.WEST)),
+                          SightingModel(model), np.random.default_rng(seed + 52))
+    events = [*robot.look(1), *robot.drive_to(*model.nodes["C"].centre)]
+    pf = make_estimator("pf", model, np.random.default_rng(seed))
+    sightings_seen = 0
+    for i, ev in enumerate(events):
+        pf.update(ev) if isinstance(ev, Sighting) else pf.predict(ev)
+        sightings_seen += isinstance(ev, Sighting)
+        if sightings_seen > 1 and not pf._global_prior and pf.n == pf.pf.n_particles:
+            rest = events[i + 1:]
+            break
+    out = {}
+    for label, rival in (("rival moments", True), ("without", False)):
+        times = []
+        for _ in range(repeats):
+            est = copy.deepcopy(pf)
+            est.pf = dataclasses.replace(est.pf, rival_moments=rival)
+            t0 = time.perf_counter()
+            for ev in rest:
+                est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
+            times.append((time.perf_counter() - t0) / sum(isinstance(ev, Sighting) for ev in rest))
+        out[label] = float(np.median(times)) * 1e6
+    return out
+
+
 ROUNDS = 5  # timed rounds, interleaved between the filters compared; each rate is the best round
 # Every round times ~0.15-0.4 s (the loop's one drive ~0.3 s): a best of short rounds would favour the fast side.
 
@@ -167,7 +207,7 @@ def run(args) -> int:
                for n in (500, 2000, 10000)}
     # the same filter as the loop below: motion, ambiguous likelihood, systematic resampling
     core = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=2000, resampler="systematic",
-                          regularise=False, refine_factor=1, recovery_enabled=False)
+                          regularise=False, refine_factor=1, recovery_enabled=False, rival_moments=False)
     for est in (*filters.values(), core):
         _time_full_updates(est, start, steps[:3], 1)  # warm-up
     rates: dict[str, list[float]] = {}
@@ -191,6 +231,11 @@ def run(args) -> int:
     resampling = _time_resamplers(core, args.seed)
     print("  resampling 2000 weights: " + ", ".join(f"{name} {us:.0f} us" for name, us in resampling.items())
           + f"  (filterpy / ours {resampling['filterpy systematic'] / resampling['systematic']:.1f}x)")
+
+    ambiguous = _ambiguous_update_us(args.seed)
+    print(f"  ambiguous belief (DIEM, 8 twin modes), 2000 particles: {ambiguous['rival moments']:.0f} us per full "
+          f"update with rival moments, {ambiguous['without']:.0f} us without "
+          f"({ambiguous['rival moments'] / ambiguous['without']:.1f}x)")
 
     ex = make_estimator("exact", model, np.random.default_rng(args.seed))
     ex.set_pose(Pose2D(*start), START_COV)
@@ -232,6 +277,7 @@ def run(args) -> int:
         "speedup_vs_loop_2000_per_round": per_round,
         "exact_ms_per_update": round(exact_ms, 2),
         "resample_us": {name: round(us, 1) for name, us in resampling.items()},
+        "ambiguous_update_us": {name: round(us, 1) for name, us in ambiguous.items()},
     }
     if tv:
         summary.update({

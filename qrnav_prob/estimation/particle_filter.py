@@ -43,6 +43,7 @@ MIN_MODE_PARTICLES = 20  # modes with fewer particles keep the plain particle up
 COMPACT_STD_M = 0.5  # a mode this compact (position and heading std) gets its own kernel
 COMPACT_STD_RAD = 0.25
 RIVAL_SPAN_M = 1.0  # modes closer than this are not rivals (twin signs stand metres apart)
+RIVAL_AGREEMENT_CHI2 = 11.3  # chi-square, 3 dof, 1%: a Gaussian posterior mean that far from the particles' is not
 RIVAL_SPREAD_M = 0.3  # rivals need a cloud this spread (std in x or y): mass p at distance d gives d sqrt(p (1 - p))
 MIN_INJECTION = 0.01  # resample (and inject) whenever augmented MCL asks for more than this share
 
@@ -199,7 +200,9 @@ class ParticleFilter(Estimator):
         if self._global_prior:
             self._fuse_first_sighting(z, idx)
             return
-        rivals = self._rival_posteriors(z, idx) if self.pf.rival_moments else None
+        # (not while a put-down cloud settles: its modes are the arcs a first sighting leaves, whose posterior
+        # a Gaussian gets wrong; measured with 20000 particles, TV median 0.013 with it there vs 0.005 without)
+        rivals = self._rival_posteriors(z, idx) if self.pf.rival_moments and self._settle == 0 else None
         w = self._weights_after(z, idx)
         total = float(w.sum())  # = weights @ likelihood: the weights sum to 1
         w_avg = total / self.sensor.peak_density(z) if self.pf.recovery_enabled else 0.0  # scale-free
@@ -293,15 +296,29 @@ class ParticleFilter(Estimator):
         return groups, mean, post_chol, compact, k
 
     def _take_rival_posteriors(self, groups, mean, chol, compact, k) -> None:
-        """Give the rival modes of ``_rival_posteriors`` those moments, where the updated weights still
-        spread over enough particles to carry a covariance (an affine map of two or three would blow up)."""
+        """Give the rival modes of ``_rival_posteriors`` those moments where the particles agree with them.
+
+        A mode takes them where its updated weights still spread over enough
+        particles to carry a covariance (an affine map of two or three would
+        blow up) and where its particle mean is within chance of the Gaussian's
+        (Mahalanobis distance under the mean's standard error, sigma^2 / ESS):
+        a mode that is not Gaussian (the arcs a first sighting leaves) has a
+        posterior its Gaussian gets wrong, and there the particles know better.
+        """
         w = self.weights
-        ess = np.bincount(groups, w, k) ** 2 / np.maximum(np.bincount(groups, w * w, k), 1e-300)
+        mass, _, particle_mean, particle_cov = self._moments(self.poses, w, groups, k)
+        ess = mass**2 / np.maximum(np.bincount(groups, w * w, k), 1e-300)
         compact = compact & (ess >= MIN_MODE_PARTICLES)
+        modes = np.nonzero(compact)[0]
+        d = mean[modes] - particle_mean[modes]
+        d[:, 2] = wrap(d[:, 2])
+        standard_error = particle_cov[modes] / ess[modes, None, None] + 1e-12 * np.eye(3)
+        distance = np.einsum("ki,ki->k", d, np.linalg.solve(standard_error, d[:, :, None])[:, :, 0])
+        compact[modes[distance > RIVAL_AGREEMENT_CHI2]] = False
         if not compact.any():
             return
         targets = np.nonzero(compact[groups])[0]
-        self._restore_moments(targets, groups[targets], mean, chol, compact, k)
+        self._restore_moments(targets, groups[targets], mean, chol, compact, k, (particle_mean, particle_cov))
 
     def _weights_after(self, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """Unnormalised posterior weights of a sighting."""
@@ -386,7 +403,7 @@ class ParticleFilter(Estimator):
         if np.count_nonzero(compact) > 1:  # one mode has no rival whose mass its chance shape could take
             self._restore_moments(targets, c, mean, chol, compact, k)
 
-    def _restore_moments(self, targets, c, old_mean, old_chol, compact, k) -> None:
+    def _restore_moments(self, targets, c, old_mean, old_chol, compact, k, current=None) -> None:
         """Give each compact mode's new particles the mean and covariance the mode had before resampling.
 
         Resampling moves a mode's sample mean by chance and the kernel widens it
@@ -394,13 +411,17 @@ class ParticleFilter(Estimator):
         every later sighting (the twin whose cloud happens to sit nearer the
         truth keeps gaining). An affine map per mode, x -> m + L_old L_new^-1 (x - m_new),
         keeps what the weighted cloud said and only the diversity of the jitter.
+        ``current``: the modes' (k, 3) means and (k, 3, 3) covariances now, when the caller has them.
         """
         modes = np.nonzero(compact)[0]
         slot = np.full(k, -1)
         slot[modes] = np.arange(len(modes))
         j = slot[c]  # targets are exactly the new particles of compact modes
         sub = self.poses[targets]
-        _, _, mean, cov = self._moments(sub, self.weights[targets], j, len(modes))
+        if current is None:
+            _, _, mean, cov = self._moments(sub, self.weights[targets], j, len(modes))
+        else:
+            mean, cov = current[0][modes], current[1][modes]
         gain = old_chol[modes] @ np.linalg.inv(np.linalg.cholesky(cov + 1e-10 * np.eye(3)))
         d = (sub[:, 0] - mean[j, 0], sub[:, 1] - mean[j, 1], wrap(sub[:, 2] - mean[j, 2]))
         moved = _per_particle_affine(old_mean[modes], gain, j, d)
