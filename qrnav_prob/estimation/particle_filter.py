@@ -43,7 +43,8 @@ MIN_MODE_PARTICLES = 20  # modes with fewer particles keep the plain particle up
 COMPACT_STD_M = 0.5  # a mode this compact (position and heading std) gets its own kernel
 COMPACT_STD_RAD = 0.25
 RIVAL_SPAN_M = 1.0  # modes closer than this are not rivals (twin signs stand metres apart)
-RIVAL_AGREEMENT_CHI2 = 11.3  # chi-square, 3 dof, 1%: a Gaussian posterior mean that far from the particles' is not
+RIVAL_AGREEMENT_CHI2 = 11.3  # chi-square, 3 dof, 1%: a Gaussian posterior mean farther from the particles' is refused
+RIVAL_ESS_CUT = 0.9  # rival moments only for a sighting that cuts the ESS below this share of what it was
 RIVAL_SPREAD_M = 0.3  # rivals need a cloud this spread (std in x or y): mass p at distance d gives d sqrt(p (1 - p))
 MIN_INJECTION = 0.01  # resample (and inject) whenever augmented MCL asks for more than this share
 
@@ -200,9 +201,6 @@ class ParticleFilter(Estimator):
         if self._global_prior:
             self._fuse_first_sighting(z, idx)
             return
-        # (not while a put-down cloud settles: its modes are the arcs a first sighting leaves, whose posterior
-        # a Gaussian gets wrong; measured with 20000 particles, TV median 0.013 with it there vs 0.005 without)
-        rivals = self._rival_posteriors(z, idx) if self.pf.rival_moments and self._settle == 0 else None
         w = self._weights_after(z, idx)
         total = float(w.sum())  # = weights @ likelihood: the weights sum to 1
         w_avg = total / self.sensor.peak_density(z) if self.pf.recovery_enabled else 0.0  # scale-free
@@ -210,6 +208,13 @@ class ParticleFilter(Estimator):
         if self._settle == 0 and self.pf.refine_factor > 1 and ess < self.pf.refine_ess_fraction * self.n:
             self._refined_update(z, idx, w_avg)  # (a settling cloud is already dense enough)
             return
+        # Rival moments where the sighting tells the modes something (it cuts the ESS): a sighting that
+        # leaves the weights nearly as they were cannot move a mode's mean by much chance either. Not while
+        # a put-down cloud settles: its modes are the arcs a first sighting leaves, whose posterior a Gaussian
+        # gets wrong (measured with 20000 particles: TV median 0.013 with them there, 0.005 without).
+        rivals = None
+        if self.pf.rival_moments and self._settle == 0 and ess < RIVAL_ESS_CUT * effective_sample_size(self.weights):
+            rivals = self._rival_posteriors(z, idx)  # (from the weights before this sighting)
         self.weights = w / total
         if rivals is not None:
             self._take_rival_posteriors(*rivals)

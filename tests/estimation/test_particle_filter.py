@@ -325,8 +325,8 @@ def test_rival_modes_take_their_posterior_moments_from_quasi_monte_carlo(grid3):
     """Each twin mode's posterior mean is its Gaussian's, closer than the weighted particles alone give it.
 
     The particles' chance error (~sigma / sqrt(ESS)) is what later sightings
-    turn into mass for one twin; measured (seeds 0-5): median 1.9 mm with the
-    quasi-Monte Carlo moments, 8.2 mm without (worst 4.6 vs 14 mm).
+    turn into mass for one twin; measured (seeds 0-5): median 1.8 mm with the
+    quasi-Monte Carlo moments, 8.2 mm without (worst 3.5 vs 14 mm).
     """
     with_qmc = _rival_mode_mean_errors(grid3, True, range(6))
     without = _rival_mode_mean_errors(grid3, False, range(6))
