@@ -171,6 +171,39 @@ def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
     return out
 
 
+def _tv_long_twin_drive(seed: int, pf_seeds: int, cell_m: float) -> dict:
+    """PF (pf_seeds seeds) vs a grid filter along a long drive whose twin never goes away.
+
+    GRID3 from a global belief: a look at A's sign, then up the west column to G,
+    back to A and up again (~50 m, 132 sightings). The middle column sees the
+    same signs the same way, so the exact belief stays split ~50/50 to the end:
+    what the PF's twin masses do over many sightings, which the short drives
+    above do not show.
+    """
+    from sim.scripted import ScriptedRobot
+
+    from ..estimation.models import SightingModel
+
+    model = load_map("grid3")
+    robot = ScriptedRobot((0.0, 1.4, -math.pi / 2), SightingModel(model), np.random.default_rng(seed + 6))
+    events = [*robot.look(1), *robot.drive_to(0.0, 18.0), *robot.drive_to(0.0, 2.0), *robot.drive_to(0.0, 18.0)]
+    ests = {"reference": make_estimator("exact", model, np.random.default_rng(seed), cell_m=cell_m)}
+    ests.update({f"pf{j}": make_estimator("pf", model, np.random.default_rng(seed + 7 + 100 * j))
+                 for j in range(pf_seeds)})
+    tvs: dict[str, list[float]] = {name: [] for name in ests if name != "reference"}
+    for ev in events:
+        for est in ests.values():
+            est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
+        if isinstance(ev, Sighting):
+            ref = ests["reference"].belief().distribution
+            for name, series in tvs.items():
+                series.append(0.5 * float(np.abs(ests[name].belief().distribution - ref).sum()))
+    pf = list(tvs.values())
+    return {"map": "grid3", "start": "A/SOUTH, G, A, G", "sightings": len(pf[0]),
+            "pf_first": [round(t[0], 3) for t in pf], "pf_max": [round(max(t), 3) for t in pf],
+            "pf_final": [round(t[-1], 3) for t in pf]}
+
+
 ROUNDS = 5  # timed rounds, interleaved between the filters compared; each rate is the best round
 # Every round times ~0.15-0.4 s (the loop's one drive ~0.3 s): a best of short rounds would favour the fast side.
 
@@ -268,6 +301,12 @@ def run(args) -> int:
               f"{max(pf_all['final']):.3f}; max along a drive median {np.median(pf_all['max']):.3f}, "
               f"max {max(pf_all['max']):.3f}; share of drives within 0.05 throughout "
               f"{np.mean(np.array(pf_all['max']) <= 0.05):.2f}")
+    long_drive = _tv_long_twin_drive(args.seed, args.tv_seeds, args.tv_cell) if args.tv_seeds > 0 else None
+    if long_drive:
+        print(f"  PF on a long twin drive (GRID3 {long_drive['start']}, {long_drive['sightings']} sightings, "
+              f"exact belief ~50/50 to the end): max along the drive median {np.median(long_drive['pf_max']):.3f}, max "
+              f"{max(long_drive['pf_max']):.3f}; final median {np.median(long_drive['pf_final']):.3f}, max "
+              f"{max(long_drive['pf_final']):.3f}")
     summary = {
         "map": model.name, "seed": args.seed,
         "updates_per_s_500": round(results[500], 1), "updates_per_s_2000": round(results[2000], 1),
@@ -290,6 +329,7 @@ def run(args) -> int:
             "tv_share_within_0.05_throughout": round(float(np.mean(np.array(pf_all["max"]) <= 0.05)), 3),
             "fg_tv_final_max": max(r["fg_final"] for r in tv),
             "grid_0.1_tv_final_max": max(r["grid_0.1_final"] for r in tv), "tv_sequences": tv,
+            "tv_long_twin_drive": long_drive,
         })
     if args.json:
         print(json.dumps(summary))
