@@ -258,7 +258,8 @@ class ParticleFilter(Estimator):
         get these moments back (the affine map of ``_restore_moments``) and keep
         their own shape and the masses the particle update gives. A mode the
         sighting pins down much more sharply than the Gaussian's points resolve
-        keeps its particle moments. Rivals are compact modes at least RIVAL_SPAN_M
+        keeps its particle moments (and ``_take_rival_posteriors`` refuses more).
+        Rivals are compact modes at least RIVAL_SPAN_M
         from another one (two halves of one mode on either side of a label
         boundary are not). Returns (groups, means, Cholesky factors, which modes,
         number of groups), or None without two rivals.
@@ -307,7 +308,7 @@ class ParticleFilter(Estimator):
         particles to carry a covariance (an affine map of two or three would
         blow up) and where its particle mean is within chance of the Gaussian's
         (Mahalanobis distance under the mean's standard error, sigma^2 / ESS):
-        a mode that is not Gaussian (the arcs a first sighting leaves) has a
+        a mode that is not Gaussian (one a wall or a view edge cuts, say) has a
         posterior its Gaussian gets wrong, and there the particles know better.
         """
         w = self.weights
