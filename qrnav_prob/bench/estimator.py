@@ -84,6 +84,19 @@ def _time_resamplers(pf, seed: int) -> dict[str, float]:
     return out
 
 
+def _tv_series(ests: dict, events) -> dict[str, list[float]]:
+    """Feed every estimator the events; at each sighting, each one's TV from ests["reference"]."""
+    tvs: dict[str, list[float]] = {name: [] for name in ests if name != "reference"}
+    for ev in events:
+        for est in ests.values():
+            est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
+        if isinstance(ev, Sighting):
+            ref = ests["reference"].belief().distribution
+            for name, series in tvs.items():
+                series.append(0.5 * float(np.abs(ests[name].belief().distribution - ref).sum()))
+    return tvs
+
+
 def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
     """PF (pf_seeds seeds), FG and the default 0.1 m grid against a finer grid filter, sighting by sighting.
 
@@ -109,14 +122,7 @@ def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
                     "reference": make_estimator("exact", model, np.random.default_rng(seed + k), cell_m=cell_m)}
             ests.update({f"pf{j}": make_estimator("pf", model, np.random.default_rng(seed + k + 100 * j))
                          for j in range(pf_seeds)})
-            tvs: dict[str, list[float]] = {name: [] for name in ests if name != "reference"}
-            for ev in events:
-                for est in ests.values():
-                    est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
-                if isinstance(ev, Sighting):
-                    ref = ests["reference"].belief().distribution
-                    for name, series in tvs.items():
-                        series.append(0.5 * float(np.abs(ests[name].belief().distribution - ref).sum()))
+            tvs = _tv_series(ests, events)
             if not tvs["fg"]:
                 continue
             row = {"map": map_name, "start": f"{node}/{heading.name}", "sightings": len(tvs["fg"])}
@@ -190,15 +196,7 @@ def _tv_long_twin_drive(seed: int, pf_seeds: int, cell_m: float) -> dict:
     ests = {"reference": make_estimator("exact", model, np.random.default_rng(seed), cell_m=cell_m)}
     ests.update({f"pf{j}": make_estimator("pf", model, np.random.default_rng(seed + 7 + 100 * j))
                  for j in range(pf_seeds)})
-    tvs: dict[str, list[float]] = {name: [] for name in ests if name != "reference"}
-    for ev in events:
-        for est in ests.values():
-            est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
-        if isinstance(ev, Sighting):
-            ref = ests["reference"].belief().distribution
-            for name, series in tvs.items():
-                series.append(0.5 * float(np.abs(ests[name].belief().distribution - ref).sum()))
-    pf = list(tvs.values())
+    pf = list(_tv_series(ests, events).values())
     return {"map": "grid3", "start": "A/SOUTH, G, A, G", "sightings": len(pf[0]),
             "pf_first": [round(t[0], 3) for t in pf], "pf_max": [round(max(t), 3) for t in pf],
             "pf_final": [round(t[-1], 3) for t in pf]}
