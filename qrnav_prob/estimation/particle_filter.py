@@ -213,8 +213,8 @@ class ParticleFilter(Estimator):
         # a put-down cloud settles: its modes are the arcs a first sighting leaves, whose posterior a Gaussian
         # gets wrong (measured with 20000 particles: TV median 0.013 with them there, 0.005 without).
         rivals = None
-        if self.pf.rival_moments and self._settle == 0 and ess < RIVAL_ESS_CUT * effective_sample_size(self.weights):
-            rivals = self._rival_posteriors(z, idx)  # (from the weights before this sighting)
+        if self.pf.rival_moments and self._settle == 0 and ess * float(self.weights @ self.weights) < RIVAL_ESS_CUT:
+            rivals = self._rival_posteriors(z, idx)  # (from the weights before this sighting, which sum to 1)
         self.weights = w / total
         if rivals is not None:
             self._take_rival_posteriors(*rivals)
@@ -279,8 +279,6 @@ class ParticleFilter(Estimator):
         modes = modes[(gap >= RIVAL_SPAN_M).any(1)]
         if len(modes) < 2:
             return None
-        compact[:] = False
-        compact[modes] = True
         m = self.pf.rival_moment_points
         chol = np.linalg.cholesky(cov[modes] + 1e-10 * np.eye(3))
         points = mean[modes][:, None, :] + normal_points(m, 3, self.rng) @ chol.transpose(0, 2, 1)  # (K, m, 3)
