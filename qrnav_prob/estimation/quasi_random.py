@@ -53,10 +53,14 @@ def _sobol_words(n: int, d: int) -> np.ndarray:
     return words
 
 
+def _shifted_unit(words: np.ndarray, shifts: np.ndarray) -> np.ndarray:
+    """Sobol words XOR a digital shift, as numbers in (0, 1) (cell centres: ndtri stays finite)."""
+    return ((words ^ shifts) + 0.5) * (1.0 / 2**BITS)
+
+
 def uniform_points(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
     """(n, d) points in [0, 1)^d: the first n Sobol points with a random digital shift."""
-    shift = rng.integers(0, 2**BITS, d, dtype=np.uint64)
-    return ((_sobol_words(n, d) ^ shift) + 0.5) * (1.0 / 2**BITS)
+    return _shifted_unit(_sobol_words(n, d), rng.integers(0, 2**BITS, d, dtype=np.uint64))
 
 
 def normal_from_uniform(u: np.ndarray) -> np.ndarray:
@@ -80,5 +84,4 @@ def grouped_uniform_points(n: int, d: int, groups: int, rng: np.random.Generator
     """
     rows = np.arange(n)
     words = _sobol_words(-(-n // groups), d)[rows // groups]
-    shifts = rng.integers(0, 2**BITS, (groups, d), dtype=np.uint64)[rows % groups]
-    return ((words ^ shifts) + 0.5) * (1.0 / 2**BITS)
+    return _shifted_unit(words, rng.integers(0, 2**BITS, (groups, d), dtype=np.uint64)[rows % groups])
