@@ -110,13 +110,20 @@ def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
 
 
 def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg: MotionModelConfig,
-                  rng: np.random.Generator) -> np.ndarray:
-    """sample_motion_model_odometry for (N, 3) poses; returns new (N, 3) poses."""
+                  rng: np.random.Generator, strata: np.ndarray | None = None) -> np.ndarray:
+    """sample_motion_model_odometry for (N, 3) poses; returns new (N, 3) poses.
+
+    ``strata``: an int per pose; poses with the same one share their noise draws (common random numbers: see
+    ``SightingModel.proposal_strata``).
+    """
     rot1, trans, rot2 = float(rot1), float(trans), float(rot2)
     sd_rot1 = math.sqrt(cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2)
     sd_trans = math.sqrt(cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2))
     sd_rot2 = math.sqrt(cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2)
-    noise = standard_normal(rng, 3, len(poses))
+    if strata is None:
+        noise = standard_normal(rng, 3, len(poses))
+    else:
+        noise = standard_normal(rng, 3, int(strata.max()) + 1)[:, strata]
     heading = poses[:, 2] + (rot1 + sd_rot1 * noise[0])
     tr = trans + sd_trans * noise[1]
     direction = heading.astype(np.float32)  # float32 cos / sin: SIMD, ~5x faster; ample for a step of < 1 m
@@ -394,8 +401,9 @@ class SightingModel:
         strata = np.arange(n)
         which = idx[strata % len(idx)]  # stratified: equal share per candidate sign (and per yaw flip)
         # quasi-random noise, evenly spread within each (sign, flip) group: each group becomes a mode whose
-        # mass later sightings judge on its cloud, and i.i.d. draws would leave that cloud off by chance
-        u = grouped_uniform_points(n, 3, 2 * len(idx), rng)
+        # mass later sightings judge on its cloud, and i.i.d. draws would leave that cloud off by chance;
+        # the same points for every group (common random numbers), so that twin signs get congruent clouds
+        u = grouped_uniform_points(n, 3, 2 * len(idx), rng, common=True)
         g = normal_from_uniform(u)
         r = np.abs(z.range_m + sr * g[:, 0])
         b = z.bearing_rad + sb * g[:, 1]
@@ -408,6 +416,16 @@ class SightingModel:
         x = self._sign_xy[which, 0] + r * np.cos(psi)
         y = self._sign_xy[which, 1] + r * np.sin(psi)
         return np.stack([x, y, wrap(psi + np.pi - b)], 1)
+
+    @staticmethod
+    def proposal_strata(n: int, idx: np.ndarray) -> np.ndarray:
+        """Which quasi-random point each of ``sample_poses``' n draws took: the same one in every (sign, flip) group.
+
+        Draws of one stratum sit alike relative to their own signs; moving them
+        with the same noise (``sample_motion``'s strata) keeps twin signs' clouds
+        congruent, so that a sighting both explain alike weighs them alike.
+        """
+        return np.arange(n) // (2 * len(idx))
 
     def proposal_density(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """q(x) of ``sample_poses`` at (N, 3) poses.

@@ -46,6 +46,7 @@ RIVAL_SPAN_M = 1.0  # modes closer than this are not rivals (twin signs stand me
 RIVAL_AGREEMENT_CHI2 = 11.3  # chi-square, 3 dof, 1%: a Gaussian posterior mean farther from the particles' is refused
 RIVAL_ESS_CUT = 0.9  # rival moments only for a sighting that cuts the ESS below this share of what it was
 RIVAL_SPREAD_M = 0.3  # rivals need a cloud this spread (std in x or y): mass p at distance d gives d sqrt(p (1 - p))
+EVIDENCE_AGREEMENT_SIGMA = 3.0  # a rival's Gaussian mass factor is taken within this many of its particles' errors
 MIN_INJECTION = 0.01  # resample (and inject) whenever augmented MCL asks for more than this share
 
 
@@ -61,12 +62,13 @@ class ParticleFilterConfig:
     resampler: str = "state_stratified"  # or "systematic", "filterpy"
     first_sighting_oversample: int = 8  # proposal draws per particle for the first sighting after a put-down
     settle_sightings: int = 4  # sightings after the first for which those draws are kept, before coming down to n
-    settle_motion_steps: int = 10  # ... and at most this many odometry updates (update_min_d / _a each: ~1 m, 1 rad)
+    settle_motion_steps: int = 100  # ... and at most this many odometry updates (update_min_d / _a each: ~10 m, 10 rad)
     regularise: bool = True  # kernel jitter after resampling (regularised PF)
     refine_factor: int = 8  # kernel upsampling for a sighting much sharper than the cloud (1: off)
     refine_ess_fraction: float = 0.1  # ... when the update would leave ESS below this share of N
     rival_moments: bool = True  # rival modes take their posterior mean / covariance from quasi-Monte Carlo
     rival_moment_points: int = 256  # ... points per mode (512: the same TV figures, 1.5x the cost)
+    rival_tracking: bool = True  # while rivals compete: their masses from the same integral, moments through motion
 
     def __post_init__(self):
         require("particle_filter", "n_particles", self.n_particles, self.n_particles >= 10, "must be >= 10")
@@ -122,6 +124,8 @@ class ParticleFilter(Estimator):
         self.injected = 0
         self._settle = 0  # sightings left before the put-down's large cloud comes down to n_particles
         self._settle_moves = 0  # ... and odometry updates left
+        self._tracked = None  # (groups, k, modes, mean, cov): rival modes whose moments the filter carries
+        self._strata = None  # a put-down cloud's common random numbers, until it is first resampled
         self._go_global(None)
 
     @property
@@ -155,6 +159,8 @@ class ParticleFilter(Estimator):
 
     def _go_global(self, lift_pose):
         self._settle = 0
+        self._strata = None
+        self._tracked = None
         self.poses = self._sample_prior(self.pf.n_particles, lift_pose)
         self.weights = np.full(self.n, 1.0 / self.n)
         self._global_prior = True
@@ -165,6 +171,8 @@ class ParticleFilter(Estimator):
 
     def _set_gaussian(self, mean, cov):
         self._settle = 0
+        self._strata = None
+        self._tracked = None
         self.poses = self.rng.multivariate_normal(mean, cov, size=self.pf.n_particles, method="eigh")
         self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
         free = self.map.free.contains(self.poses[:, 0], self.poses[:, 1])
@@ -175,13 +183,17 @@ class ParticleFilter(Estimator):
 
     # -- motion ----------------------------------------------------------------------------
     def _apply_motion(self, rot1, trans, rot2):
-        self.poses = sample_motion(self.poses, rot1, trans, rot2, self.config.motion, self.rng)
+        self.poses = sample_motion(self.poses, rot1, trans, rot2, self.config.motion, self.rng, self._strata)
+        if self._tracked is not None:
+            self._predict_rival_moments(rot1, trans, rot2)
         if self._global_prior and len(self._history) < MAX_HISTORY:
             self._history.append((rot1, trans, rot2))
         x, y = self.poses[:, 0], self.poses[:, 1]
         # the common case, a cloud inside a corridor: one window of the raster, and the weights stand
         free = None if self.map.free.contains_box(x.min(), x.max(), y.min(), y.max()) else self.map.free.contains(x, y)
         if free is not None and not free.all():
+            if self._tracked is not None and (~free & self._tracked[2][self._tracked[0]]).any():
+                self._tracked = None  # a wall cut a rival mode: its moments are the particles' again
             w = np.where(free, self.weights, 0.0)
             total = w.sum()
             if total <= 0:  # every particle hit a wall: we are lost, start over
@@ -206,6 +218,7 @@ class ParticleFilter(Estimator):
         w_avg = total / self.sensor.peak_density(z) if self.pf.recovery_enabled else 0.0  # scale-free
         ess = total * total / float(w @ w)
         if self._settle == 0 and self.pf.refine_factor > 1 and ess < self.pf.refine_ess_fraction * self.n:
+            self._tracked = None  # (a sighting this sharp is one the Gaussians do not resolve either)
             self._refined_update(z, idx, w_avg)  # (a settling cloud is already dense enough)
             return
         # Rival moments where the sighting tells the modes something (it cuts the ESS): a sighting that
@@ -213,11 +226,13 @@ class ParticleFilter(Estimator):
         # a put-down cloud settles: its modes are the arcs a first sighting leaves, whose posterior a Gaussian
         # gets wrong (measured with 20000 particles: TV median 0.013 with them there, 0.005 without).
         rivals = None
-        if self.pf.rival_moments and self._settle == 0 and ess * float(self.weights @ self.weights) < RIVAL_ESS_CUT:
+        if self.pf.rival_moments and self._settle == 0 and (
+                self._tracked is not None or ess * float(self.weights @ self.weights) < RIVAL_ESS_CUT):
             rivals = self._rival_posteriors(z, idx)  # (from the weights before this sighting, which sum to 1)
-        self.weights = w / total
+        prior, self.weights = self.weights, w / total
+        self._tracked = None
         if rivals is not None:
-            self._take_rival_posteriors(*rivals)
+            self._take_rival_posteriors(*rivals, prior, total)
         self._update_recovery_averages(w_avg)
         if self._settle > 0:  # still the put-down's large cloud: come down to n once settled, or once its
             self._settle -= 1  # effective size has fallen to what n particles would resample at
@@ -264,21 +279,10 @@ class ParticleFilter(Estimator):
         boundary are not). Returns (groups, means, Cholesky factors, which modes,
         number of groups), or None without two rivals.
         """
-        x, y, w = self.poses[:, 0], self.poses[:, 1], self.weights
-        mx, my = float(w @ x), float(w @ y)  # the weights sum to 1
-        if float(w @ (x * x)) - mx * mx < RIVAL_SPREAD_M**2 and float(w @ (y * y)) - my * my < RIVAL_SPREAD_M**2:
-            return None  # one mode (with at most a few stray particles): the common case, not worth the moments
-        states = self.map.state_index(x, y, self.poses[:, 2])
-        k = self.map.n_states + 1
-        groups = self._groups(states)
-        _, count, mean, cov = self._moments(self.poses, self.weights, groups, k)
-        compact = self._compact(count, cov)
-        modes = np.nonzero(compact)[0]
-        # rivals: compact modes with another one at least RIVAL_SPAN_M away (not one mode cut by a label boundary)
-        gap = np.hypot(*(mean[modes, None, :2] - mean[None, modes, :2]).transpose(2, 0, 1))
-        modes = modes[(gap >= RIVAL_SPAN_M).any(1)]
-        if len(modes) < 2:
+        found = self._tracked_gaussians() or self._rival_gaussians()
+        if found is None:
             return None
+        groups, k, modes, prior_mass, mean, cov = found
         m = self.pf.rival_moment_points
         chol = np.linalg.cholesky(cov[modes] + 1e-10 * np.eye(3))
         points = mean[modes][:, None, :] + normal_points(m, 3, self.rng) @ chol.transpose(0, 2, 1)  # (K, m, 3)
@@ -291,15 +295,76 @@ class ParticleFilter(Estimator):
         post_mean = (q[:, None, :] @ points)[:, 0]
         d = points - post_mean[:, None, :]
         post_cov = (d * q[:, :, None]).transpose(0, 2, 1) @ d
+        evidence = np.zeros(k)  # each mode's prior mass x its Gaussian's mean likelihood: its posterior mass x norm
+        evidence[modes] = prior_mass[modes] * total[:, 0] / m
         modes = modes[resolved]
-        compact[:] = False
+        compact = np.zeros(k, bool)
         compact[modes] = True
         mean[modes] = post_mean[resolved]
         post_chol = np.zeros((k, 3, 3))
         post_chol[modes] = np.linalg.cholesky(post_cov[resolved] + 1e-10 * np.eye(3))
-        return groups, mean, post_chol, compact, k
+        return groups, mean, post_chol, compact, k, evidence
 
-    def _take_rival_posteriors(self, groups, mean, chol, compact, k) -> None:
+    def _rival_gaussians(self):
+        """(groups, k, rival modes, mass, mean, covariance) of compact modes that compete, or None without two.
+
+        Rivals are compact modes at least RIVAL_SPAN_M from another one (two
+        halves of one mode on either side of a label boundary are not).
+        """
+        x, y, w = self.poses[:, 0], self.poses[:, 1], self.weights
+        mx, my = float(w @ x), float(w @ y)  # the weights sum to 1
+        if float(w @ (x * x)) - mx * mx < RIVAL_SPREAD_M**2 and float(w @ (y * y)) - my * my < RIVAL_SPREAD_M**2:
+            return None  # one mode (with at most a few stray particles): the common case, not worth the moments
+        states = self.map.state_index(x, y, self.poses[:, 2])
+        k = self.map.n_states + 1
+        groups = self._groups(states)
+        mass, count, mean, cov = self._moments(self.poses, self.weights, groups, k)
+        modes = np.nonzero(self._compact(count, cov))[0]
+        gap = np.hypot(*(mean[modes, None, :2] - mean[None, modes, :2]).transpose(2, 0, 1))
+        modes = modes[(gap >= RIVAL_SPAN_M).any(1)]
+        return None if len(modes) < 2 else (groups, k, modes, mass, mean, cov)
+
+    def _tracked_gaussians(self):
+        """The tracked rival modes' Gaussians as ``_rival_gaussians`` gives them, or None without two."""
+        if self._tracked is None:
+            return None
+        groups, k, tracked, mean, cov = self._tracked
+        modes = np.nonzero(tracked)[0]
+        modes = modes[self._compact(np.full(len(modes), MIN_MODE_PARTICLES), cov[modes])]
+        if len(modes) < 2:
+            return None
+        return groups, k, modes, np.bincount(groups, self.weights, k), mean.copy(), cov
+
+    def _predict_rival_moments(self, rot1, trans, rot2) -> None:
+        """Move the tracked rival modes' Gaussians with the linearised odometry model.
+
+        Each mode's particles draw their own motion noise, and the chance in
+        those draws moves its sample mean and covariance a little at every
+        step; judged on those, twins that see the same thing drift apart at
+        every sighting. Their Gaussians move alike, and the next sighting's
+        quasi-Monte Carlo update starts from them (the particles then take the
+        posterior moments of those Gaussians).
+        """
+        groups, k, tracked, mean, cov = self._tracked
+        modes = np.nonzero(tracked)[0]
+        cfg = self.config.motion
+        var = np.array([cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2,
+                        cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2),
+                        cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2])
+        heading = mean[modes, 2] + rot1
+        c, s = np.cos(heading), np.sin(heading)
+        new_mean, new_cov = mean.copy(), cov.copy()
+        new_mean[modes] = np.column_stack([mean[modes, 0] + trans * c, mean[modes, 1] + trans * s,
+                                           wrap(heading + rot2)])
+        f = np.repeat(np.eye(3)[None], len(modes), 0)  # d(pose') / d(pose)
+        f[:, 0, 2], f[:, 1, 2] = -trans * s, trans * c
+        g = np.zeros((len(modes), 3, 3))  # d(pose') / d(rot1, trans, rot2 noise)
+        g[:, 0, 0], g[:, 0, 1], g[:, 1, 0], g[:, 1, 1] = -trans * s, c, trans * c, s
+        g[:, 2, 0] = g[:, 2, 2] = 1.0
+        new_cov[modes] = f @ cov[modes] @ f.transpose(0, 2, 1) + (g * var) @ g.transpose(0, 2, 1)
+        self._tracked = (groups, k, tracked, new_mean, new_cov)
+
+    def _take_rival_posteriors(self, groups, mean, chol, compact, k, evidence, prior, norm) -> None:
         """Give the rival modes of ``_rival_posteriors`` those moments where the particles agree with them.
 
         A mode takes them where its updated weights still spread over enough
@@ -323,6 +388,19 @@ class ParticleFilter(Estimator):
             return
         targets = np.nonzero(compact[groups])[0]
         self._restore_moments(targets, groups[targets], mean, chol, compact, k, (particle_mean, particle_cov))
+        if not self.pf.rival_tracking or np.count_nonzero(compact) < 2:
+            return
+        # masses from the same integral: the particles' own average carries the chance of their draws; but only
+        # where the two agree within that chance (a mode a wall or a view edge cuts is not its Gaussian)
+        own = mass * norm  # each mode's prior mass x its particles' mean likelihood
+        mean_lik = own / np.maximum(np.bincount(groups, prior, k), 1e-300)
+        spread = np.bincount(groups, (w * norm - prior * mean_lik[groups]) ** 2, k)  # its chance, squared
+        agree = compact & ((evidence - own) ** 2 <= EVIDENCE_AGREEMENT_SIGMA**2 * spread)
+        scale = np.ones(k)
+        scale[agree] = evidence[agree] / np.maximum(own[agree], 1e-300)
+        self.weights = self.weights * scale[groups]
+        self.weights /= self.weights.sum()
+        self._tracked = (groups, k, compact, mean, chol @ chol.transpose(0, 2, 1))
 
     def _weights_after(self, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """Unnormalised posterior weights of a sighting."""
@@ -358,6 +436,8 @@ class ParticleFilter(Estimator):
         cloud = self._resample(self.weights, self.rng)
         from_cloud = self.poses[cloud[self.rng.integers(0, len(cloud), n_prior)]]
         poses = np.concatenate([from_cloud, self.sensor.sample_poses(z, idx, draws - n_prior, self.rng)])
+        proposed = self.sensor.proposal_strata(draws - n_prior, idx)
+        strata = np.concatenate([proposed[-1] + 1 + np.arange(n_prior), proposed])
         alive = survives_history(poses, self._history, self.config.motion, self.map.free, self.rng)
         prior = self.prior_density(poses, self._global_lift) * alive / self._survival
         q = beta * prior + (1 - beta) * self.sensor.proposal_density(poses, z, idx)
@@ -367,6 +447,7 @@ class ParticleFilter(Estimator):
             return  # nothing consistent: keep the global belief
         self.poses = poses
         self.weights = w / w.sum()
+        self._strata = strata
         self._global_prior = False
         # Keep all the draws for the next settle_sightings sightings: the second sighting after a
         # put-down is the sharp one (each mode shrinks ~5x per axis), and a mode's mass factor from it
@@ -475,9 +556,12 @@ class ParticleFilter(Estimator):
             keep, new_w = state_stratified_resample(self.weights, states, self.rng, size)
         else:
             keep, new_w = self._resample(self.weights, self.rng, size), None
+        self._strata = None
         old_poses, old_w = self.poses, self.weights
         self.poses = self.poses[keep]
         self.weights = np.full(self.n, 1.0 / self.n) if new_w is None else new_w
+        if self._tracked is not None:  # the new particles are their ancestors' modes (jitter keeps the moments)
+            self._tracked = (self._tracked[0][keep], *self._tracked[1:])
         if self.pf.regularise:
             # Regularised PF (Musso et al. 2001): resampling duplicates the particles that happened
             # to fit; kernel jitter per mode lets a cloud move off its ancestors.
@@ -492,6 +576,7 @@ class ParticleFilter(Estimator):
         ok = self.map.free.contains(fresh[:, 0], fresh[:, 1])
         fresh = fresh[ok]
         if len(fresh):
+            self._tracked = None
             slots = self.rng.choice(self.n, len(fresh), replace=False)
             self.poses[slots] = fresh
             self.injected += len(fresh)

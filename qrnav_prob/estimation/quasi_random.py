@@ -75,13 +75,16 @@ def normal_points(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
     return normal_from_uniform(uniform_points(n, d, rng))
 
 
-def grouped_uniform_points(n: int, d: int, groups: int, rng: np.random.Generator) -> np.ndarray:
+def grouped_uniform_points(n: int, d: int, groups: int, rng: np.random.Generator,
+                           common: bool = False) -> np.ndarray:
     """(n, d) points in [0, 1)^d; the rows i = g, g + groups, g + 2 groups, ... form one evenly spread set.
 
-    For stratified draws that give row i to group i % groups: each group gets
-    its own digital shift of the same Sobol points, so every group is evenly
-    spread on its own.
+    For stratified draws that give row i to group i % groups: the same Sobol
+    points for each group, so every group is evenly spread on its own; each
+    group with its own digital shift, or with ``common`` one shift for all (row
+    i then equals row i + groups ... of every other group: common random numbers).
     """
     rows = np.arange(n)
     words = _sobol_words(-(-n // groups), d)[rows // groups]
-    return _shifted_unit(words, rng.integers(0, 2**BITS, (groups, d), dtype=np.uint64)[rows % groups])
+    shifts = rng.integers(0, 2**BITS, (1 if common else groups, d), dtype=np.uint64)
+    return _shifted_unit(words, shifts[0] if common else shifts[rows % groups])

@@ -85,3 +85,22 @@ def test_the_fast_likelihood_is_the_model_written_out(diem, yaw_mode):
     got = sensor.likelihood(poses, z, idx)
     assert (expected > sensor.floor(z) * 2).sum() > 500  # the case is not trivial: many poses see a sign
     np.testing.assert_allclose(got, expected, rtol=2e-4, atol=sensor.floor(z) * 1e-4)
+
+
+def test_twin_signs_get_congruent_proposal_draws_that_move_alike(grid3):
+    """Common random numbers: a stratum's draws sit alike relative to each twin sign, and share motion noise."""
+    from qrnav_prob.estimation.models import MotionModelConfig, sample_motion
+
+    sensor = SightingModel(grid3)
+    a, b = (next(s for s in grid3.signs if s.key == key) for key in ("A/N", "B/N"))
+    z = Sighting(a.payload, 2.0, 0.05, 0.02, 0.005, 0.1, 0.1, yaw_ambiguous=False)
+    idx = np.array([sensor.sign_index(a), sensor.sign_index(b)])
+    draws = sensor.sample_poses(z, idx, 4000, np.random.default_rng(3))
+    strata = sensor.proposal_strata(4000, idx)
+    on_a, on_b = draws[0::4], draws[1::4]  # rows g, g + 4, ...: (sign, flip) group g = sign a, b, a, b
+    assert (strata[0::4] == strata[1::4]).all()
+    offset = np.array([b.x - a.x, b.y - a.y])
+    assert a.yaw == b.yaw and np.abs(on_b[:, :2] - on_a[:, :2] - offset).max() < 1e-9
+    moved = sample_motion(draws, 0.3, 1.0, -0.2, MotionModelConfig(), np.random.default_rng(4), strata)
+    assert np.abs(moved[1::4, :2] - moved[0::4, :2] - offset).max() < 1e-6
+    assert np.std(moved[0::4, 0] - draws[0::4, 0]) > 0.005  # noise there is, just common

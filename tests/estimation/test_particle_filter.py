@@ -331,3 +331,54 @@ def test_rival_modes_take_their_posterior_moments_from_quasi_monte_carlo(grid3):
     with_qmc = _rival_mode_mean_errors(grid3, True, range(6))
     without = _rival_mode_mean_errors(grid3, False, range(6))
     assert np.median(with_qmc) < 0.5 * np.median(without) and max(with_qmc) < 0.006
+
+
+def test_tracked_rival_gaussians_move_as_the_motion_model_moves_them(grid3):
+    """The linearised odometry model's mean and covariance are the sampled model's (200000 draws)."""
+    from qrnav_prob.estimation.models import sample_motion
+
+    pf = pf_for(grid3, seed=8)
+    k = grid3.n_states + 1
+    mean, cov = np.zeros((k, 3)), np.zeros((k, 3, 3))
+    mean[3], cov[3] = (1.0, 2.0, 0.4), np.diag([0.01, 0.004, 0.002])
+    compact = np.zeros(k, bool)
+    compact[3] = True
+    pf._tracked = (np.full(pf.n, 3), k, compact, mean, cov)
+    pf._predict_rival_moments(0.3, 0.5, -0.2)
+    _, _, _, new_mean, new_cov = pf._tracked
+    rng = np.random.default_rng(9)
+    moved = sample_motion(rng.multivariate_normal(mean[3], cov[3], 200_000), 0.3, 0.5, -0.2, pf.config.motion, rng)
+    assert new_mean[3] == pytest.approx(moved.mean(0), abs=2e-3)
+    assert new_cov[3] == pytest.approx(np.cov(moved.T), rel=0.05, abs=2e-5)
+
+
+def _twin_share_error(grid3, rival_tracking: bool, seed: int) -> float:
+    """Two congruent clouds, in the west and the middle column, driven north: max |west mass - 1/2| on the way."""
+    from sim.scripted import ScriptedRobot
+
+    pf = pf_for(grid3, seed=seed, rival_tracking=rival_tracking)
+    shape = np.random.default_rng(100 + seed).normal(0, [0.1, 0.1, 0.03], (1000, 3))
+    pf.poses = np.concatenate([(0.0, 2.0, np.pi / 2) + shape, (10.0, 2.0, np.pi / 2) + shape])
+    pf.weights = np.full(2000, 1 / 2000)
+    pf._global_prior = False
+    robot = ScriptedRobot((0.0, 2.0, np.pi / 2), pf.sensor, np.random.default_rng(200 + seed))
+    errors = []
+    for ev in robot.drive_to(0.0, 18.0):
+        if isinstance(ev, Sighting):
+            pf.update(ev)
+            errors.append(abs(pf.weights[pf.poses[:, 0] < 5].sum() - 0.5))
+        else:
+            pf.predict(ev)
+    assert len(errors) > 20
+    return max(errors)
+
+
+def test_tracked_twin_modes_keep_their_equal_masses(grid3):
+    """The map is symmetric along the drive, so the exact belief stays 1/2 : 1/2 (the long bench drive: 0.500).
+
+    Measured (seeds 0-5, 30 sightings): max deviation median 0.011 (worst 0.028) with the twins' Gaussians
+    tracked, 0.037 (worst 0.068) with each mode's particles drawing their own chance.
+    """
+    tracked = [_twin_share_error(grid3, True, seed) for seed in range(6)]
+    untracked = [_twin_share_error(grid3, False, seed) for seed in range(6)]
+    assert np.median(tracked) < 0.5 * np.median(untracked) and max(tracked) < 0.04

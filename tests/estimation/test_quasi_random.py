@@ -52,3 +52,12 @@ def test_each_group_of_grouped_points_is_evenly_spread_on_its_own(groups):
     for g in range(groups):
         rows = u[g::groups]
         assert abs(_smooth(rows).mean() - 1) < 0.01 * (1 + groups / 4)  # i.i.d. at 125 points: ~0.05
+
+
+def test_common_grouped_points_give_every_group_the_same_rows():
+    """Common random numbers: row g + j * groups is one point for every group g, and still evenly spread."""
+    u = grouped_uniform_points(1200, 3, 4, np.random.default_rng(5), common=True)
+    assert all((u[g::4] == u[0::4]).all() for g in range(1, 4))
+    assert abs(_smooth(u[0::4]).mean() - 1) < 0.02
+    v = grouped_uniform_points(1200, 3, 4, np.random.default_rng(5))
+    assert not (v[1::4] == v[0::4]).all()  # without: a shift per group
