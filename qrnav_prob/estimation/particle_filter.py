@@ -22,6 +22,12 @@
   ESS < resample_ess_fraction * N, then per-mode kernel jitter (regularised PF);
   with rival modes, each compact mode's new particles get back the mean and
   covariance it had, so that chance in resampling does not pick the twin.
+- Rival modes (twins that see the same thing): their posterior moments and,
+  where it agrees with the particles, their mass factor from quasi-Monte Carlo
+  on each mode's Gaussian, which the linearised motion model then carries to
+  the next sighting; the put-down cloud uses common random numbers (the same
+  points and motion noise for every sign's share). Chance in each mode's own
+  draws would otherwise decide, over many sightings, which twin gains.
 """
 
 from __future__ import annotations
@@ -124,7 +130,7 @@ class ParticleFilter(Estimator):
         self.injected = 0
         self._settle = 0  # sightings left before the put-down's large cloud comes down to n_particles
         self._settle_moves = 0  # ... and odometry updates left
-        self._tracked = None  # (groups, k, modes, mean, cov): rival modes whose moments the filter carries
+        self._tracked = None  # (groups, k, which modes, means, covariances): the rival Gaussians the filter carries
         self._strata = None  # a put-down cloud's common random numbers, until it is first resampled
         self._go_global(None)
 
@@ -271,7 +277,7 @@ class ParticleFilter(Estimator):
         (rival_moment_points, common to all modes, so that twins that see the
         same thing move the same) has a far smaller error; the particles then
         get these moments back (the affine map of ``_restore_moments``) and keep
-        their own shape and the masses the particle update gives. A mode the
+        their own shape (masses: ``_take_rival_posteriors``). A mode the
         sighting pins down much more sharply than the Gaussian's points resolve
         keeps its particle moments (and ``_take_rival_posteriors`` refuses more).
         Rivals are compact modes at least RIVAL_SPAN_M
