@@ -294,9 +294,10 @@ def survives_history(poses: np.ndarray, history: list[tuple[float, float, float]
     p = poses.copy()
     for rot1, trans, rot2 in reversed(_chunked(history)):
         noise = rng.standard_normal((len(p), 3))
-        r1 = rot1 + math.sqrt(motion.alpha1 * rot1**2 + motion.alpha2 * trans**2) * noise[:, 0]
-        tr = trans + math.sqrt(motion.alpha3 * trans**2 + motion.alpha4 * (rot1**2 + rot2**2)) * noise[:, 1]
-        r2 = rot2 + math.sqrt(motion.alpha1 * rot2**2 + motion.alpha2 * trans**2) * noise[:, 2]
+        sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in motion.variances(rot1, trans, rot2))
+        r1 = rot1 + sd_rot1 * noise[:, 0]
+        tr = trans + sd_trans * noise[:, 1]
+        r2 = rot2 + sd_rot2 * noise[:, 2]
         heading = p[:, 2] - r2
         p[:, 0] -= tr * np.cos(heading)
         p[:, 1] -= tr * np.sin(heading)

@@ -98,9 +98,7 @@ def adjoint_of_inverse(d: np.ndarray) -> np.ndarray:
 
 def increment_covariance(rot1: float, trans: float, rot2: float, cfg) -> tuple[np.ndarray, np.ndarray]:
     """The odometry increment (dx, dy, dyaw) and its covariance as a right perturbation of it."""
-    var = np.diag([cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2,
-                   cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2),
-                   cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2])
+    var = np.diag(cfg.variances(rot1, trans, rot2))
     c, s = math.cos(rot1), math.sin(rot1)
     d = np.array([trans * c, trans * s, wrap(rot1 + rot2)])
     jac = np.array([[-trans * s, c, 0.0], [trans * c, s, 0.0], [1.0, 0.0, 1.0]])  # d(dx, dy, dyaw)/d(r1, t, r2)

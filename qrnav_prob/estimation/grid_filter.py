@@ -121,9 +121,7 @@ class GridBayesFilter(Estimator):
     def _apply_motion(self, rot1, trans, rot2):
         cfg = self.config.motion
         c = self.grid.cell_m
-        var_rot1 = cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2
-        var_trans = cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2)
-        var_rot2 = cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2
+        var_rot1, var_trans, var_rot2 = cfg.variances(rot1, trans, rot2)
         grid = self.P.reshape(self.K, self.ny, self.nx)
         th = self.headings()
         for k in range(self.K):

@@ -48,6 +48,12 @@ class MotionModelConfig:
         for name in ("alpha1", "alpha2", "alpha3", "alpha4"):
             require("motion", name, getattr(self, name), getattr(self, name) >= 0, "noise must be >= 0")
 
+    def variances(self, rot1: float, trans: float, rot2: float) -> tuple[float, float, float]:
+        """Noise variances of (rot1, trans, rot2) for one increment (Probabilistic Robotics Table 5.6)."""
+        return (self.alpha1 * rot1**2 + self.alpha2 * trans**2,
+                self.alpha3 * trans**2 + self.alpha4 * (rot1**2 + rot2**2),
+                self.alpha1 * rot2**2 + self.alpha2 * trans**2)
+
 
 @dataclass(frozen=True)
 class SightingModelConfig:
@@ -117,9 +123,7 @@ def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg
     ``SightingModel.proposal_strata``).
     """
     rot1, trans, rot2 = float(rot1), float(trans), float(rot2)
-    sd_rot1 = math.sqrt(cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2)
-    sd_trans = math.sqrt(cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2))
-    sd_rot2 = math.sqrt(cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2)
+    sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in cfg.variances(rot1, trans, rot2))
     if strata is None:
         noise = standard_normal(rng, 3, len(poses))
     else:

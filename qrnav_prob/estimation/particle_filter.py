@@ -280,10 +280,10 @@ class ParticleFilter(Estimator):
         their own shape (masses: ``_take_rival_posteriors``). A mode the
         sighting pins down much more sharply than the Gaussian's points resolve
         keeps its particle moments (and ``_take_rival_posteriors`` refuses more).
-        Rivals are compact modes at least RIVAL_SPAN_M
-        from another one (two halves of one mode on either side of a label
-        boundary are not). Returns (groups, means, Cholesky factors, which modes,
-        number of groups), or None without two rivals.
+        Rivals: ``_rival_gaussians``, or the tracked Gaussians while rivals are
+        tracked. Returns (groups, means, Cholesky factors, which modes, number
+        of groups, each mode's prior mass x its Gaussian's mean likelihood), or
+        None without two rivals.
         """
         found = self._tracked_gaussians() or self._rival_gaussians()
         if found is None:
@@ -353,10 +353,7 @@ class ParticleFilter(Estimator):
         """
         groups, k, tracked, mean, cov = self._tracked
         modes = np.nonzero(tracked)[0]
-        cfg = self.config.motion
-        var = np.array([cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2,
-                        cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2),
-                        cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2])
+        var = np.array(self.config.motion.variances(rot1, trans, rot2))
         heading = mean[modes, 2] + rot1
         c, s = np.cos(heading), np.sin(heading)
         new_mean, new_cov = mean.copy(), cov.copy()
