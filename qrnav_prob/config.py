@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import stat
 import typing
 from pathlib import Path
 from typing import Any
@@ -17,26 +18,82 @@ import yaml
 
 from .errors import ConfigError, QrnavError
 
+MAX_FILE_BYTES = 4 * 1024 * 1024  # a map or config of a building is a few tens of kB; beyond this, refuse
+MAX_NESTING = 64  # mappings and lists inside each other; a real file nests a handful deep
 
-def load_yaml(path: str | Path, error: type[QrnavError] = ConfigError) -> Any:
-    """Read a YAML file, turning I/O and syntax problems into one-line errors."""
+
+def read_text_file(path: str | Path, error: type[QrnavError] = ConfigError, max_bytes: int = MAX_FILE_BYTES) -> str:
+    """A regular UTF-8 text file's contents, or one-line errors: missing, not a regular file, too large, not UTF-8.
+
+    Devices, FIFOs and sockets (or symlinks to them) are refused before they are opened: reading
+    /dev/zero never ends, and opening a FIFO blocks until a writer comes.
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        st = path.stat()
     except FileNotFoundError:
         raise error(str(path), "no such file") from None
     except OSError as exc:
         raise error(str(path), f"cannot read: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise error(str(path), f"{kind}: expected a text file")
+    if st.st_size > max_bytes:
+        raise error(str(path), f"{st.st_size} bytes: larger than the {max_bytes // (1024 * 1024)} MB accepted")
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-        if root is not None:
-            _refuse_duplicate_keys(root, "", str(path), error)
-        return yaml.safe_load(text)
+        with open(path, "rb") as f:
+            data = f.read(max_bytes + 1)
+    except OSError as exc:
+        raise error(str(path), f"cannot read: {exc.strerror}") from None
+    if len(data) > max_bytes:
+        raise error(str(path), f"larger than the {max_bytes // (1024 * 1024)} MB accepted")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(str(path), f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})") from None
+
+
+def load_yaml(path: str | Path, error: type[QrnavError] = ConfigError) -> Any:
+    """Read a YAML file, turning I/O and syntax problems into one-line errors."""
+    return parse_yaml(read_text_file(path, error), str(path), error)
+
+
+def parse_yaml(text: str, source: str, error: type[QrnavError] = ConfigError) -> Any:
+    """YAML text to plain data: no aliases, bounded nesting, no duplicate keys; one-line errors.
+
+    Aliases are refused outright: a recursive one (``a: &r [*r]``) never ends and ten levels of nine
+    aliases (under 1 kB) expand to a billion nodes; nobody needs them in a map or a config file.
+    """
+    try:
+        depth = 0
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                line = event.start_mark.line + 1
+                raise error(source, f"YAML aliases are not accepted (*{event.anchor} at line {line})")
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > MAX_NESTING:
+                    raise error(source, f"nested deeper than {MAX_NESTING} levels (line {event.start_mark.line + 1})")
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+        loader = yaml.SafeLoader(text)
+        try:
+            root = loader.get_single_node()
+            if root is None:
+                return None
+            _refuse_duplicate_keys(root, "", source, error)
+            return loader.construct_document(root)
+        finally:
+            loader.dispose()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or "invalid YAML"
-        raise error(str(path), f"YAML syntax error{line}: {problem}") from None
+        raise error(source, f"YAML syntax error{line}: {problem}") from None
+    except QrnavError:
+        raise
+    except (ValueError, OverflowError, RecursionError) as exc:  # e.g. a timestamp PyYAML cannot build
+        raise error(source, f"unreadable value: {exc}") from None
 
 
 def _refuse_duplicate_keys(node: yaml.Node, path: str, file: str, error: type[QrnavError]) -> None:

@@ -7,13 +7,7 @@ to NORTH and EAST.
 
 from __future__ import annotations
 
-import math
 from enum import IntEnum, StrEnum
-
-
-def wrap_angle(a: float) -> float:
-    """An angle wrapped to [-pi, pi) (scalar; arrays use estimation.models.wrap)."""
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 class Heading(IntEnum):

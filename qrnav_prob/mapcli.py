@@ -6,7 +6,7 @@ import yaml
 
 from .errors import QrnavError
 from .headings import Command, Heading
-from .mapmodel import load_map
+from .mapfile import load_map
 
 
 def check(args) -> int:

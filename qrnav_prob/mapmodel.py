@@ -22,21 +22,16 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
-from .config import Node, load_yaml
-from .errors import MapError
-from .freespace import Corridor, FreeSpace
-from .headings import MOVE_COMMANDS, Command, Heading, wrap_angle
+from .angles import wrap
+from .freespace import FreeSpace
+from .headings import MOVE_COMMANDS, Command, Heading
+from .mapindex import MapIndex
 
-AXES = {"+x": 0.0, "+y": math.pi / 2, "-x": math.pi, "-y": -math.pi / 2}
-HEADING_NAMES = [h.name for h in Heading]
-COMMAND_NAMES = [c.value for c in Command]
 SIGN_FACING_CHECK_M = 0.3  # a sign must have this much free space in front of it
-BUILTIN_MAPS = ("diem", "grid3")
+LABEL_CHUNK_CELLS = 200_000  # free cells labelled per block: bounds the (cells x nodes) distance table
 
 
 @dataclass(frozen=True)
@@ -76,18 +71,18 @@ class MapModel:
     signs: tuple[Sign, ...]
     stop_node: str | None = None
     node_names: list[str] = field(init=False)
-    _labels: np.ndarray = field(init=False, repr=False)
+    index: MapIndex = field(init=False, repr=False)  # derived rasters, built on first use
     _labels_flat: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         self.node_names = list(self.nodes)
-        self._labels = self._build_labels()
-        self._labels_flat = self._labels.ravel()
+        self._labels_flat = self._build_labels().ravel()
+        self.index = MapIndex(self)
 
     # -- frame -----------------------------------------------------------------------
     def heading_yaw(self, heading: Heading) -> float:
         """Map-frame yaw of a cardinal heading (clockwise = decreasing yaw)."""
-        return wrap_angle(self.north_yaw - int(heading) * math.pi / 2)
+        return wrap(self.north_yaw - int(heading) * math.pi / 2)
 
     def heading_of_yaw(self, yaw) -> np.ndarray:
         """Index (0..3, clockwise from NORTH) of the cardinal heading nearest each yaw."""
@@ -163,14 +158,20 @@ class MapModel:
         """(4, H, W) node index of a pose in each cell with each heading (-1: not free)."""
         free = self.free
         iy, ix = np.nonzero(free.raster)
-        cx, cy = free.cell_centres(ix, iy)
+        labels = np.full((4, free.height, free.width), -1, np.int16 if len(self.nodes) < 2**13 else np.int32)
+        for start in range(0, len(iy), LABEL_CHUNK_CELLS):
+            part = slice(start, start + LABEL_CHUNK_CELLS)
+            labels[:, iy[part], ix[part]] = self._label_cells(*free.cell_centres(ix[part], iy[part]))
+        return labels
+
+    def _label_cells(self, cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
+        """(4, n) node index of poses at cell centres (cx, cy) with each heading."""
         centres = np.array([self.nodes[n].centre for n in self.node_names])
         d_node = np.hypot(cx[:, None] - centres[None, :, 0], cy[:, None] - centres[None, :, 1])
         nearest_node = d_node.argmin(1)
         in_zone = d_node.min(1) <= self.node_radius_m
         # edges once each, as (u, v, heading u->v)
         edges = [(u, v, h) for (u, h), v in self.adjacency.items() if h in (Heading.NORTH, Heading.EAST)]
-        labels = np.full((4, free.height, free.width), -1, np.int32)
         per_heading = np.repeat(nearest_node[None, :], 4, 0)
         if edges:
             idx = {n: i for i, n in enumerate(self.node_names)}
@@ -191,166 +192,4 @@ class MapModel:
                 along = h_uv == h
                 against = h_uv == (h + 2) % 4
                 per_heading[h] = np.where(along, v_idx, np.where(against, u_idx, nearer))
-        per_heading = np.where(in_zone[None, :], nearest_node[None, :], per_heading)
-        labels[:, iy, ix] = per_heading
-        return labels
-
-
-# --------------------------------------------------------------------------------------
-# Loading and validation
-# --------------------------------------------------------------------------------------
-
-
-def resolve_map_path(name_or_path: str | Path) -> Path:
-    """A built-in map name ('diem', 'grid3') or a path to a map file."""
-    text = str(name_or_path)
-    if text in BUILTIN_MAPS:
-        return Path(str(resources.files("qrnav_prob.maps").joinpath(f"{text}.yaml")))
-    return Path(text)
-
-
-def load_map(name_or_path: str | Path) -> MapModel:
-    """Load and validate a map file; any problem raises MapError with one line."""
-    path = resolve_map_path(name_or_path)
-    data = load_yaml(path, MapError)
-    return parse_map(data, str(path))
-
-
-def parse_map(data, source: str) -> MapModel:
-    root = Node(data, source, "", MapError)
-    top = root.mapping(
-        required=["name", "frame", "arrival_sides", "node_radius_m", "nodes", "adjacency", "corridors", "signs"],
-        optional=["description", "tables", "stop_node"],
-    )
-    name = top["name"].string()
-
-    frame = top["frame"].mapping(required=["north", "east"], optional=["id"])
-    north = frame["north"].string(list(AXES))
-    east = frame["east"].string(list(AXES))
-    north_yaw = AXES[north]
-    if not math.isclose(wrap_angle(north_yaw - math.pi / 2 - AXES[east]), 0.0, abs_tol=1e-9):
-        frame["east"].fail(f"EAST must be NORTH turned 90 degrees clockwise; with north {north}, east "
-                           f"cannot be {east}")
-    frame_id = frame["id"].string() if "id" in frame else "map"
-
-    sides_node = top["arrival_sides"].mapping(required=HEADING_NAMES)
-    arrival_sides = {Heading[h]: sides_node[h].string() for h in HEADING_NAMES}
-    if len(set(arrival_sides.values())) != 4:
-        top["arrival_sides"].fail("each arrival heading needs its own side name")
-    side_names = list(arrival_sides.values())
-    node_radius = top["node_radius_m"].number(positive=True)
-
-    nodes: dict[str, IntersectionNode] = {}
-    for node_name, nnode in top["nodes"].items():
-        fields_ = nnode.mapping(required=["centre", "approach"])
-        approach = {side: p.point() for side, p in fields_["approach"].items()}
-        for side, p in fields_["approach"].items():
-            if side not in side_names:
-                p.fail(f"unknown approach side '{side}'{_sugg(side, side_names)}")
-        nodes[node_name] = IntersectionNode(node_name, fields_["centre"].point(), approach)
-    if not nodes:
-        top["nodes"].fail("a map needs at least one node")
-
-    adjacency: dict[tuple[str, Heading], str] = {}
-    for edge in top["adjacency"].sequence():
-        u_node, h_node, v_node = edge.sequence(3)
-        u, v = u_node.string(), v_node.string()
-        h = Heading[h_node.string(HEADING_NAMES)]
-        for nm, nd in ((u, u_node), (v, v_node)):
-            if nm not in nodes:
-                nd.fail(f"unknown node '{nm}' in edge{_sugg(nm, nodes)}")
-        if u == v:
-            edge.fail(f"edge from '{u}' to itself")
-        for key, target in (((u, h), v), ((v, h.opposite), u)):
-            if adjacency.get(key, target) != target:
-                edge.fail(f"'{key[0]}' already has neighbour '{adjacency[key]}' to the {key[1].name}, not '{target}'")
-            adjacency[key] = target
-
-    # every arrival the graph allows needs its approach point
-    for (_, h), v in sorted(adjacency.items(), key=lambda kv: (kv[1], int(kv[0][1]))):
-        side = arrival_sides[h]
-        if side not in nodes[v].approach:
-            top["nodes"].child(v).child("approach").fail(
-                f"missing approach point '{side}' for arriving at {v} heading {h.name}")
-
-    corridors = []
-    for i, cnode in enumerate(top["corridors"].sequence()):
-        cf = cnode.mapping(required=["polygon"], optional=["name"])
-        poly = np.array([p.point() for p in cf["polygon"].sequence()], float)
-        if len(poly) < 3:
-            cf["polygon"].fail("a polygon needs at least 3 points")
-        corridors.append(Corridor(cf["name"].string() if "name" in cf else f"corridor{i}", poly))
-    if not corridors:
-        top["corridors"].fail("a map needs at least one corridor polygon")
-    free = FreeSpace(corridors)
-
-    for n in nodes.values():
-        for side, (x, y) in n.approach.items():
-            where = top["nodes"].child(n.name).child("approach").child(side)
-            if not free.contains(x, y):
-                where.fail(f"approach point ({x}, {y}) is outside the corridors' free space")
-            if math.hypot(x - n.centre[0], y - n.centre[1]) > node_radius:
-                where.fail(f"approach point is {math.hypot(x - n.centre[0], y - n.centre[1]):.2f} m from the "
-                           f"centre of {n.name}, beyond node_radius_m={node_radius}")
-
-    from .perception.payload import parse_payload  # local: payload grammar lives with perception
-
-    signs = []
-    keys = set()
-    for snode in top["signs"].sequence():
-        sf = snode.mapping(required=["node", "side", "payload", "pose", "size_m"])
-        node_name = sf["node"].string()
-        if node_name not in nodes:
-            sf["node"].fail(f"unknown node '{node_name}'{_sugg(node_name, nodes)}")
-        side = sf["side"].string(side_names)
-        text = sf["payload"].string()
-        parsed = parse_payload(text)
-        if parsed is None:
-            sf["payload"].fail(f"'{text}' is not a sign payload (a command, optionally 'ID:COMMAND')")
-        px, py, yaw_node = sf["pose"].sequence(3)
-        x, y, yaw_deg = px.number(), py.number(), yaw_node.number()
-        yaw = math.radians(yaw_deg)
-        if not free.contains(x, y):
-            sf["pose"].fail(f"sign at ({x}, {y}) is outside the corridors' free space")
-        fx, fy = x + SIGN_FACING_CHECK_M * math.cos(yaw), y + SIGN_FACING_CHECK_M * math.sin(yaw)
-        if not free.contains(fx, fy):
-            sf["pose"].fail(f"sign at ({x}, {y}) faces a wall (yaw {yaw_deg} deg)")
-        key = f"{node_name}/{side}"
-        if key in keys:
-            snode.fail(f"a second sign for {key}")
-        keys.add(key)
-        signs.append(Sign(key, node_name, side, text, parsed.command, parsed.sign_id, x, y, yaw,
-                          sf["size_m"].number(positive=True)))
-
-    stop_node = None
-    if "stop_node" in top:
-        stop_node = top["stop_node"].string(list(nodes))
-
-    model = MapModel(name, source, frame_id, north_yaw, arrival_sides, node_radius, nodes, adjacency, free,
-                     tuple(signs), stop_node)
-    if "tables" in top:
-        _check_tables(top["tables"], model)
-    return model
-
-
-def _check_tables(tables: Node, model: MapModel) -> None:
-    """Explicit tables (heading -> command -> node -> next node or null) must match the derivation."""
-    for h_name, by_cmd in tables.mapping(optional=HEADING_NAMES).items():
-        h = Heading[h_name]
-        for c_name, by_node in by_cmd.mapping(optional=[c.value for c in MOVE_COMMANDS]).items():
-            c = Command(c_name)
-            for n_name, entry in by_node.items():
-                if n_name not in model.nodes:
-                    entry.fail(f"unknown node '{n_name}'{_sugg(n_name, model.nodes)}")
-                listed = None if entry.value in (None, "None", "none") else entry.string()
-                derived = model.next_state(n_name, h, c)
-                derived_node = derived[0] if derived else None
-                if listed != derived_node:
-                    entry.fail(f"table says {listed} but the adjacency gives {derived_node} "
-                               f"({n_name} heading {h_name}, {c_name})")
-
-
-def _sugg(key, valid) -> str:
-    from .config import suggest
-
-    return suggest(key, valid)
+        return np.where(in_zone[None, :], nearest_node[None, :], per_heading)

@@ -9,7 +9,7 @@ import numpy as np
 
 from qrnav_prob.estimation import DEFAULT_ESTIMATOR
 from qrnav_prob.headings import Heading
-from qrnav_prob.mapmodel import load_map
+from qrnav_prob.mapfile import load_map
 
 from .mission import KidnapPlan, run_trial
 from .world import WorldConfig

@@ -14,9 +14,10 @@ from collections import deque
 
 import numpy as np
 
+from qrnav_prob.angles import wrap
 from qrnav_prob.navigation.actions import Cancel, DriveForward, DriveTo, Rotate, Wait, explore_direction
 
-from .kinematics import MAX_SPEED_M_S, wrap
+from .kinematics import MAX_SPEED_M_S
 from .world import SimWorld
 
 SPEED = 0.3  # [m/s] cruise

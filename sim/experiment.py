@@ -22,7 +22,7 @@ import numpy as np
 
 from qrnav_prob.errors import QrnavError
 from qrnav_prob.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
-from qrnav_prob.mapmodel import load_map
+from qrnav_prob.mapfile import load_map
 
 from .mission import KidnapPlan, run_trial
 from .world import SimWorld, WorldConfig

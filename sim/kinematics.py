@@ -7,15 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qrnav_prob.angles import wrap
 from qrnav_prob.config import require
-from qrnav_prob.estimation.records import OdometryIncrement, Pose2D
-from qrnav_prob.headings import wrap_angle
+from qrnav_prob.records import OdometryIncrement, Pose2D
 
 MAX_SPEED_M_S = 0.306  # TurtleBot4 with safety on
 MAX_TURN_RAD_S = 1.9
-
-
-wrap = wrap_angle  # one angle wrap for the whole project
 
 
 def unicycle_step(pose: np.ndarray, v: float, w: float, dt: float) -> np.ndarray:

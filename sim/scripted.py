@@ -7,10 +7,11 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from qrnav_prob.estimation.models import SightingModel
-from qrnav_prob.estimation.records import OdometryIncrement, Sighting
+from qrnav_prob.angles import wrap
+from qrnav_prob.estimation.likelihood import SightingModel
+from qrnav_prob.records import OdometryIncrement, Sighting
 
-from .kinematics import OdometryNoise, WheelOdometry, increment, unicycle_step, wrap
+from .kinematics import OdometryNoise, WheelOdometry, increment, unicycle_step
 from .sensors import SightingNoise, sightings_from
 
 

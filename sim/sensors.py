@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qrnav_prob.estimation.models import SightingModel
-from qrnav_prob.estimation.records import Sighting
+from qrnav_prob.estimation.likelihood import SightingModel
+from qrnav_prob.records import Sighting
 
 
 @dataclass(frozen=True)

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qrnav_prob.config import require
-from qrnav_prob.estimation.models import SightingModel
-from qrnav_prob.estimation.records import OdometryIncrement, Sighting
+from qrnav_prob.estimation.likelihood import SightingModel
 from qrnav_prob.mapmodel import MapModel
 from qrnav_prob.perception.sighting_model import AnalyticSightingModel
+from qrnav_prob.records import OdometryIncrement, Sighting
 
 from .kinematics import MAX_SPEED_M_S, MAX_TURN_RAD_S, OdometryNoise, WheelOdometry, increment, unicycle_step
 
@@ -203,11 +203,11 @@ class SimWorld:
         out = []
         m = self.camera_model
         # only signs in range can be seen: the visibility model (field of view, line of sight) runs on those
-        d2 = ((self.sensor._sign_xy - self.pose[None, :2]) ** 2).sum(1)
+        d2 = ((self.sensor.sign_xy - self.pose[None, :2]) ** 2).sum(1)
         idx = np.nonzero(d2 <= self.sensor.cfg.max_range_m**2)[0]
         if len(idx) == 0:
             return out
-        r, b, y, vis = self.sensor._expected_pairs(np.repeat(self.pose[None, :], len(idx), 0), idx)
+        r, b, y, vis = self.sensor.visibility.expected_pairs(np.repeat(self.pose[None, :], len(idx), 0), idx)
         for j in np.nonzero(vis)[0]:
             s = self.sensor.signs[idx[j]]
             rng_m, bearing, rel_yaw = float(r[j]), float(b[j]), float(y[j])

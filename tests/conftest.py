@@ -14,7 +14,7 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 import yaml  # noqa: E402
 
-from qrnav_prob.mapmodel import load_map  # noqa: E402
+from qrnav_prob.mapfile import load_map  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 MAPS = REPO / "maps"

@@ -19,7 +19,7 @@ sys.meta_path.insert(0, Block())
 
 def test_core_imports_with_rclpy_absent():
     code = BLOCK + "".join(f"import {m}\n" for m in CORE) + (
-        "from qrnav_prob.mapmodel import load_map\n"
+        "from qrnav_prob.mapfile import load_map\n"
         "m = load_map('diem')\n"
         "print(m.next_state('A', 0, 'STRAIGHTON'))\n"
         "assert not any(k.split('.')[0] == 'rclpy' for k in sys.modules)\n")

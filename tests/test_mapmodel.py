@@ -9,7 +9,7 @@ import yaml
 from qrnav_prob.errors import MapError
 from qrnav_prob.headings import Command, Heading
 from qrnav_prob.layout import route_commands
-from qrnav_prob.mapmodel import load_map, parse_map
+from qrnav_prob.mapfile import load_map, parse_map
 
 DATA = Path(__file__).parent / "data"
 
@@ -195,9 +195,9 @@ def test_free_space_lookups_agree_with_plain_python(diem):
     assert got.tolist() == expected and 100 < got.sum() < 2900
     # labels and line of sight use the same clamped look-up: off the raster is outside for them too
     assert ((diem.state_index(x, y, np.zeros_like(x)) >= 0) == got).all()
-    from qrnav_prob.estimation.models import SightingModel
+    from qrnav_prob.estimation.likelihood import SightingModel
 
-    assert not SightingModel(diem).line_of_sight(0, x[~got], y[~got]).any()
+    assert not SightingModel(diem).visibility.line_of_sight(0, x[~got], y[~got]).any()
     # the lidar: the first step along each ray that leaves free space, one sample per cell
     px, py = diem.approach_point("C", Heading.NORTH)
     angles = np.linspace(-np.pi, np.pi, 24, endpoint=False)
@@ -211,7 +211,7 @@ def test_free_space_lookups_agree_with_plain_python(diem):
 
 def test_a_box_that_is_wholly_free_or_in_sight_means_every_point_in_it_is(diem):
     """The filters' shortcut for compact clouds: one raster window instead of a look-up per particle."""
-    from qrnav_prob.estimation.models import SightingModel
+    from qrnav_prob.estimation.likelihood import SightingModel
 
     sensor, free, rng = SightingModel(diem), diem.free, np.random.default_rng(8)
     answers = {"free": set(), "seen": set()}
@@ -222,11 +222,11 @@ def test_a_box_that_is_wholly_free_or_in_sight_means_every_point_in_it_is(diem):
             pts = (centre + rng.normal(0, rng.uniform(0.01, 0.4), (300, 2))).astype(dtype)
             x, y = pts[:, 0], pts[:, 1]
             whole_free = free.contains_box(x.min(), x.max(), y.min(), y.max())
-            whole_seen = sensor.sees_from_box(sign, x.min(), x.max(), y.min(), y.max())
+            whole_seen = sensor.visibility.sees_from_box(sign, x.min(), x.max(), y.min(), y.max())
             answers["free"].add(whole_free)
             answers["seen"].add(whole_seen)
             assert not whole_free or free.contains(x, y).all()
-            assert not whole_seen or sensor.line_of_sight(sign, x, y).all()
+            assert not whole_seen or sensor.visibility.line_of_sight(sign, x, y).all()
     assert answers == {"free": {True, False}, "seen": {True, False}}  # both answers were exercised
     assert not free.contains_box(np.nan, np.nan, 0.0, 0.0)
     x, y = diem.nodes["C"].centre

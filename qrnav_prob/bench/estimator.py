@@ -12,10 +12,10 @@ import time
 import numpy as np
 
 from ..estimation import make_estimator
-from ..estimation.records import Pose2D, Sighting
 from ..headings import Heading
-from ..mapmodel import load_map
-from ..perception.payload import parse_payload
+from ..mapfile import load_map
+from ..payload import parse_payload
+from ..records import Pose2D, Sighting
 
 START_COV = np.diag([0.02, 0.02, 0.005])  # the tracked start: ~0.14 m and 4 degrees
 
@@ -24,7 +24,7 @@ def _tracking_setup(model, seed: int):
     """A robot driving into C (DIEM) with its sightings precomputed along the way."""
     from sim.scripted import ScriptedRobot
 
-    from ..estimation.models import SightingModel
+    from ..estimation.likelihood import SightingModel
 
     sensor = SightingModel(model)
     node, heading = ("C", Heading.NORTH) if "C" in model.nodes else model.arrival_states()[0]
@@ -106,7 +106,7 @@ def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
     """
     from sim.scripted import ScriptedRobot
 
-    from ..estimation.models import SightingModel
+    from ..estimation.likelihood import SightingModel
 
     out = []
     for map_name in ("diem", "grid3"):
@@ -149,7 +149,7 @@ def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
 
     from sim.scripted import ScriptedRobot
 
-    from ..estimation.models import SightingModel
+    from ..estimation.likelihood import SightingModel
 
     model = load_map("diem")
     robot = ScriptedRobot((*model.approach_point("C", Heading.WEST), model.heading_yaw(Heading.WEST)),
@@ -160,7 +160,7 @@ def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
     for i, ev in enumerate(events):
         pf.update(ev) if isinstance(ev, Sighting) else pf.predict(ev)
         sightings_seen += isinstance(ev, Sighting)
-        if sightings_seen > 1 and not pf._global_prior and pf.n == pf.pf.n_particles:
+        if sightings_seen > 1 and pf.phase.name == "TRACKING" and pf.n == pf.pf.n_particles:
             rest = events[i + 1:]
             break
     out = {}
@@ -168,7 +168,7 @@ def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
         times = []
         for _ in range(repeats):
             est = copy.deepcopy(pf)
-            est.pf = dataclasses.replace(est.pf, rival_moments=rival)
+            est.rivals.cfg = dataclasses.replace(est.rivals.cfg, moments=rival)
             t0 = time.perf_counter()
             for ev in rest:
                 est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
@@ -188,7 +188,7 @@ def _tv_long_twin_drive(seed: int, pf_seeds: int, cell_m: float) -> dict:
     """
     from sim.scripted import ScriptedRobot
 
-    from ..estimation.models import SightingModel
+    from ..estimation.likelihood import SightingModel
 
     model = load_map("grid3")
     robot = ScriptedRobot((0.0, 1.4, -math.pi / 2), SightingModel(model), np.random.default_rng(seed + 6))
@@ -208,7 +208,7 @@ ROUNDS = 5  # timed rounds, interleaved between the filters compared; each rate 
 
 def _loop_rate(model, start, steps, seed: int) -> float:
     """Full updates per second of the per-particle Python loop (same filter as the core), the drive once."""
-    from ..estimation.models import SightingModel
+    from ..estimation.likelihood import SightingModel
     from .loop_pf import LoopParticleFilter
 
     sensor = SightingModel(model)
@@ -238,7 +238,7 @@ def run(args) -> int:
                for n in (500, 2000, 10000)}
     # the same filter as the loop below: motion, ambiguous likelihood, systematic resampling
     core = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=2000, resampler="systematic",
-                          regularise=False, refine_factor=1, recovery_enabled=False, rival_moments=False)
+                          regularise=False, refine_factor=1, recovery_enabled=False, **{"rivals.moments": False})
     for est in (*filters.values(), core):
         _time_full_updates(est, start, steps[:3], 1)  # warm-up
     rates: dict[str, list[float]] = {}

@@ -12,8 +12,9 @@ import math
 
 import numpy as np
 
-from ..estimation.models import LOS_RESOLUTION_M, MotionModelConfig, SightingModel
-from ..estimation.records import Sighting
+from ..estimation.likelihood import SightingModel
+from ..estimation.motion import MotionModelConfig
+from ..records import Sighting
 
 
 def _wrap(a: float) -> float:
@@ -54,7 +55,7 @@ class LoopParticleFilter:
         s = self.sensor
         sr, sb, sy = s.sigmas(z)
         floor = s.floor(z)
-        h, w = s._los_shape
+        sight = s.visibility.los
         for i, p in enumerate(self.particles):
             lik = floor
             for j in idx:
@@ -67,9 +68,7 @@ class LoopParticleFilter:
                 b = _wrap(los - p[2])
                 if abs(b) > s.half_fov or abs(_wrap(sign.yaw - los - math.pi)) > s.readable:
                     continue
-                ix = int((p[0] - s._los_x0) // LOS_RESOLUTION_M)
-                iy = int((p[1] - s._los_y0) // LOS_RESOLUTION_M)
-                if not (0 <= ix < w and 0 <= iy < h and s._los[j, iy, ix]):
+                if not sight.sees_point(j, p[0], p[1]):
                     continue
                 e = ((r - z.range_m) / sr) ** 2 + (_wrap(b - z.bearing_rad) / sb) ** 2
                 val = math.exp(-0.5 * e) / (2 * math.pi * sr * sb)

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from ..headings import Command
-from ..mapmodel import parse_map
+from ..mapfile import parse_map
+from ..payload import parse_payload
 from ..perception.camera import OAKD_RGB
 from ..perception.decode import SignReader, raw_backends
 from ..perception.geometry import geometry_from_corners
-from ..perception.payload import parse_payload
 from ..perception.render import REALISTIC, CameraRenderer, Degradation, code_modules
 
 DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.3, 1.6, 1.8, 2.0, 2.2, 2.4, 2.6, 3.0, 3.5, 4.0)
@@ -35,13 +35,21 @@ NEAREST_FIT_M = 0.5  # closer than this a 0.20 m sheet overflows a 640x480 frame
 
 
 def bench_world(payload: str):
-    """One sign at the east wall of an open 12 x 10 m room, facing west."""
+    """One sign at the east wall of an open 12 x 10 m room, facing west.
+
+    The sign's node A is a four-way junction (neighbours in every heading, inside the room), so that every
+    command leads somewhere, as the map loader requires; only the room and the sign are ever rendered.
+    """
     data = {
         "name": "BENCH", "frame": {"north": "+x", "east": "-y"},
         "arrival_sides": {"NORTH": "DOWN", "EAST": "SX", "SOUTH": "UP", "WEST": "DX"}, "node_radius_m": 2.0,
-        "nodes": {"A": {"centre": [0.0, 0.0], "approach": {"DOWN": [-1.0, 0.0]}},
-                  "B": {"centre": [-5.0, 0.0], "approach": {"UP": [-4.0, 0.0]}}},
-        "adjacency": [["B", "NORTH", "A"]],
+        "nodes": {"A": {"centre": [0.0, 0.0], "approach": {"DOWN": [-1.0, 0.0], "UP": [0.5, 0.0], "SX": [0.0, 1.0],
+                                                             "DX": [0.0, -1.0]}},
+                  "B": {"centre": [-5.0, 0.0], "approach": {"UP": [-4.0, 0.0]}},
+                  "N": {"centre": [0.6, 4.4], "approach": {"DOWN": [0.3, 4.4]}},
+                  "E": {"centre": [-1.0, -4.0], "approach": {"SX": [-1.0, -3.5]}},
+                  "W": {"centre": [-1.0, 4.0], "approach": {"DX": [-1.0, 3.5]}}},
+        "adjacency": [["B", "NORTH", "A"], ["A", "NORTH", "N"], ["A", "EAST", "E"], ["A", "WEST", "W"]],
         "corridors": [{"polygon": [[-10.0, -5.0], [1.0, -5.0], [1.0, 5.0], [-10.0, 5.0]]}],
         "signs": [{"node": "A", "side": "DOWN", "payload": payload, "pose": [0.9, 0.0, 180.0], "size_m": SIGN_SIZE_M}],
     }

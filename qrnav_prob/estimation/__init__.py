@@ -4,37 +4,56 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..mapmodel import MapModel
+from ..records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation
+from ..settings import override
 from .base import Estimator, EstimatorConfig, SightingOutcome
-from .records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation
 
 ESTIMATOR_NAMES = ("pf", "fg", "exact")
 # what the navigator runs on unless told otherwise: the particle filter, measured best for missions on DIEM
-# (README, Results: on the same 300 kidnap trials, success 0.990 vs fg 0.977, no wrong transition vs 2, at 0.6x
-# the CPU); the factor graph tracks better (RMSE 0.078 vs 0.113 m) and is one parameter away
+# (docs/results: on the same kidnap trials, more successes and fewer wrong transitions than fg, at 0.6x the
+# CPU); the factor graph tracks better and is one parameter away
 DEFAULT_ESTIMATOR = "pf"
 
 
-def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config: EstimatorConfig | None = None,
-                   **options) -> Estimator:
-    """An estimator by name; ``options`` go to its own config (e.g. n_particles=500)."""
-    from ..errors import ConfigError
-
+def estimator_config_class(name: str):
+    """The config dataclass of estimator ``name``."""
     if name == "pf":
-        from .particle_filter import ParticleFilter, ParticleFilterConfig
+        from .particle_filter import ParticleFilterConfig
 
-        return ParticleFilter(model, rng, config, ParticleFilterConfig(**options))
+        return ParticleFilterConfig
     if name == "exact":
-        from .grid_filter import GridBayesFilter, GridFilterConfig
+        from .grid_filter import GridFilterConfig
 
-        return GridBayesFilter(model, rng, config, GridFilterConfig(**options))
+        return GridFilterConfig
     if name == "fg":
-        from .factor_graph import FactorGraphConfig, FactorGraphEstimator
+        from .factor_graph import FactorGraphConfig
 
-        return FactorGraphEstimator(model, rng, config, FactorGraphConfig(**options))
+        return FactorGraphConfig
     raise ConfigError("estimator", f"unknown estimator '{name}' (one of {', '.join(ESTIMATOR_NAMES)})")
 
 
+def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config: EstimatorConfig | None = None,
+                   own=None, **options) -> Estimator:
+    """An estimator by name, with its own config ``own`` (or the defaults) and ``options`` as overrides of it.
+
+    Options are the own config's fields, dotted for nested sections: ``n_particles=500``,
+    ``**{"rivals.tracking": False}``.
+    """
+    own = override(own if own is not None else estimator_config_class(name)(), options)
+    if name == "pf":
+        from .particle_filter import ParticleFilter
+
+        return ParticleFilter(model, rng, config, own)
+    if name == "exact":
+        from .grid_filter import GridBayesFilter
+
+        return GridBayesFilter(model, rng, config, own)
+    from .factor_graph import FactorGraphEstimator  # (the name was checked by estimator_config_class)
+
+    return FactorGraphEstimator(model, rng, config, own)
+
+
 __all__ = ["Belief", "Estimator", "EstimatorConfig", "OdometryIncrement", "Pose2D", "Sighting", "SightingOutcome",
-           "SignAssociation",
-           "make_estimator", "ESTIMATOR_NAMES", "DEFAULT_ESTIMATOR"]
+           "SignAssociation", "make_estimator", "estimator_config_class", "ESTIMATOR_NAMES", "DEFAULT_ESTIMATOR"]

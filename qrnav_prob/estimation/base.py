@@ -18,16 +18,18 @@ from __future__ import annotations
 import enum
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import require
+from ..angles import wrap
 from ..errors import InputError
 from ..mapmodel import MapModel
-from ..perception.payload import parse_payload
-from .models import MotionModelConfig, SightingModel, SightingModelConfig, wrap
-from .records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation, motion_deltas, then_move
+from ..payload import parse_payload
+from ..records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation, motion_deltas, then_move
+from ..settings import Settings, param, section
+from .likelihood import SightingModel, SightingModelConfig
+from .motion import MotionModelConfig
 
 
 class SightingOutcome(enum.Enum):
@@ -39,27 +41,21 @@ class SightingOutcome(enum.Enum):
 
 
 @dataclass(frozen=True)
-class EstimatorConfig:
+class EstimatorConfig(Settings):
     """Settings every estimator shares."""
 
-    motion: MotionModelConfig = field(default_factory=MotionModelConfig)
-    sighting: SightingModelConfig = field(default_factory=SightingModelConfig)
-    update_min_d: float = 0.10  # [m] apply accumulated odometry after this much travel (AMCL: 0.25)
-    update_min_a: float = 0.10  # [rad] ... or this much rotation (AMCL: 0.2)
-    converged_probability: float = 0.90  # belief is 'converged' when the top (node, heading) has this mass
-    converged_std_m: float = 1.0  # ... and the mode's position std is below this
-    kidnap_prior_mass: float = 0.0  # after put-down: mass kept near the lift point (0: fully global)
-    kidnap_prior_sigma_m: float = 2.0
-
-    def __post_init__(self):
-        require("estimator", "update_min_d", self.update_min_d, self.update_min_d >= 0, "must be >= 0")
-        require("estimator", "update_min_a", self.update_min_a, self.update_min_a >= 0, "must be >= 0")
-        require("estimator", "converged_probability", self.converged_probability,
-                0 < self.converged_probability <= 1, "must be in (0, 1]")
-        require("estimator", "kidnap_prior_mass", self.kidnap_prior_mass, 0 <= self.kidnap_prior_mass < 1,
-                "must be in [0, 1)")
-        require("estimator", "kidnap_prior_sigma_m", self.kidnap_prior_sigma_m, self.kidnap_prior_sigma_m > 0,
-                "must be > 0")
+    motion: MotionModelConfig = section(MotionModelConfig, "odometry noise the estimators assume")
+    sighting: SightingModelConfig = section(SightingModelConfig, "the estimators' camera and reading model")
+    update_min_d: float = param(0.10, "apply accumulated odometry after this much travel (AMCL: 0.25)", unit="m",
+                                lo=0.0)
+    update_min_a: float = param(0.10, "... or this much rotation (AMCL: 0.2)", unit="rad", lo=0.0)
+    converged_probability: float = param(0.90, "'converged' when the top (node, heading) has this mass", lo=0.0,
+                                         hi=1.0, lo_open=True)
+    converged_std_m: float = param(1.0, "... and the mode's position std is below this", unit="m", lo=0.0,
+                                   lo_open=True)
+    kidnap_prior_mass: float = param(0.0, "after a put-down: mass kept near the lift point (0: fully global)",
+                                     lo=0.0, hi=1.0, hi_open=True)
+    kidnap_prior_sigma_m: float = param(2.0, "spread of that mass", unit="m", lo=0.0, lo_open=True)
 
 
 class Estimator(ABC):
@@ -259,48 +255,3 @@ def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
     d = np.array([x - w @ x, y - w @ y, wrap(t - myaw)])  # (3, N)
     cov = (d * w) @ d.T
     return np.array([w @ x, w @ y, myaw]), cov
-
-
-
-def _chunked(history: list[tuple[float, float, float]], max_m: float = 0.3,
-             max_rad: float = 0.3) -> list[tuple[float, float, float]]:
-    """Consecutive increments composed into chunks of at most ~max_m travel / max_rad turn.
-
-    Driving poses back through the corridors needs a wall check every few
-    decimetres, not every 0.1 m update; the chunk's noise (PR's model on the
-    composed increment) is a little wider than the pieces', never narrower.
-    """
-    out = []
-    dx = dy = dyaw = moved = turned = 0.0
-    for rot1, trans, rot2 in history:
-        dx, dy, dyaw = then_move(dx, dy, dyaw, rot1, trans, rot2)
-        moved, turned = moved + abs(trans), turned + abs(rot1) + abs(rot2)
-        if moved >= max_m or turned >= max_rad:
-            out.append(motion_deltas(dx, dy, dyaw))
-            dx = dy = dyaw = moved = turned = 0.0
-    if moved or turned:
-        out.append(motion_deltas(dx, dy, dyaw))
-    return out
-
-
-def survives_history(poses: np.ndarray, history: list[tuple[float, float, float]], motion: MotionModelConfig,
-                     free, rng: np.random.Generator) -> np.ndarray:
-    """1.0 where the pose, driven back along the odometry ``history`` (with motion noise), stays in free space.
-
-    The put-down prior of a pose proposed by a sighting: a pose from which the
-    robot's odometry since the put-down runs through a wall is not where it was.
-    """
-    alive = np.ones(len(poses), bool)
-    p = poses.copy()
-    for rot1, trans, rot2 in reversed(_chunked(history)):
-        noise = rng.standard_normal((len(p), 3))
-        sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in motion.variances(rot1, trans, rot2))
-        r1 = rot1 + sd_rot1 * noise[:, 0]
-        tr = trans + sd_trans * noise[:, 1]
-        r2 = rot2 + sd_rot2 * noise[:, 2]
-        heading = p[:, 2] - r2
-        p[:, 0] -= tr * np.cos(heading)
-        p[:, 1] -= tr * np.sin(heading)
-        p[:, 2] = heading - r1
-        alive &= free.contains(p[:, 0], p[:, 1])
-    return alive.astype(float)

@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
+from ..records import Belief, Pose2D, Sighting
 from .base import Estimator
-from .records import Belief, Pose2D, Sighting
 
 
 class DeadReckoning(Estimator):

@@ -39,73 +39,46 @@ from dataclasses import dataclass, field
 import gtsam
 import numpy as np
 
-from ..config import require
-from .base import Estimator, EstimatorConfig, survives_history
-from .models import wrap
-from .records import Belief, Sighting
+from ..angles import wrap
+from ..records import Belief, Sighting
+from ..settings import Settings, param
+from .base import Estimator, EstimatorConfig
+from .fg_measurements import (
+    adjoint_of_inverse,
+    compose,
+    predictive_likelihood,
+    proposals,
+    samples_of,
+    sighting_factors,
+)
+from .motion import increment_covariance, survives_history
 
 PRIOR_SIGMAS = (5.0, 5.0, math.pi)  # weak prior on a proposal's first pose: the sighting factors decide
-YAW_ONLY_SIGMA_M = 1e3  # position sigma of the yaw-only prior factor
 SET_POSE_MIN_VAR = 1e-6
 MIN_INCREMENT_VAR = 1e-6  # keeps a short odometry factor well conditioned
 
 
 @dataclass(frozen=True)
-class FactorGraphConfig:
-    lag_keys: int = 10  # fixed-lag window, in sighting poses
-    max_hypotheses: int = 32
-    prune_ratio: float = 1e-4  # drop hypotheses lighter than this share of the best
-    branch_ratio: float = 0.01  # a second sign explaining a sighting this well (vs the best) branches
-    merge_distance_m: float = 0.3
-    merge_angle_deg: float = 15.0
-    huber_k: float = 2.0  # robust noise threshold, in sigmas
-    samples: int = 64  # per hypothesis: for the predictive likelihood, free space and (node, heading) mass
-    unannounced_kidnap_prior: float = 1e-3  # prior mass of "moved by hand, unannounced" when nothing fits
-    surprise_ratio: float = 10.0  # ... "nothing fits": the bank's likelihood is below this times the misread floor
-    cone_step_deg: float = 10.0  # without a measured sign yaw, proposals every this many degrees of the cone
-    region_credit: float = 0.5  # a hypothesis this much inside a region (visible, free space) counts as in it
-    proposal_samples: int = 256  # draws of the sighting noise per proposal, for its visibility and survival
-
-    def __post_init__(self):
-        require("factor_graph", "lag_keys", self.lag_keys, self.lag_keys >= 1, "must be >= 1")
-        require("factor_graph", "max_hypotheses", self.max_hypotheses, self.max_hypotheses >= 1, "must be >= 1")
-        require("factor_graph", "prune_ratio", self.prune_ratio, 0 <= self.prune_ratio < 1, "must be in [0, 1)")
-        require("factor_graph", "branch_ratio", self.branch_ratio, 0 < self.branch_ratio <= 1, "must be in (0, 1]")
-        require("factor_graph", "merge_distance_m", self.merge_distance_m, self.merge_distance_m >= 0, "must be >= 0")
-        require("factor_graph", "huber_k", self.huber_k, self.huber_k > 0, "must be > 0")
-        require("factor_graph", "samples", self.samples, self.samples >= 8, "must be >= 8")
-        require("factor_graph", "region_credit", self.region_credit, 0 < self.region_credit <= 1, "must be in (0, 1]")
-        require("factor_graph", "proposal_samples", self.proposal_samples, self.proposal_samples >= 8, "must be >= 8")
-        require("factor_graph", "unannounced_kidnap_prior", self.unannounced_kidnap_prior,
-                0 <= self.unannounced_kidnap_prior < 1, "must be in [0, 1)")
-        require("factor_graph", "cone_step_deg", self.cone_step_deg, 0 < self.cone_step_deg <= 90, "must be in (0, 90]")
-
-
-# -- Pose2 algebra on numpy arrays (right perturbations, as gtsam) ------------------------
-def compose(p: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """p ∘ d for (H, 3) poses p and one (3,) increment d."""
-    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
-    return np.stack([p[:, 0] + c * d[0] - s * d[1], p[:, 1] + s * d[0] + c * d[1], wrap(p[:, 2] + d[2])], 1)
-
-
-def adjoint_of_inverse(d: np.ndarray) -> np.ndarray:
-    """Ad(d^-1): moves a right perturbation of p to one of p ∘ d."""
-    c, s = math.cos(d[2]), math.sin(d[2])
-    ix, iy = -(c * d[0] + s * d[1]), -(-s * d[0] + c * d[1])  # translation of d^-1
-    ci, si = c, -s
-    return np.array([[ci, -si, iy], [si, ci, -ix], [0.0, 0.0, 1.0]])
-
-
-def increment_covariance(rot1: float, trans: float, rot2: float, cfg) -> tuple[np.ndarray, np.ndarray]:
-    """The odometry increment (dx, dy, dyaw) and its covariance as a right perturbation of it."""
-    var = np.diag(cfg.variances(rot1, trans, rot2))
-    c, s = math.cos(rot1), math.sin(rot1)
-    d = np.array([trans * c, trans * s, wrap(rot1 + rot2)])
-    jac = np.array([[-trans * s, c, 0.0], [trans * c, s, 0.0], [1.0, 0.0, 1.0]])  # d(dx, dy, dyaw)/d(r1, t, r2)
-    cov_start = jac @ var @ jac.T  # additive in the start frame
-    cd, sd = math.cos(d[2]), math.sin(d[2])
-    m = np.array([[cd, sd, 0.0], [-sd, cd, 0.0], [0.0, 0.0, 1.0]])  # to the frame at the end of d
-    return d, m @ cov_start @ m.T
+class FactorGraphConfig(Settings):
+    lag_keys: int = param(10, "fixed-lag window, in sighting poses", lo=1)
+    max_hypotheses: int = param(32, "hypotheses kept in the bank", lo=1)
+    prune_ratio: float = param(1e-4, "drop hypotheses lighter than this share of the best", lo=0.0, hi=1.0,
+                               hi_open=True)
+    branch_ratio: float = param(0.01, "a second sign explaining a sighting this well (vs the best) branches",
+                                lo=0.0, hi=1.0, lo_open=True)
+    merge_distance_m: float = param(0.3, "hypotheses this close merge", unit="m", lo=0.0)
+    merge_angle_deg: float = param(15.0, "... and this close in yaw", unit="deg", lo=0.0)
+    huber_k: float = param(2.0, "robust noise threshold, in sigmas", lo=0.0, lo_open=True)
+    samples: int = param(64, "per hypothesis: for the predictive likelihood, free space and state mass", lo=8)
+    unannounced_kidnap_prior: float = param(1e-3, "prior mass of 'moved by hand, unannounced' when nothing fits",
+                                            lo=0.0, hi=1.0, hi_open=True)
+    surprise_ratio: float = param(10.0, "'nothing fits': the bank's likelihood is below this times the floor",
+                                  lo=0.0)
+    cone_step_deg: float = param(10.0, "without a measured sign yaw, proposals every this many degrees",
+                                 unit="deg", lo=0.0, hi=90.0, lo_open=True)
+    region_credit: float = param(0.5, "a hypothesis this much inside a region counts as in it", lo=0.0, hi=1.0,
+                                 lo_open=True)
+    proposal_samples: int = param(256, "draws of the sighting noise per proposal", lo=8)
 
 
 @dataclass
@@ -164,11 +137,7 @@ class FactorGraphEstimator(Estimator):
 
     def _samples(self, poses: np.ndarray, covs: np.ndarray) -> np.ndarray:
         """(H, S, 3) poses drawn through the fixed normals from each hypothesis's Gaussian."""
-        chol = np.linalg.cholesky(covs + 1e-9 * np.eye(3))
-        xi = np.einsum("hij,sj->hsi", chol, self._normals)
-        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        return np.stack([poses[:, 0:1] + c * xi[..., 0] - s * xi[..., 1],
-                         poses[:, 1:2] + s * xi[..., 0] + c * xi[..., 1], wrap(poses[:, 2:3] + xi[..., 2])], -1)
+        return samples_of(poses, covs, self._normals)
 
     def _weigh_free_space(self) -> None:
         """A hypothesis driven into walls loses the weight of the share of it that went there.
@@ -230,32 +199,6 @@ class FactorGraphEstimator(Estimator):
         h.key_pose = np.array([est.x(), est.y(), est.theta()])
         h.key_cov = np.asarray(h.smoother.marginalCovariance(h.key))
 
-    # -- sighting factors ---------------------------------------------------------------------
-    def _sighting_factors(self, key: int, z: Sighting, sign: int, yaw_guess: float) -> gtsam.NonlinearFactorGraph:
-        """Landmark factor (sign centre in the robot frame) and, with a measured sign yaw, a yaw prior."""
-        sr, sb, sy = self.sensor.sigmas(z)
-        c, s = math.cos(z.bearing_rad), math.sin(z.bearing_rad)
-        rot = np.array([[c, -z.range_m * s], [s, z.range_m * c]])  # d(px, py)/d(range, bearing)
-        cov = rot @ np.diag([sr**2, sb**2]) @ rot.T
-        graph = gtsam.NonlinearFactorGraph()
-        noise = gtsam.noiseModel.Robust.Create(self._huber, gtsam.noiseModel.Gaussian.Covariance(cov))
-        graph.add(gtsam.KnownLandmarkFactorPose2(key, self.sensor._sign_xy[sign].copy(),
-                                                 np.array([z.range_m * c, z.range_m * s]), noise))
-        if self.sensor.uses_yaw(z):
-            yaw = self._yaw_from_sign(z, sign, yaw_guess)
-            yaw_noise = gtsam.noiseModel.Robust.Create(
-                self._huber, gtsam.noiseModel.Diagonal.Sigmas(np.array([YAW_ONLY_SIGMA_M, YAW_ONLY_SIGMA_M, sy])))
-            graph.add(gtsam.PriorFactorPose2(key, gtsam.Pose2(0.0, 0.0, yaw), yaw_noise))
-        return graph
-
-    def _yaw_from_sign(self, z: Sighting, sign: int, yaw_guess: float) -> float:
-        """Robot yaw the sign's measured yaw implies; of the two planar-flip solutions, the one nearer the guess."""
-        sign_yaw = self.sensor._sign_yaw[sign]
-        options = [sign_yaw - math.pi - z.sign_yaw_rad]
-        if z.yaw_ambiguous:
-            options.append(sign_yaw - math.pi + z.sign_yaw_rad)
-        return float(min(options, key=lambda y: abs(wrap(y - yaw_guess))))
-
     def _add_key(self, h: Hypothesis, z: Sighting | None, sign: int, pose: np.ndarray) -> None:
         """Odometry since the last key and the sighting of ``sign`` (if any) into h's smoother.
 
@@ -274,7 +217,7 @@ class FactorGraphEstimator(Estimator):
         elif z is None:
             return
         if z is not None:
-            graph.push_back(self._sighting_factors(k, z, sign, pose[2]))
+            graph.push_back(sighting_factors(self.sensor, self._huber, k, z, sign, pose[2]))
             h.signs.append(int(sign))
         h.smoother.update(graph, values, stamps)
         h.key = k
@@ -290,7 +233,7 @@ class FactorGraphEstimator(Estimator):
 
     def _fuse(self, z: Sighting, idx: np.ndarray) -> None:
         poses, covs = self._predicted()
-        lik = self._predictive_likelihood(poses, covs, z, idx)
+        lik = predictive_likelihood(self.sensor, poses, covs, self._normals, z, idx, self.fg.region_credit)
         floor = self.sensor.floor(z)
         evidence = floor + lik.sum(1)  # (H,) predictive likelihood of the sighting under each hypothesis
         surprised = float(np.exp(self._log_weights()) @ evidence) < self.fg.surprise_ratio * floor
@@ -319,57 +262,6 @@ class FactorGraphEstimator(Estimator):
         self._normalise()
         self._prune_and_merge()
 
-    def _predictive_likelihood(self, poses: np.ndarray, covs: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
-        """(H, C) p(z | hypothesis, sign c): the linearised innovation density times the share that sees c.
-
-        Linearised (as the smoother is) rather than sampled, so that a hypothesis
-        much broader than the sighting still gets its true likelihood; the
-        visibility gate (range, field of view, readable angle, walls) is the
-        share of the hypothesis's fixed samples that see the sign, counted as
-        full once it reaches region_credit: a Gaussian cannot be conditioned on
-        the region that sees the sign, so without the credit a hypothesis
-        straddling an occlusion edge would pay the same share on every sighting.
-        """
-        n_h, n_c = len(poses), len(idx)
-        sr, sb, sy = self.sensor.sigmas(z)
-        d = self.sensor._sign_xy[idx][None, :, :] - poses[:, None, :2]  # (H, C, 2)
-        r = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-6)
-        bearing = wrap(np.arctan2(d[..., 1], d[..., 0]) - poses[:, None, 2])
-        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        # d(range, bearing)/d(world x, y), then to the right perturbation (body-frame x, y) by R(yaw)
-        dr = -d / r[..., None]
-        db = np.stack([d[..., 1], -d[..., 0]], -1) / (r**2)[..., None]
-        rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (H, 1, 2, 2)
-        jac = np.zeros((n_h, n_c, 3, 3))
-        jac[..., 0, :2] = np.einsum("hci,hcij->hcj", dr, np.broadcast_to(rot, (n_h, n_c, 2, 2)))
-        jac[..., 1, :2] = np.einsum("hci,hcij->hcj", db, np.broadcast_to(rot, (n_h, n_c, 2, 2)))
-        jac[..., 1, 2] = -1.0
-        jac[..., 2, 2] = -1.0  # relative sign yaw = sign yaw - yaw - pi
-        use_yaw = self.sensor.uses_yaw(z)
-        m = 3 if use_yaw else 2
-        jac = jac[..., :m, :]
-        innov_cov = jac @ covs[:, None] @ np.swapaxes(jac, -1, -2) + np.diag([sr**2, sb**2, sy**2][:m])
-        inv = np.linalg.inv(innov_cov)
-        norm = 1.0 / np.sqrt((2 * math.pi) ** m * np.linalg.det(innov_cov))
-        res = [z.range_m - r, wrap(z.bearing_rad - bearing)]
-        if use_yaw:
-            rel = wrap(self.sensor._sign_yaw[idx][None, :] - poses[:, None, 2] - math.pi)
-            flips = (1.0, -1.0) if z.yaw_ambiguous else (1.0,)
-            dens = sum(self._gauss(np.stack(res + [wrap(f * z.sign_yaw_rad - rel)], -1), inv) for f in flips)
-            dens = dens / len(flips)
-        else:
-            dens = self._gauss(np.stack(res, -1), inv)
-        pts = self._samples(poses, covs)  # visibility share from the fixed samples
-        pairs_p = np.repeat(pts.reshape(-1, 3), n_c, 0)
-        pairs_s = np.tile(idx, n_h * len(self._normals))
-        _, _, _, vis = self.sensor._expected_pairs(pairs_p, pairs_s)
-        seen = vis.reshape(n_h, len(self._normals), n_c).mean(1)
-        return norm * dens * np.minimum(seen / self.fg.region_credit, 1.0)
-
-    @staticmethod
-    def _gauss(nu: np.ndarray, inv: np.ndarray) -> np.ndarray:
-        return np.exp(-0.5 * np.einsum("...i,...ij,...j->...", nu, inv, nu))
-
     def _branch(self, h: Hypothesis, pose: np.ndarray, cov: np.ndarray) -> Hypothesis:
         """A copy of h for another association: a fresh smoother starting from h's Gaussian now."""
         child = self._new_hypothesis(pose, cov, h.log_weight)
@@ -387,12 +279,12 @@ class FactorGraphEstimator(Estimator):
         stays in the corridors (smoothed by one half sample so that sampling
         noise alone never zeroes a hypothesis), x the range (polar Jacobian).
         """
-        poses, signs = self._proposals(z, idx)
+        poses, signs = proposals(self.sensor, z, idx, self.fg.proposal_samples, self.fg.cone_step_deg, self.rng)
         if len(poses) == 0:
             return
         n_p, n_s = poses.shape[:2]
         flat = poses.reshape(-1, 3)
-        _, _, _, visible = self.sensor._expected_pairs(flat, np.repeat(signs, n_s))
+        _, _, _, visible = self.sensor.visibility.expected_pairs(flat, np.repeat(signs, n_s))
         ok = (visible & self.map.free.contains(flat[:, 0], flat[:, 1])).reshape(n_p, n_s)
         weight = (self.prior_density(flat, lift_pose).reshape(n_p, n_s) * ok).mean(1) * z.range_m
         if with_history and self._history:
@@ -411,42 +303,12 @@ class FactorGraphEstimator(Estimator):
             centre = p[good].mean(0) if good.any() else p.mean(0)
             centre[2] = math.atan2(np.sin(p[good, 2]).mean(), np.cos(p[good, 2]).mean()) if good.any() else p[0, 2]
             h = self._new_hypothesis(centre, np.diag(PRIOR_SIGMAS) ** 2, math.log(w),
-                                     self._sighting_factors(0, z, int(sign), centre[2]))
+                                     sighting_factors(self.sensor, self._huber, 0, z, int(sign), centre[2]))
             h.signs.append(int(sign))
             self.hypotheses.append(h)
         self._reset_increment()
         self._normalise()
         self._prune_and_merge()
-
-    def _proposals(self, z: Sighting, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Poses the sighting implies, per candidate sign and yaw solution: (P, S, 3) draws and (P,) signs.
-
-        Sign at s, range r, bearing b, relative sign yaw y: the line of sight
-        leaves the sign at psi = sign yaw + b - y, the robot is at s + r (cos
-        psi, sin psi) with yaw psi + pi - b. Without a measured yaw, psi spans
-        the readable cone in cone_step_deg steps.
-        """
-        sr, sb, sy = self.sensor.sigmas(z)
-        n_s = self.fg.proposal_samples
-        noise = self.rng.standard_normal((3, n_s))
-        if self.sensor.uses_yaw(z):
-            flips = [1.0, -1.0] if z.yaw_ambiguous and abs(z.sign_yaw_rad) > 1e-3 else [1.0]
-            signs = np.tile(idx, len(flips))
-            rel = np.repeat(np.array(flips), len(idx))[:, None] * z.sign_yaw_rad + sy * noise[2][None, :]
-        else:
-            step = math.radians(self.fg.cone_step_deg)
-            offsets = np.arange(-self.sensor.readable, self.sensor.readable + 1e-9, step)
-            signs = np.repeat(idx, len(offsets))
-            cone = np.tile(offsets, len(idx))[:, None] + 0.5 * step * (2 * self.rng.random(n_s) - 1)[None, :]
-        r = np.abs(z.range_m + sr * noise[0])[None, :]
-        b = (z.bearing_rad + sb * noise[1])[None, :]
-        if self.sensor.uses_yaw(z):
-            psi = self.sensor._sign_yaw[signs][:, None] + b - rel  # as SightingModel.sample_poses
-        else:
-            psi = self.sensor._sign_yaw[signs][:, None] + cone
-        x = self.sensor._sign_xy[signs, 0][:, None] + r * np.cos(psi)
-        y = self.sensor._sign_xy[signs, 1][:, None] + r * np.sin(psi)
-        return np.stack([x, y, wrap(psi + math.pi - b)], -1), signs
 
     # -- bank upkeep ---------------------------------------------------------------------------
     def _log_weights(self) -> np.ndarray:
@@ -520,16 +382,7 @@ class FactorGraphEstimator(Estimator):
         return self._belief_from(dist, poses[top], covs[top], ess, False)
 
     def _uniform_distribution(self) -> np.ndarray:
-        cache = self.map.__dict__.setdefault("_uniform_state_mass", {})
-        if "dist" not in cache:
-            pts = self.map.free.sample(20000, np.random.default_rng(0))
-            yaw = np.random.default_rng(1).uniform(-math.pi, math.pi, len(pts))
-            s = self.map.state_index(pts[:, 0], pts[:, 1], yaw)
-            counts = np.bincount(s[s >= 0], minlength=self.map.n_states).astype(float)
-            cache["dist"] = counts / counts.sum()
-            cache["centroid"] = np.array([pts[:, 0].mean(), pts[:, 1].mean(), 0.0])
-        return cache["dist"].copy()
+        return self.map.index.uniform_state_mass()[0]
 
     def _free_centroid(self) -> np.ndarray:
-        self._uniform_distribution()
-        return self.map.__dict__["_uniform_state_mass"]["centroid"].copy()
+        return self.map.index.uniform_state_mass()[1]

@@ -30,19 +30,18 @@ import cv2
 import numpy as np
 
 from ..config import require
+from ..records import Belief, Sighting
+from ..settings import Settings, param
 from .base import Estimator, EstimatorConfig, weighted_pose_stats
-from .records import Belief, Sighting
 
 
 @dataclass(frozen=True)
-class GridFilterConfig:
-    cell_m: float = 0.1
-    heading_bins: int = 72
+class GridFilterConfig(Settings):
+    cell_m: float = param(0.1, "grid cell side", unit="m", lo=0.02, hi=1.0)
+    heading_bins: int = param(72, "heading bins (a multiple of 4)", lo=8)
 
-    def __post_init__(self):
-        require("grid_filter", "cell_m", self.cell_m, 0.02 <= self.cell_m <= 1.0, "must be in [0.02, 1]")
-        require("grid_filter", "heading_bins", self.heading_bins, self.heading_bins >= 8 and
-                self.heading_bins % 4 == 0, "must be a multiple of 4, >= 8")
+    def check(self):
+        require("grid_filter", "heading_bins", self.heading_bins, self.heading_bins % 4 == 0, "must be a multiple of 4")
 
 
 class GridBayesFilter(Estimator):

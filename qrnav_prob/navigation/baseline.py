@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import math
 
-from ..estimation.records import Belief, Sighting
 from ..headings import Command, Heading
 from ..mapmodel import MapModel
-from ..perception.payload import parse_payload
+from ..payload import parse_payload
+from ..records import Belief, Sighting
 from .actions import Action, DriveTo, Wait
 from .discovery import discovery_sequence
 from .navigator import NavState, Transition

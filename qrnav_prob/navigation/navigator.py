@@ -27,10 +27,10 @@ import math
 from dataclasses import dataclass, field
 
 from ..config import require
-from ..estimation.records import Belief, Sighting, SignAssociation
 from ..headings import Command, Heading
 from ..mapmodel import MapModel, Sign
-from ..perception.payload import parse_payload
+from ..payload import parse_payload
+from ..records import Belief, Sighting, SignAssociation
 from .actions import Action, DriveForward, DriveTo, Rotate, Wait
 from .discovery import discovery_sequence
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..config import require
-from .payload import NOSIGNAL, parse_payload
+from ..payload import NOSIGNAL, parse_payload
 
 
 @dataclass(frozen=True)

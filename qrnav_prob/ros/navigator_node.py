@@ -32,7 +32,7 @@ from std_msgs.msg import Bool, String
 
 from ..errors import ConfigError, InputError, QrnavError
 from ..estimation import DEFAULT_ESTIMATOR, OdometryIncrement, Pose2D, Sighting, SignAssociation, make_estimator
-from ..mapmodel import load_map
+from ..mapfile import load_map
 from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait, explore_direction
 from ..navigation.discovery import discovery_sequence
 from ..navigation.navigator import Navigator, NavigatorConfig

@@ -26,7 +26,7 @@ from sensor_msgs.msg import Image, LaserScan
 from std_msgs.msg import Bool, String
 
 from ..headings import Heading
-from ..mapmodel import load_map
+from ..mapfile import load_map
 from ..navigation.actions import DriveTo
 from .navigator_node import KIDNAP_QOS, set_yaw, yaw_of
 

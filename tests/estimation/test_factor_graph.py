@@ -14,7 +14,7 @@ from helpers import (
 from qrnav_prob.errors import ConfigError, InputError
 from qrnav_prob.estimation import OdometryIncrement, Pose2D, Sighting, SightingOutcome, make_estimator
 from qrnav_prob.estimation.factor_graph import adjoint_of_inverse, compose, increment_covariance
-from qrnav_prob.estimation.models import MotionModelConfig
+from qrnav_prob.estimation.motion import MotionModelConfig
 from qrnav_prob.headings import Heading
 
 
@@ -33,7 +33,7 @@ def test_pose_algebra_matches_gtsam():
 
 def test_increment_covariance_matches_sampled_motion():
     """The first-order covariance of one odometry increment against Monte Carlo of the motion model."""
-    from qrnav_prob.estimation.models import sample_motion
+    from qrnav_prob.estimation.motion import sample_motion
 
     cfg = MotionModelConfig()
     rot1, trans, rot2 = 0.2, 0.5, -0.1

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from qrnav_prob.estimation import Sighting, make_estimator
-from qrnav_prob.estimation.models import SightingModel
-from qrnav_prob.perception.payload import parse_payload
+from qrnav_prob.estimation.likelihood import SightingModel
+from qrnav_prob.payload import parse_payload
 
 
 @pytest.mark.parametrize("bearing_deg", [-25.0, 0.0, 20.0])
@@ -53,7 +53,7 @@ def test_one_off_axis_sighting_from_a_global_belief_holds_the_truth(diem, name):
 
 def _reference_likelihood(sensor: SightingModel, poses, z, idx):
     """The sighting model written out plainly from ``expected`` (angles wrapped explicitly, float64)."""
-    from qrnav_prob.estimation.models import wrap
+    from qrnav_prob.angles import wrap
 
     r, b, rel, vis = sensor.expected(poses, idx)
     sr, sb, sy = sensor.sigmas(z)
@@ -89,7 +89,7 @@ def test_the_fast_likelihood_is_the_model_written_out(diem, yaw_mode):
 
 def test_twin_signs_get_congruent_proposal_draws_that_move_alike(grid3):
     """Common random numbers: a stratum's draws sit alike relative to each twin sign, and share motion noise."""
-    from qrnav_prob.estimation.models import MotionModelConfig, sample_motion
+    from qrnav_prob.estimation.motion import MotionModelConfig, sample_motion
 
     sensor = SightingModel(grid3)
     a, b = (next(s for s in grid3.signs if s.key == key) for key in ("A/N", "B/N"))

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from qrnav_prob.errors import InputError
 from qrnav_prob.estimation import OdometryIncrement, Pose2D, Sighting, SightingOutcome, make_estimator
 from qrnav_prob.headings import Heading
-from qrnav_prob.perception.payload import parse_payload
+from qrnav_prob.payload import parse_payload
 from sim.kinematics import unicycle_step
 
 
@@ -226,7 +226,7 @@ def test_pf_agrees_with_the_reference(any_map, reference):
 
 def test_the_put_down_cloud_comes_back_to_n_particles_after_settle_sightings(grid3):
     """The first sighting's proposal draws are kept for settle_sightings more sightings, then resampled to n."""
-    pf = pf_for(grid3, seed=6, n_particles=500, settle_sightings=2)
+    pf = pf_for(grid3, seed=6, n_particles=500, **{"put_down.settle_sightings": 2})
     robot = robot_at_approach(grid3, pf.sensor, "E", Heading.NORTH, seed=66)
     sizes = []
     run([pf], robot.look(1), on_sighting=lambda: sizes.append(len(pf.poses)))
@@ -238,7 +238,7 @@ def test_the_put_down_cloud_comes_back_to_n_particles_after_settle_sightings(gri
     pf.released()
     assert len(pf.poses) == 500 and pf.belief().global_uncertainty
     # when the sharp sightings do not come, the large cloud lasts settle_motion_steps odometry updates
-    pf = pf_for(grid3, seed=6, n_particles=500, settle_sightings=2, settle_motion_steps=3)
+    pf = pf_for(grid3, seed=6, n_particles=500, **{"put_down.settle_sightings": 2, "put_down.settle_motion_steps": 3})
     robot = robot_at_approach(grid3, pf.sensor, "E", Heading.NORTH, seed=66)
     run([pf], robot.look(1))
     assert len(pf.poses) == 4000
@@ -252,14 +252,13 @@ def test_resampling_keeps_the_moments_of_rival_modes(grid3):
     pf = pf_for(grid3, seed=7, n_particles=1000)
     rng = np.random.default_rng(70)
     centres = [(*grid3.nodes["A"].centre, 0.0), (*grid3.nodes["C"].centre, 0.0)]
-    pf.poses = np.concatenate([c + rng.normal(0, [0.08, 0.05, 0.03], (500, 3)) for c in centres])
-    pf.weights = rng.uniform(0.2, 1.0, 1000)
-    pf.weights /= pf.weights.sum()
+    pf.set_particles(np.concatenate([c + rng.normal(0, [0.08, 0.05, 0.03], (500, 3)) for c in centres]),
+                     rng.uniform(0.2, 1.0, 1000))
     states = grid3.state_index(*pf.poses.T)
     before = [(np.average(pf.poses[states == s], axis=0, weights=pf.weights[states == s]),
                np.cov(pf.poses[states == s].T, aweights=pf.weights[states == s], bias=True)) for s in set(states)]
     ancestors = pf.poses.copy()
-    pf._resample_with_recovery(None, np.zeros(0, np.int64))
+    pf.resample()
     after_states = grid3.state_index(*pf.poses.T)
     assert len(set(states)) == 2 and set(after_states) == set(states)
     assert not np.isin(pf.poses[:, 0], ancestors[:, 0]).all()  # jittered, not only copies
@@ -275,7 +274,7 @@ def _twin_pose(pf, pose, z):
     parsed = parse_payload(z.payload)
     idx = pf.sensor.matching(parsed.command, parsed.sign_id)
     own = idx[np.argmax(pf.sensor.per_sign_likelihood(pose[None], z, idx)[0])]
-    xy, yaw = pf.sensor._sign_xy, pf.sensor._sign_yaw
+    xy, yaw = pf.sensor.sign_xy, pf.sensor.sign_yaw
     for other in idx[idx != own]:
         turn = yaw[other] - yaw[own]
         c, s = np.cos(turn), np.sin(turn)
@@ -300,14 +299,13 @@ def _rival_mode_mean_errors(grid3, rival_moments: bool, seeds) -> list[float]:
     """Twin modes at A / C SOUTH see one sighting: how far each mode's posterior mean is from its Gaussian's."""
     errors = []
     for seed in seeds:
-        pf = pf_for(grid3, seed=seed, n_particles=1000, rival_moments=rival_moments)
+        pf = pf_for(grid3, seed=seed, n_particles=1000, **{"rivals.moments": rival_moments})
         robot = robot_at_approach(grid3, pf.sensor, "A", Heading.SOUTH, seed=200 + seed)
         z = next(ev for ev in robot.look(1) if isinstance(ev, Sighting))
         rng = np.random.default_rng(300 + seed)
         centres = [robot.pose.copy(), _twin_pose(pf, robot.pose, z)]
-        pf.poses = np.concatenate([c + rng.normal(0, [0.15, 0.15, 0.08], (500, 3)) for c in centres])
-        pf.weights = np.full(1000, 1e-3)
-        pf._global_prior = False
+        pf.set_particles(np.concatenate([c + rng.normal(0, [0.15, 0.15, 0.08], (500, 3)) for c in centres]),
+                         np.full(1000, 1e-3))
         states = grid3.state_index(*pf.poses.T)
         priors = {s: (np.average(pf.poses[states == s], axis=0, weights=pf.weights[states == s]),
                       np.cov(pf.poses[states == s].T, aweights=pf.weights[states == s], bias=True))
@@ -335,7 +333,8 @@ def test_rival_modes_take_their_posterior_moments_from_quasi_monte_carlo(grid3):
 
 def test_tracked_rival_gaussians_move_as_the_motion_model_moves_them(grid3):
     """The linearised odometry model's mean and covariance are the sampled model's (200000 draws)."""
-    from qrnav_prob.estimation.models import sample_motion
+    from qrnav_prob.estimation.motion import sample_motion
+    from qrnav_prob.estimation.rivals import TrackedRivals
 
     pf = pf_for(grid3, seed=8)
     k = grid3.n_states + 1
@@ -343,9 +342,9 @@ def test_tracked_rival_gaussians_move_as_the_motion_model_moves_them(grid3):
     mean[3], cov[3] = (1.0, 2.0, 0.4), np.diag([0.01, 0.004, 0.002])
     compact = np.zeros(k, bool)
     compact[3] = True
-    pf._tracked = (np.full(pf.n, 3), k, compact, mean, cov)
-    pf._predict_rival_moments(0.3, 0.5, -0.2)
-    _, _, _, new_mean, new_cov = pf._tracked
+    pf.rivals.tracked = TrackedRivals(np.full(pf.n, 3), k, compact, mean, cov)
+    pf.rivals.predict(0.3, 0.5, -0.2)
+    new_mean, new_cov = pf.rivals.tracked.mean, pf.rivals.tracked.cov
     rng = np.random.default_rng(9)
     moved = sample_motion(rng.multivariate_normal(mean[3], cov[3], 200_000), 0.3, 0.5, -0.2, pf.config.motion, rng)
     assert new_mean[3] == pytest.approx(moved.mean(0), abs=2e-3)
@@ -356,11 +355,10 @@ def _twin_share_error(grid3, rival_tracking: bool, seed: int) -> float:
     """Two congruent clouds, in the west and the middle column, driven north: max |west mass - 1/2| on the way."""
     from sim.scripted import ScriptedRobot
 
-    pf = pf_for(grid3, seed=seed, rival_tracking=rival_tracking)
+    pf = pf_for(grid3, seed=seed, **{"rivals.tracking": rival_tracking})
     shape = np.random.default_rng(100 + seed).normal(0, [0.1, 0.1, 0.03], (1000, 3))
-    pf.poses = np.concatenate([(0.0, 2.0, np.pi / 2) + shape, (10.0, 2.0, np.pi / 2) + shape])
-    pf.weights = np.full(2000, 1 / 2000)
-    pf._global_prior = False
+    pf.set_particles(np.concatenate([(0.0, 2.0, np.pi / 2) + shape, (10.0, 2.0, np.pi / 2) + shape]),
+                     np.full(2000, 1 / 2000))
     robot = ScriptedRobot((0.0, 2.0, np.pi / 2), pf.sensor, np.random.default_rng(200 + seed))
     errors = []
     for ev in robot.drive_to(0.0, 18.0):

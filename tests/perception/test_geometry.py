@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from qrnav_prob.bench.perception import SIGN_SIZE_M, bench_world
-from qrnav_prob.estimation.models import SightingModel
+from qrnav_prob.estimation.likelihood import SightingModel
 from qrnav_prob.perception.camera import OAKD_RGB
 from qrnav_prob.perception.decode import SignReader
 from qrnav_prob.perception.geometry import geometry_from_corners, sighting_from_corners

@@ -1,7 +1,7 @@
 import pytest
 
 from qrnav_prob.headings import Command
-from qrnav_prob.perception.payload import parse_payload
+from qrnav_prob.payload import parse_payload
 
 
 @pytest.mark.parametrize("text, command, sign_id", [

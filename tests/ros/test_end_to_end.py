@@ -31,7 +31,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from qrnav_prob.headings import Heading  # noqa: E402
-from qrnav_prob.mapmodel import load_map  # noqa: E402
+from qrnav_prob.mapfile import load_map  # noqa: E402
 from qrnav_prob.ros.navigator_node import set_yaw  # noqa: E402
 
 PUT_DOWN = [34.0, -0.95, 0.0]  # in G's hall, facing G's DOWN sign (STOP: only G's signs say it)

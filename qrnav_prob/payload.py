@@ -16,7 +16,7 @@ import functools
 import re
 from dataclasses import dataclass
 
-from ..headings import Command
+from .headings import Command
 
 MAX_PAYLOAD_CHARS = 64
 _ID = re.compile(r"^[A-Za-z0-9_-]{1,16}$")

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
-from ..headings import wrap_angle
+from .angles import wrap
+from .errors import InputError
 
 MAX_ODOM_SPEED_M_S = 3.0  # a Create3 drives at most 0.46 m/s; beyond this the message is absurd
 MAX_ODOM_STEP_M = 2.0  # one increment longer than this is refused whatever its duration
@@ -87,9 +87,9 @@ def motion_deltas(dx: float, dy: float, dyaw: float) -> tuple[float, float, floa
     trans = math.hypot(dx, dy)
     rot1 = math.atan2(dy, dx) if trans > 1e-6 else 0.0
     if abs(rot1) > math.pi / 2 and trans > 1e-6:
-        rot1 = wrap_angle(rot1 - math.pi)
+        rot1 = wrap(rot1 - math.pi)
         trans = -trans
-    return rot1, trans, wrap_angle(dyaw - rot1)
+    return rot1, trans, wrap(dyaw - rot1)
 
 
 @dataclass(frozen=True)

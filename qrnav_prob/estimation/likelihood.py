@@ -1,0 +1,211 @@
+"""The sighting likelihood every estimator uses: p(a sign read at range, bearing, sign yaw | pose).
+
+The likelihood of reading a payload sums over every sign in the map with that
+payload (the association is ambiguous when payloads repeat), each term gated
+by the estimators' visibility model, plus a floor for misreads. Gaussian
+terms in range, bearing and sign yaw, with the planar yaw flip when the
+reading cannot tell it. The noise used is what the camera reports plus model
+floors (map and model error).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..angles import TWO_PI, wrap
+from ..mapmodel import MapModel, Sign
+from ..records import Sighting
+from ..settings import Settings, param
+from . import inverse_sensor
+from .visibility import SignVisibility
+
+_NO_PAIRS = tuple(np.zeros(0, dtype) for dtype in (np.int64, np.int64, np.float64))
+for _a in _NO_PAIRS:
+    _a.flags.writeable = False
+
+
+@dataclass(frozen=True)
+class SightingModelConfig(Settings):
+    """The estimators' camera and reading model. Noise floors inflate the reported noise (model and map error)."""
+
+    max_range_m: float = param(4.0, "beyond this no sign is read", unit="m", lo=0.0, lo_open=True)
+    half_fov_deg: float = param(34.5, "half the horizontal field of view", unit="deg", lo=0.0, hi=90.0,
+                                lo_open=True, hi_open=True)
+    readable_angle_deg: float = param(70.0, "largest angle between a sign's normal and the line of sight",
+                                      unit="deg", lo=0.0, hi=90.0, lo_open=True, hi_open=True)
+    range_sigma_floor_m: float = param(0.08, "range noise floor", unit="m", lo=0.0, lo_open=True)
+    range_sigma_fraction: float = param(0.03, "range noise floor per metre of range", lo=0.0)
+    bearing_sigma_floor_deg: float = param(2.0, "bearing noise floor", unit="deg", lo=0.0, lo_open=True)
+    sign_yaw_sigma_floor_deg: float = param(12.0, "sign yaw noise floor", unit="deg", lo=0.0, lo_open=True)
+    use_sign_yaw: bool = param(True, "use the sign's measured yaw")
+    misread_probability: float = param(0.02, "mass of the uniform misread floor", lo=0.0, hi=1.0, lo_open=True,
+                                       hi_open=True)
+
+
+class SightingModel:
+    """Likelihood of a sighting for many poses at once, and the sensor proposal for relocalisation."""
+
+    def __init__(self, model: MapModel, cfg: SightingModelConfig | None = None):
+        cfg = cfg or SightingModelConfig()
+        self.map = model
+        self.cfg = cfg
+        self.visibility = SignVisibility(model, cfg.max_range_m, math.radians(cfg.half_fov_deg),
+                                         math.radians(cfg.readable_angle_deg))
+        self.half_fov = self.visibility.half_fov
+        self.readable = self.visibility.readable
+        self.signs = self.visibility.signs
+        self.sign_xy = self.visibility.sign_xy
+        self.sign_yaw = self.visibility.sign_yaw
+        self._index = {s.key: i for i, s in enumerate(self.signs)}
+        self._matching: dict[tuple, np.ndarray] = {}
+        # density of a uniform misread over (range, bearing[, yaw]) space
+        floor = cfg.misread_probability / (cfg.max_range_m * 2 * self.half_fov)
+        self._floor_no_yaw = floor
+        self._floor_yaw = floor / TWO_PI
+
+    # -- what a payload can be ----------------------------------------------------------------
+    def matching(self, command, sign_id: str | None) -> np.ndarray:
+        """Indices of the signs that could have produced this payload (cached: asked at every sighting)."""
+        key = (command, sign_id)
+        if key not in self._matching:
+            found = np.array([i for i, s in enumerate(self.signs)
+                              if s.command == command and (sign_id is None or s.sign_id == sign_id)], dtype=np.int64)
+            found.flags.writeable = False  # shared between callers
+            self._matching[key] = found
+        return self._matching[key]
+
+    def sign_index(self, sign: Sign) -> int:
+        return self._index[sign.key]
+
+    # -- noise ----------------------------------------------------------------------------------
+    def sigmas(self, z: Sighting, inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[float, float, float]:
+        """Range, bearing and sign-yaw sigmas: reported noise, model floors, plus optional extra variances."""
+        c = self.cfg
+        sr = math.sqrt(z.range_sigma_m**2 + (c.range_sigma_floor_m + c.range_sigma_fraction * z.range_m) ** 2
+                       + inflate[0])
+        sb = math.sqrt(z.bearing_sigma_rad**2 + math.radians(c.bearing_sigma_floor_deg) ** 2 + inflate[1])
+        sy = math.sqrt(z.sign_yaw_sigma_rad**2 + math.radians(c.sign_yaw_sigma_floor_deg) ** 2 + inflate[2])
+        return sr, sb, sy
+
+    def uses_yaw(self, z: Sighting) -> bool:
+        return self.cfg.use_sign_yaw and z.sign_yaw_rad is not None
+
+    def peak_density(self, z: Sighting) -> float:
+        """The likelihood of a perfectly predicted sighting: scales likelihoods to [0, ~1] across sightings."""
+        sr, sb, sy = self.sigmas(z)
+        peak = 1.0 / (TWO_PI * sr * sb)
+        return peak / (math.sqrt(TWO_PI) * sy) if self.uses_yaw(z) else peak
+
+    def floor(self, z: Sighting) -> float:
+        return self._floor_yaw if self.uses_yaw(z) else self._floor_no_yaw
+
+    # -- the likelihood ---------------------------------------------------------------------------
+    def expected(self, poses: np.ndarray, idx: np.ndarray):
+        """Predicted (range, bearing, sign yaw, visible) of signs idx from (N, 3) poses, each (N, S)."""
+        return self.visibility.expected(poses, idx)
+
+    def _cell_visibility(self, r, bearing, incidence, cell: tuple[float, float]) -> np.ndarray:
+        """The share of a grid cell (size m, heading bin rad) around each centre that passes the gates.
+
+        Gaussian approximation of how range, bearing and incidence spread over
+        the cell. A grid filter needs it: at 0.1 m and 5 degrees a 0/1 test of
+        the centre misjudges a sign near the edge of the view by up to half a
+        bin, which shifts mode masses that a point-sampled filter does not shift.
+        """
+        from scipy.special import ndtr  # scipy.special: only the grid filter needs it
+
+        c, d = cell
+        sd_r = c / math.sqrt(12.0)  # a uniform square cell, projected on a direction
+        sd_dir = sd_r / np.maximum(r, 0.3)  # the line-of-sight direction across the cell
+        sd_b = np.sqrt(sd_dir**2 + d * d / 12.0)  # ... and the heading across the bin
+        return (ndtr((self.cfg.max_range_m - r) / sd_r)
+                * (ndtr((self.half_fov - bearing) / sd_b) - ndtr((-self.half_fov - bearing) / sd_b))
+                * ndtr((self.readable - incidence) / sd_dir))
+
+    def per_sign_likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
+                            inflate: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                            cell: tuple[float, float] | None = None) -> np.ndarray:
+        """(N, S) visibility-gated Gaussian density of the sighting for each pose and candidate sign.
+
+        ``inflate`` adds variances to (range, bearing, yaw) and ``cell`` (see
+        ``_cell_visibility``) softens the visibility gates: a grid filter uses
+        both to average the likelihood over its cells instead of sampling it
+        at their centres.
+        """
+        out = np.zeros((len(poses), len(idx)))
+        rows, cols, lik = self.pair_likelihoods(poses, z, idx, inflate, cell)
+        out[rows, cols] = lik
+        return out
+
+    def pair_likelihoods(self, poses: np.ndarray, z: Sighting, idx: np.ndarray,
+                         inflate: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                         cell: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pose rows, positions in idx, likelihood) of the (pose, sign) pairs that pass the visibility gates.
+
+        The sparse form of ``per_sign_likelihood`` (every other pair is 0).
+        The Gaussian terms are computed for the pairs that pass the gates
+        only, the bearing and yaw errors as one atan2 each of rotated vectors
+        (the wrapped difference without a wrap).
+        """
+        return self._pairs(poses, z, idx, inflate, cell)[:3]
+
+    def _pairs(self, poses, z, idx, inflate, cell):
+        """pair_likelihoods, and whether the pairs are every pose with one sign, in order (rows = arange)."""
+        none = (*_NO_PAIRS, False)
+        if len(poses) == 0 or len(idx) == 0:
+            return none
+        # single precision for the geometry: ~10 um at 100 m, and numpy's float32 trigonometry is SIMD (~6x faster)
+        x, y, t = np.ascontiguousarray(poses.T, dtype=np.float32)  # contiguous rows: strided ops cost 2x
+        soft_reach = self.cfg.max_range_m + cell[0] if cell is not None else None
+        g = self.visibility.gated_pairs(x, y, t, idx, soft_reach)
+        if g is None:
+            return none
+        u, v, vis = g.u, g.v, g.visible
+        r = np.sqrt(g.d2)
+        if cell is not None:
+            vis = np.where(vis, self._cell_visibility(r, np.arctan2(v, u), g.incidence, cell), 0.0)
+        sr, sb, sy = self.sigmas(z, inflate)
+        cb, sbz = math.cos(z.bearing_rad), math.sin(z.bearing_rad)
+        bearing_error = np.arctan2(v * cb - u * sbz, u * cb + v * sbz)  # wrap(bearing - measured)
+        e = ((r - float(z.range_m)) * (1.0 / sr)) ** 2 + (bearing_error * (1.0 / sb)) ** 2
+        peak = 1.0 / (TWO_PI * sr * sb)
+        if self.uses_yaw(z):
+            peak /= math.sqrt(TWO_PI) * sy
+            measured = float(z.sign_yaw_rad)
+            # wrap(rel_yaw - measured) with rel_yaw = sign_yaw - pi - t: the angle alpha - t, one atan2
+            signs = idx[g.near]
+            alpha = self.sign_yaw[signs] - np.pi - measured  # per sign, then per pair
+            ca, sa = np.cos(alpha).astype(np.float32), np.sin(alpha).astype(np.float32)
+            ca, sa = (ca[0], sa[0]) if len(signs) == 1 else (ca[g.kj], sa[g.kj])
+            ct, st = g.cos_t, g.sin_t
+            yaw_error = np.arctan2(sa * ct - ca * st, ca * ct + sa * st)
+            if z.yaw_ambiguous:  # the planar pose flip: +yaw and -yaw equally likely
+                flipped = wrap(yaw_error + np.float32(2.0 * measured))  # the error against -measured
+                lik = 0.5 * (np.exp(-0.5 * (e + (yaw_error * (1.0 / sy)) ** 2))
+                             + np.exp(-0.5 * (e + (flipped * (1.0 / sy)) ** 2)))
+            else:
+                lik = np.exp(-0.5 * (e + (yaw_error * (1.0 / sy)) ** 2))
+        else:
+            lik = np.exp(-0.5 * e)
+        return g.rows, g.near[g.kj], peak * lik * vis, g.every_pair
+
+    def likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
+        """p(z | pose) for (N, 3) poses: floor + sum over candidate signs."""
+        rows, _, lik, every_pair = self._pairs(poses, z, idx, (0.0, 0.0, 0.0), None)
+        if every_pair:  # one pair per pose, in order
+            return self.floor(z) + lik
+        return self.floor(z) + np.bincount(rows, lik, len(poses))
+
+    # -- the sensor proposal ----------------------------------------------------------------------
+    def sample_poses(self, z: Sighting, idx: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n poses from the inverse sensor model: the poses the sighting implies for each candidate sign."""
+        return inverse_sensor.sample_poses(self, z, idx, n, rng)
+
+    def proposal_density(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
+        """q(x) of ``sample_poses`` at (N, 3) poses."""
+        return inverse_sensor.proposal_density(self, poses, z, idx)
+
+    proposal_strata = staticmethod(inverse_sensor.proposal_strata)

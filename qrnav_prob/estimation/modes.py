@@ -1,0 +1,131 @@
+"""A particle cloud's modes: their moments, which are compact, and the kernel that keeps them movable.
+
+A mode is the particles of one (node, heading) state (state -1, outside free
+space, is one more group). Resampling duplicates the particles that happened
+to fit; the regularised PF's kernel (Musso et al. 2001) jitters each compact
+mode with its own covariance (Silverman's bandwidth), and when modes compete
+each one is mapped back onto the mean and covariance it had, so that chance
+in resampling does not decide which twin gains.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..angles import wrap
+from .motion import standard_normal
+
+MIN_MODE_PARTICLES = 20  # modes with fewer particles are not described by a Gaussian
+COMPACT_STD_M = 0.5  # a mode this compact (position and heading std) gets its own kernel
+COMPACT_STD_RAD = 0.25
+
+
+def groups_of(states: np.ndarray, n_states: int) -> np.ndarray:
+    """Mode index per particle: its (node, heading) state, and state -1 (outside free space) last."""
+    return np.where(states >= 0, states, n_states)
+
+
+def moments(poses, weights, groups, k) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(mass, count, mean (k, 3), covariance (k, 3, 3)) of each mode, by bincount; yaw circular.
+
+    Column by column (the poses are stored column-major); float32 sin / cos for the circular mean, as in
+    ``weighted_pose_stats``.
+    """
+    w = weights + 1e-300
+    mass = np.bincount(groups, w, k)
+    count = np.bincount(groups, minlength=k)
+    inv = 1.0 / np.maximum(mass, 1e-300)
+    x, y, t = poses[:, 0], poses[:, 1], poses[:, 2]
+    t32 = t.astype(np.float32)
+    mean = np.column_stack([np.bincount(groups, w * x, k) * inv, np.bincount(groups, w * y, k) * inv,
+                            np.arctan2(np.bincount(groups, w * np.sin(t32), k),
+                                       np.bincount(groups, w * np.cos(t32), k))])
+    d = (x - mean[groups, 0], y - mean[groups, 1], wrap(t - mean[groups, 2]))
+    wd = [w * di for di in d]
+    cov = np.empty((k, 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            cov[:, a, b] = cov[:, b, a] = np.bincount(groups, wd[a] * d[b], k) * inv
+    return mass, count, mean, cov
+
+
+def compact(count, cov) -> np.ndarray:
+    """Modes with enough particles and a small spread: a Gaussian describes them."""
+    return ((count >= MIN_MODE_PARTICLES) & (cov[:, 0, 0] <= COMPACT_STD_M**2)
+            & (cov[:, 1, 1] <= COMPACT_STD_M**2) & (cov[:, 2, 2] <= COMPACT_STD_RAD**2))
+
+
+def per_particle_affine(offset, matrices, mode, v, per_particle_offset: bool = False) -> list[np.ndarray]:
+    """[offset + M v] per particle, axis by axis, with M = matrices[mode] (3 x 3) for each particle's mode.
+
+    Nine gathered coefficients and multiply-adds over contiguous columns: several times cheaper than
+    einsum over an (N, 3, 3) stack of gathered matrices. ``offset`` is (modes, 3), or (N, 3) per particle.
+    """
+    out = []
+    for a in range(3):
+        acc = offset[:, a].copy() if per_particle_offset else offset[mode, a]
+        for b in range(3):
+            coef = matrices[:, a, b]
+            if coef.any():  # (Cholesky factors: the upper triangle is zero)
+                acc += coef[mode] * v[b]
+        out.append(acc)
+    return out
+
+
+def jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_states: int, bandwidth_n: int | None,
+                 free, rng: np.random.Generator) -> None:
+    """Gaussian kernel jitter of ``poses`` (copies of old particles), per compact mode, in place.
+
+    Silverman's bandwidth (d = 3) for each mode's count (or its share of
+    ``bandwidth_n``); moves that would leave free space are not taken. With
+    more than one compact mode, each mode's new particles then get back the
+    mean and covariance the mode had before (``restore_moments``).
+    """
+    k = n_states + 1  # state -1 (outside free space) becomes the last group
+    old_c, new_c = groups_of(old_states, n_states), groups_of(new_states, n_states)
+    _, count, mean, cov = moments(old_poses, old_w, old_c, k)
+    is_compact = compact(count, cov)
+    if not is_compact.any():
+        return
+    n_new = np.bincount(new_c, minlength=k)
+    n_eff = bandwidth_n * count / len(old_states) if bandwidth_n else n_new
+    h = (4.0 / (np.maximum(n_eff, 1.0) * 5.0)) ** (1.0 / 7.0)
+    chol = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
+    targets = np.nonzero(is_compact[new_c])[0]
+    c = new_c[targets]
+    noise = standard_normal(rng, 3, len(targets))
+    moved = per_particle_affine(poses[targets], chol * h[:, None, None], c, noise, per_particle_offset=True)
+    ok = free.contains(moved[0], moved[1])
+    for axis in range(3):
+        poses[targets[ok], axis] = moved[axis][ok]
+    poses[:, 2] = wrap(poses[:, 2])
+    if np.count_nonzero(is_compact) > 1:  # one mode has no rival whose mass its chance shape could take
+        restore_moments(poses, weights, targets, c, mean, chol, is_compact, k, free)
+
+
+def restore_moments(poses, weights, targets, c, old_mean, old_chol, is_compact, k, free, current=None) -> None:
+    """Give each compact mode's particles (``targets``, of modes ``c``) the mean and covariance it had, in place.
+
+    Resampling moves a mode's sample mean by chance and the kernel widens it
+    by (1 + h^2); left alone, that chance shape decides the mode's mass at
+    every later sighting (the twin whose cloud happens to sit nearer the
+    truth keeps gaining). An affine map per mode, x -> m + L_old L_new^-1 (x - m_new),
+    keeps what the weighted cloud said and only the diversity of the jitter.
+    ``current``: the modes' (k, 3) means and (k, 3, 3) covariances now, when the caller has them.
+    """
+    modes = np.nonzero(is_compact)[0]
+    slot = np.full(k, -1)
+    slot[modes] = np.arange(len(modes))
+    j = slot[c]  # targets are exactly the particles of compact modes
+    sub = poses[targets]
+    if current is None:
+        _, _, mean, cov = moments(sub, weights[targets], j, len(modes))
+    else:
+        mean, cov = current[0][modes], current[1][modes]
+    gain = old_chol[modes] @ np.linalg.inv(np.linalg.cholesky(cov + 1e-10 * np.eye(3)))
+    d = (sub[:, 0] - mean[j, 0], sub[:, 1] - mean[j, 1], wrap(sub[:, 2] - mean[j, 2]))
+    moved = per_particle_affine(old_mean[modes], gain, j, d)
+    inside = free.contains(moved[0], moved[1])
+    for axis in range(3):
+        poses[targets[inside], axis] = moved[axis][inside]
+    poses[:, 2] = wrap(poses[:, 2])

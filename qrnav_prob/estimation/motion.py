@@ -1,0 +1,159 @@
+"""The odometry motion model, one implementation for every estimator (Probabilistic Robotics, Table 5.6).
+
+A motion between two odometry poses is (rot1, trans, rot2); its noise grows
+with rotation and translation (alpha1..alpha4, variance form). The particle
+filter samples it (``sample_motion``), the rival-mode tracker and the factor
+graph propagate Gaussians through its linearisation (``move_gaussians``,
+``increment_covariance``), the exact grid filter integrates it, and a pose
+proposed by a sighting after a put-down is driven back along the odometry
+since then (``survives_history``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..angles import TWO_PI, wrap
+from ..records import motion_deltas, then_move
+from ..settings import Settings, param
+
+
+@dataclass(frozen=True)
+class MotionModelConfig(Settings):
+    """Odometry noise, variance form: var(rot1) = a1*rot1^2 + a2*trans^2, var(trans) = a3*trans^2 + a4*rot^2.
+
+    Defaults: 10% of distance (sqrt(0.01)) and of rotation, wider than the
+    Create 3's 5-10% so that the filter tolerates the detours and slip of real
+    corridors; ``from_drift`` derives them from an odometry profile.
+    """
+
+    alpha1: float = param(0.01, "rotation noise per rotation (variance ratio)", unit="rad^2/rad^2", lo=0.0)
+    alpha2: float = param(0.002, "rotation noise per translation", unit="rad^2/m^2", lo=0.0)
+    alpha3: float = param(0.01, "translation noise per translation (variance ratio)", unit="m^2/m^2", lo=0.0)
+    alpha4: float = param(0.0005, "translation noise per rotation", unit="m^2/rad^2", lo=0.0)
+
+    def variances(self, rot1: float, trans: float, rot2: float) -> tuple[float, float, float]:
+        """Noise variances of (rot1, trans, rot2) for one increment (Probabilistic Robotics Table 5.6)."""
+        return (self.alpha1 * rot1**2 + self.alpha2 * trans**2,
+                self.alpha3 * trans**2 + self.alpha4 * (rot1**2 + rot2**2),
+                self.alpha1 * rot2**2 + self.alpha2 * trans**2)
+
+
+def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
+    """(rows, n) standard normal draws in float32, by Box-Muller from ``rng``'s uniforms.
+
+    The particle filter's motion and kernel noise: numpy's ziggurat costs ~15 ns
+    a draw here, four float32 uniforms-and-SIMD-transcendentals ~5 ns. float32
+    uniforms (24 bits) cut the tails at 5.8 sigma, irrelevant for motion noise.
+    """
+    half = (rows * n + 1) // 2
+    u = rng.random((2, half), dtype=np.float32)
+    radius = np.sqrt(-2.0 * np.log1p(-u[0]))  # u < 1, so log1p(-u) is finite
+    angle = np.multiply(u[1], np.float32(TWO_PI), out=u[1])
+    out = np.empty(2 * half, np.float32)
+    np.multiply(radius, np.cos(angle), out=out[:half])
+    np.multiply(radius, np.sin(angle, out=angle), out=out[half:])
+    return out[: rows * n].reshape(rows, n)
+
+
+def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg: MotionModelConfig,
+                  rng: np.random.Generator, strata: np.ndarray | None = None) -> np.ndarray:
+    """sample_motion_model_odometry for (N, 3) poses; returns new (N, 3) poses.
+
+    ``strata``: an int per pose; poses with the same one share their noise draws (common random numbers: see
+    ``inverse_sensor.proposal_strata``).
+    """
+    rot1, trans, rot2 = float(rot1), float(trans), float(rot2)
+    sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in cfg.variances(rot1, trans, rot2))
+    if strata is None:
+        noise = standard_normal(rng, 3, len(poses))
+    else:
+        noise = standard_normal(rng, 3, int(strata.max()) + 1)[:, strata]
+    heading = poses[:, 2] + (rot1 + sd_rot1 * noise[0])
+    tr = trans + sd_trans * noise[1]
+    direction = heading.astype(np.float32)  # float32 cos / sin: SIMD, ~5x faster; ample for a step of < 1 m
+    out = np.empty_like(poses)
+    out[:, 0] = poses[:, 0] + tr * np.cos(direction)
+    out[:, 1] = poses[:, 1] + tr * np.sin(direction)
+    out[:, 2] = wrap(heading + (rot2 + sd_rot2 * noise[2]))
+    return out
+
+
+def move_gaussians(mean: np.ndarray, cov: np.ndarray, rot1: float, trans: float, rot2: float,
+                   cfg: MotionModelConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 3) means and (K, 3, 3) covariances of poses after the motion, by the linearised model.
+
+    First order in the pose and the noise: x' = x + trans cos(t + rot1), ...,
+    so cov' = F cov F^T + G diag(variances) G^T with F = d(pose')/d(pose) and
+    G = d(pose')/d(rot1, trans, rot2). A test holds it to 200000 sampled moves.
+    """
+    var = np.array(cfg.variances(rot1, trans, rot2))
+    heading = mean[:, 2] + rot1
+    c, s = np.cos(heading), np.sin(heading)
+    new_mean = np.column_stack([mean[:, 0] + trans * c, mean[:, 1] + trans * s, wrap(heading + rot2)])
+    f = np.repeat(np.eye(3)[None], len(mean), 0)
+    f[:, 0, 2], f[:, 1, 2] = -trans * s, trans * c
+    g = np.zeros((len(mean), 3, 3))
+    g[:, 0, 0], g[:, 0, 1], g[:, 1, 0], g[:, 1, 1] = -trans * s, c, trans * c, s
+    g[:, 2, 0] = g[:, 2, 2] = 1.0
+    return new_mean, f @ cov @ f.transpose(0, 2, 1) + (g * var) @ g.transpose(0, 2, 1)
+
+
+def increment_covariance(rot1: float, trans: float, rot2: float,
+                         cfg: MotionModelConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The odometry increment (dx, dy, dyaw) and its covariance as a right perturbation of it (gtsam's Pose2)."""
+    var = np.diag(cfg.variances(rot1, trans, rot2))
+    c, s = math.cos(rot1), math.sin(rot1)
+    d = np.array([trans * c, trans * s, wrap(rot1 + rot2)])
+    jac = np.array([[-trans * s, c, 0.0], [trans * c, s, 0.0], [1.0, 0.0, 1.0]])  # d(dx, dy, dyaw)/d(r1, t, r2)
+    cov_start = jac @ var @ jac.T  # additive in the start frame
+    cd, sd = math.cos(d[2]), math.sin(d[2])
+    m = np.array([[cd, sd, 0.0], [-sd, cd, 0.0], [0.0, 0.0, 1.0]])  # to the frame at the end of d
+    return d, m @ cov_start @ m.T
+
+
+def chunked(history: list[tuple[float, float, float]], max_m: float = 0.3,
+            max_rad: float = 0.3) -> list[tuple[float, float, float]]:
+    """Consecutive increments composed into chunks of at most ~max_m travel / max_rad turn.
+
+    Driving poses back through the corridors needs a wall check every few
+    decimetres, not every 0.1 m update; the chunk's noise (PR's model on the
+    composed increment) is a little wider than the pieces', never narrower.
+    """
+    out = []
+    dx = dy = dyaw = moved = turned = 0.0
+    for rot1, trans, rot2 in history:
+        dx, dy, dyaw = then_move(dx, dy, dyaw, rot1, trans, rot2)
+        moved, turned = moved + abs(trans), turned + abs(rot1) + abs(rot2)
+        if moved >= max_m or turned >= max_rad:
+            out.append(motion_deltas(dx, dy, dyaw))
+            dx = dy = dyaw = moved = turned = 0.0
+    if moved or turned:
+        out.append(motion_deltas(dx, dy, dyaw))
+    return out
+
+
+def survives_history(poses: np.ndarray, history: list[tuple[float, float, float]], motion: MotionModelConfig,
+                     free, rng: np.random.Generator) -> np.ndarray:
+    """1.0 where the pose, driven back along the odometry ``history`` (with motion noise), stays in free space.
+
+    The put-down prior of a pose proposed by a sighting: a pose from which the
+    robot's odometry since the put-down runs through a wall is not where it was.
+    """
+    alive = np.ones(len(poses), bool)
+    p = poses.copy()
+    for rot1, trans, rot2 in reversed(chunked(history)):
+        noise = rng.standard_normal((len(p), 3))
+        sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in motion.variances(rot1, trans, rot2))
+        r1 = rot1 + sd_rot1 * noise[:, 0]
+        tr = trans + sd_trans * noise[:, 1]
+        r2 = rot2 + sd_rot2 * noise[:, 2]
+        heading = p[:, 2] - r2
+        p[:, 0] -= tr * np.cos(heading)
+        p[:, 1] -= tr * np.sin(heading)
+        p[:, 2] = heading - r1
+        alive &= free.contains(p[:, 0], p[:, 1])
+    return alive.astype(float)

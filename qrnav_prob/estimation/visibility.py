@@ -1,0 +1,160 @@
+"""Which map signs the estimators believe a camera at a pose can read: range, field of view, readable angle, sight.
+
+The estimators' own gates (their model of the camera, configured in
+``SightingModelConfig``); the simulated camera has gates of its own (the
+world never borrows these). Line of sight comes from the map index's
+per-sign windows, so a test for thousands of poses is one look-up each.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..angles import wrap
+from ..mapmodel import MapModel
+
+_NO_INDEX = np.zeros(0, np.int64)
+_NO_INDEX.flags.writeable = False
+
+
+@functools.lru_cache(maxsize=8)
+def every_row(n: int) -> np.ndarray:
+    """arange(n), read-only and cached: the pair rows when every pose sees its one candidate sign."""
+    rows = np.arange(n, dtype=np.int64)
+    rows.flags.writeable = False
+    return rows
+
+
+@dataclass
+class GatedPairs:
+    """The (pose, sign) pairs that pass the gates, in the robot frame: what the likelihood's Gaussian terms need.
+
+    ``rows``: pose index per pair; ``kj``: position among ``signs`` (the
+    candidate signs near the cloud, map indices) per pair; ``sign``: the map
+    sign per pair (a scalar when there is one candidate); ``every_pair``: every
+    pose with the one candidate sign, in order (no gathers were needed).
+    Geometry: ``d2`` squared range, ``u`` forward, ``v`` left, ``w`` along the
+    sign's normal, ``cos_t`` / ``sin_t`` of each pair's pose yaw; ``visible``
+    the line-of-sight (and, for soft gates, the cell share) factor.
+    """
+
+    rows: np.ndarray
+    kj: np.ndarray
+    near: np.ndarray  # positions in the caller's idx of the candidate signs
+    sign: np.ndarray | np.integer
+    every_pair: bool
+    d2: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    cos_t: np.ndarray
+    sin_t: np.ndarray
+    visible: np.ndarray | float
+    incidence: np.ndarray | None = None  # soft gates only: angle between the sign's normal and the line of sight
+
+
+class SignVisibility:
+    """The estimators' visibility model of the map's signs (vectorised over poses and signs)."""
+
+    def __init__(self, model: MapModel, max_range_m: float, half_fov_rad: float, readable_rad: float):
+        self.map = model
+        self.max_range = float(max_range_m)
+        self.half_fov = float(half_fov_rad)
+        self.readable = float(readable_rad)
+        self.signs = list(model.signs)
+        self.sign_xy = np.array([[s.x, s.y] for s in self.signs]).reshape(-1, 2)
+        self.sign_yaw = np.array([s.yaw for s in self.signs])
+        self.sign_normal = np.stack([np.cos(self.sign_yaw), np.sin(self.sign_yaw)], 1).reshape(-1, 2)
+        self._sign_xy32 = self.sign_xy.astype(np.float32)
+        self._sign_normal32 = self.sign_normal.astype(np.float32)
+        self._tan_half_fov = math.tan(self.half_fov)
+        self._cos_readable_sq = math.cos(self.readable) ** 2
+        self.los = model.index.line_of_sight(self.max_range)
+
+    def line_of_sight(self, sign_idx, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether sign sign_idx (one index, or one per point) is in line of sight from each point."""
+        return self.los.sees(sign_idx, x, y)
+
+    def sees_from_box(self, sign_idx: int, lo_x, hi_x, lo_y, hi_y) -> bool:
+        """True when sign sign_idx is in line of sight from every point of the box (as line_of_sight says)."""
+        return self.los.sees_from_box(sign_idx, lo_x, hi_x, lo_y, hi_y)
+
+    def expected(self, poses: np.ndarray, idx: np.ndarray):
+        """Predicted (range, bearing, sign yaw, visible) of signs idx from (N, 3) poses, each (N, S)."""
+        shape = (len(poses), len(idx))
+        pi, si = (a.ravel() for a in np.indices(shape))
+        r, b, yaw, vis = self.expected_pairs(poses[pi], idx[si])
+        return r.reshape(shape), b.reshape(shape), yaw.reshape(shape), vis.reshape(shape)
+
+    def expected_pairs(self, poses: np.ndarray, sign_idx: np.ndarray):
+        """Range, bearing, relative sign yaw and visibility for paired rows (pose k, sign k)."""
+        dx = self.sign_xy[sign_idx, 0] - poses[:, 0]
+        dy = self.sign_xy[sign_idx, 1] - poses[:, 1]
+        rng_ = np.hypot(dx, dy)
+        los_dir = np.arctan2(dy, dx)
+        bearing = wrap(los_dir - poses[:, 2])
+        rel_yaw = wrap(self.sign_yaw[sign_idx] - poses[:, 2] - np.pi)  # relative to the reverse optical axis
+        incidence = np.abs(wrap(rel_yaw - bearing))  # sign normal vs line of sight
+        visible = (rng_ <= self.max_range) & (np.abs(bearing) <= self.half_fov) & (incidence <= self.readable)
+        visible &= self.line_of_sight(sign_idx, poses[:, 0], poses[:, 1])
+        return rng_, bearing, rel_yaw, visible
+
+    def gated_pairs(self, x: np.ndarray, y: np.ndarray, t: np.ndarray, idx: np.ndarray,
+                    soft_reach: float | None = None) -> GatedPairs | None:
+        """The (pose, sign idx) pairs that pass the gates, for float32 pose columns x, y, t; None when none do.
+
+        The hot path of every filter, so it avoids work: signs out of range of
+        the cloud's bounding box are skipped (a tracked cloud is compact); the
+        gates are tested in the robot frame without trigonometry per pair
+        (forward u and left v of the sign; the field of view as |v| <= tan(half
+        fov) u; the readable angle as a dot product with the sign's normal).
+        ``soft_reach``: only the range gate, out to that reach (a grid filter
+        softens the other gates over its cells and wants their angles).
+        """
+        soft = soft_reach is not None
+        reach = soft_reach if soft else self.max_range
+        sx, sy_ = self._sign_xy32[idx, 0], self._sign_xy32[idx, 1]
+        box = x.min(), x.max(), y.min(), y.max()
+        gap_x = np.maximum(np.maximum(box[0] - sx, sx - box[1]), 0.0)
+        gap_y = np.maximum(np.maximum(box[2] - sy_, sy_ - box[3]), 0.0)
+        near = np.nonzero(gap_x * gap_x + gap_y * gap_y <= reach**2)[0]
+        if len(near) == 0:
+            return None
+        signs = idx[near]
+        cos_t, sin_t = np.cos(t), np.sin(t)
+        dx = self._sign_xy32[signs, 0][None, :] - x[:, None]  # (N, K): robot to sign, map frame
+        dy = self._sign_xy32[signs, 1][None, :] - y[:, None]
+        d2 = dx * dx + dy * dy
+        u = dx * cos_t[:, None] + dy * sin_t[:, None]  # forward
+        v = dy * cos_t[:, None] - dx * sin_t[:, None]  # left
+        w = -(dx * self._sign_normal32[signs, 0] + dy * self._sign_normal32[signs, 1])  # along the sign's normal
+        if soft:
+            gate = d2 <= reach * reach
+        else:
+            gate = ((d2 <= self.max_range**2) & (u > 0) & (np.abs(v) <= self._tan_half_fov * u)
+                    & (w > 0) & (w * w >= self._cos_readable_sq * d2))
+        k = len(signs)
+        every_pair = k == 1 and bool(gate.all())
+        flat = every_row(len(x)) if every_pair else np.flatnonzero(gate)  # 1-D gathers beat 2-D fancy indexing
+        if len(flat) == 0:
+            return None
+        pi, kj = (flat, np.zeros(len(flat), np.int64)) if k == 1 else np.divmod(flat, k)
+        s = signs[0] if k == 1 else signs[kj]
+        if every_pair:
+            d2, u, v, w, xs, ys = d2.ravel(), u.ravel(), v.ravel(), w.ravel(), x, y
+            ct, st = cos_t, sin_t
+        else:
+            d2, u, v, w = (np.take(a, flat) for a in (d2, u, v, w))
+            xs, ys = np.take(x, pi), np.take(y, pi)
+            ct, st = np.take(cos_t, pi), np.take(sin_t, pi)
+        # a tracked cloud whose whole box sees its sign needs no look-up per particle
+        vis = 1.0 if every_pair and self.sees_from_box(s, *box) else self.line_of_sight(s, xs, ys)
+        incidence = None
+        if soft:
+            cross = np.take(dx, flat) * self._sign_normal32[s, 1] - np.take(dy, flat) * self._sign_normal32[s, 0]
+            incidence = np.arctan2(np.abs(cross), w)
+        return GatedPairs(pi, kj, near, s, every_pair, d2, u, v, w, ct, st, vis, incidence)
