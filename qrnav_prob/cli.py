@@ -7,11 +7,17 @@ traceback from deep inside.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+from importlib.metadata import entry_points
 
+from . import mapcli
+from .bench.cli import add_bench_parser
 from .errors import QrnavError
+from .perception.cli import add_decode_parser
 
 EXIT_BAD_INPUT = 2
+PLUGIN_GROUP = "qrnav.commands"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -20,8 +26,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .estimation import DEFAULT_ESTIMATOR
-
     p = _Parser(prog="qrnav", description="Probabilistic QR road-sign navigator for the TurtleBot4.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -43,63 +47,34 @@ def build_parser() -> argparse.ArgumentParser:
     lay.add_argument("--ids", action="store_true", help="payloads carry the node as sign id (C:LEFT)")
     lay.add_argument("--size", type=float, default=0.20, help="printed code size [m]")
 
-    ex = sub.add_parser("experiment", help="Monte Carlo experiments in the simulator")
-    exsub = ex.add_subparsers(dest="experiment_command", required=True, parser_class=_Parser)
-    k = exsub.add_parser("kidnap", help="kidnap-recovery trials: qrnav_prob beside the original system")
-    k.add_argument("--map", default="maps/diem.yaml", help="map file or built-in name")
-    k.add_argument("--trials", type=int, default=100)
-    k.add_argument("--seed", type=int, default=1)
-    k.add_argument("--workers", type=int, default=2)
-    k.add_argument("--out", default="out/kidnap", help="folder for trials.csv/jsonl, summary.json, pictures")
-    k.add_argument("--estimator", default=DEFAULT_ESTIMATOR,
-                   help=f"pf | fg | exact, or several comma-separated (pf,fg): each runs the same trials "
-                        f"(default {DEFAULT_ESTIMATOR})")
-    k.add_argument("--put-down", choices=["free", "approach"], default="free",
-                   help="random free-space pose, or a random approach point (random heading either way)")
-    k.add_argument("--silent", action="store_true", help="the put-down is not announced (no KidnapStatus)")
-    k.add_argument("--camera", choices=["analytic", "render"], default="analytic")
-    k.add_argument("--exact-every", type=int, default=0, metavar="K",
-                   help="also run the exact filter on every K-th trial, for the relocalisation gap")
-    k.add_argument("--exact-cell", type=float, default=0.1, metavar="M",
-                   help="the exact filter's cell size [m] (0.05: 4x the cost, no close-range grid error)")
-    k.add_argument("--first-trial", type=int, default=0, metavar="I",
-                   help="run trials I .. I+N-1 (same seeds as in a longer run: rerun a trial alone)")
-    k.add_argument("--no-baseline", action="store_true")
-    k.add_argument("--max-time", type=float, default=900.0, help="simulated seconds per trial")
-    k.add_argument("--odometry-noise", type=float, default=1.0, help="scale of the default odometry drift")
-    k.add_argument("--json", action="store_true", help="last line: the summary as one JSON object")
-    k.set_defaults(func=lambda a: __import__("sim.experiment", fromlist=["run"]).run(a))
-    d = sub.add_parser("demo", help="one mission on the DIEM map with a kidnap mid-leg")
-    d.add_argument("--map", default="diem")
-    d.add_argument("--seed", type=int, default=3)
-    d.add_argument("--kidnap-at", type=float, default=60.0, help="simulated seconds before the lift")
-    d.add_argument("--camera", choices=["analytic", "render"], default="analytic")
-    d.add_argument("--out", default="out/demo")
-    d.add_argument("--gif", action="store_true", help="also write an animation")
-    d.set_defaults(func=lambda a: __import__("sim.demo", fromlist=["run"]).run(a))
-
     r = sub.add_parser("ros", help="ROS 2 nodes (need rclpy: the 'ros' extra, or a sourced ROS install)")
     rsub = r.add_subparsers(dest="ros_command", required=True, parser_class=_Parser)
     rc = rsub.add_parser("camera", help="camera node: image in, debounced 'command' and 'sightings' out")
     rc.add_argument("ros_args", nargs="*", help="passed to rclpy (e.g. --ros-args -p ...)")
-    rc.set_defaults(func=lambda a: __import__("qrnav_prob.ros.camera_node", fromlist=["main"]).main(
-        ["qrnav", *a.ros_args]) or 0)
+    rc.set_defaults(func=lambda a: _ros_main("camera_node", a))
     rn = rsub.add_parser("navigator", help="localiser + mission navigator node")
     rn.add_argument("ros_args", nargs="*", help="passed to rclpy (e.g. --ros-args -p map:=grid3)")
-    rn.set_defaults(func=lambda a: __import__("qrnav_prob.ros.navigator_node", fromlist=["main"]).main(
-        ["qrnav", *a.ros_args]) or 0)
-    rb = rsub.add_parser("sim-bridge", help="the simulator as a ROS 2 robot and Nav2 (publishes /clock)")
-    rb.add_argument("ros_args", nargs="*", help="passed to rclpy (e.g. --ros-args -p speed:=4.0)")
-    rb.set_defaults(func=lambda a: __import__("qrnav_prob.ros.sim_bridge", fromlist=["main"]).main(
-        ["qrnav", *a.ros_args]) or 0)
+    rn.set_defaults(func=lambda a: _ros_main("navigator_node", a))
 
-    from .bench.cli import add_bench_parser
-
-    add_bench_parser(sub)
-    from .perception.cli import add_decode_parser
-
+    bsub = add_bench_parser(sub)
     add_decode_parser(sub)
+    _register_plugins({"": sub, "ros": rsub, "bench": bsub})
     return p
+
+
+def _register_plugins(groups: dict) -> None:
+    """Subcommands of installed plugins (entry points in group ``qrnav.commands``; the simulator is one).
+
+    The library never imports them itself: a plugin that is not installed (or fails to import) leaves its
+    commands out, and says why under ``qrnav --help``.
+    """
+    for ep in entry_points(group=PLUGIN_GROUP):
+        try:
+            register = ep.load()
+        except ImportError as exc:
+            groups[""].add_parser(ep.name, help=f"(unavailable: {exc})")
+            continue
+        register(groups, _Parser)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,9 +93,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
 
-def _dispatch_map(args) -> int:
-    from . import mapcli
+def _ros_main(module: str, args) -> int:
+    """A ROS node's main: imported only when asked for (rclpy is optional: the 'ros' extra or a sourced ROS)."""
+    importlib.import_module(f"qrnav_prob.ros.{module}").main(["qrnav", *args.ros_args])
+    return 0
 
+
+def _dispatch_map(args) -> int:
     return {"check": mapcli.check, "show": mapcli.show, "next": mapcli.next_entry,
             "layout": mapcli.layout}[args.map_command](args)
 

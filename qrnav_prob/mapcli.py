@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import yaml
 
 from .errors import QrnavError
 from .headings import Command, Heading
+from .layout import place_signs, route_commands
 from .mapfile import load_map
 
 
@@ -27,12 +30,10 @@ def show(args) -> int:
     for (u, h), v in sorted(m.adjacency.items(), key=lambda kv: (kv[0][0], int(kv[0][1]))):
         print(f"  {u} --{h.name}--> {v}")
     print("\nsign      payload       pose (x, y, yaw deg)        size")
-    import math
-
     for s in m.signs:
         print(f"{s.key:<9} {s.payload:<13} ({s.x:7.2f},{s.y:7.2f},{math.degrees(s.yaw):7.1f})  {s.size_m:.2f} m")
     if args.png:
-        from .plots import draw_map
+        from .plots import draw_map  # matplotlib: a slow import only pictures need
 
         draw_map(m, args.png)
         print(f"\nwrote {args.png}")
@@ -58,8 +59,6 @@ def next_entry(args) -> int:
 
 
 def layout(args) -> int:
-    from .layout import place_signs, route_commands
-
     m = load_map(args.map)
     if args.stop not in m.nodes:
         raise QrnavError("--stop", f"unknown node '{args.stop}'")

@@ -23,7 +23,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-from .config import Node, require
+from .config import Node, require, suggest
 from .errors import ConfigError
 
 _SCALARS = (bool, int, float, str)
@@ -163,8 +163,6 @@ def replace_path(obj: Settings, path: str, value) -> Settings:
     head, _, rest = path.partition(".")
     names = {f.name: f for f in dataclasses.fields(obj) if "doc" in f.metadata}
     if head not in names:
-        from .config import suggest
-
         raise ConfigError(type(obj).__name__, f"no setting '{head}'{suggest(head, names)}")
     f = names[head]
     if f.metadata.get("section"):

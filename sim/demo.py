@@ -34,7 +34,7 @@ def run(args) -> int:
               f"(signs lead to {r.oracle_node}), relocalised after {reloc} s, transitions {r.transitions} "
               f"({r.wrong_transitions} wrong), collisions {r.collisions}, {r.sim_time_s:.0f} s simulated in "
               f"{r.cpu_s:.1f} s CPU")
-    from .plots import plot_trajectory
+    from .plots import plot_trajectory  # matplotlib: a slow import only the pictures need
 
     png = out / "demo.png"
     plot_trajectory(model, res.trajectory, res.particles_at, png, f"qrnav demo: {res.outcome}")
@@ -48,13 +48,13 @@ def run(args) -> int:
 
 
 def _animate(model, trajectory, path: Path) -> None:
-    import matplotlib
+    import matplotlib  # matplotlib: a slow import only the animation needs
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    import matplotlib.pyplot as plt  # matplotlib
+    from matplotlib.animation import FuncAnimation, PillowWriter  # matplotlib
 
-    from qrnav_prob.plots import draw_map_axes
+    from qrnav_prob.plots import draw_map_axes  # matplotlib
 
     tr = np.array([row[:7] for row in trajectory], float)
     fig, ax = plt.subplots(figsize=(12, 3.6))

@@ -24,7 +24,8 @@ from qrnav_prob.errors import QrnavError
 from qrnav_prob.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
 from qrnav_prob.mapfile import load_map
 
-from .mission import KidnapPlan, run_trial
+from .kinematics import OdometryNoise
+from .mission import KidnapPlan, TrialResult, run_trial
 from .world import SimWorld, WorldConfig
 
 
@@ -73,8 +74,6 @@ def _one(args):
     spec, index = args
     model = _MAPS.get(spec.map_path) or _MAPS.setdefault(spec.map_path, load_map(spec.map_path))
     start, kidnap = trial_plan(model, spec, index)
-    from sim.kinematics import OdometryNoise
-
     n = OdometryNoise()
     wc = WorldConfig(camera=spec.camera, odometry=OdometryNoise(n.trans_fraction * spec.odometry_noise_scale,
                                                                 n.rot_fraction * spec.odometry_noise_scale,
@@ -98,8 +97,6 @@ def _one(args):
 
 def _guarded(model, seed, start, kidnap, navigator, estimator, wc, spec, **kw):
     """A trial that raises is a failed trial with its error recorded, not a lost experiment."""
-    from .mission import TrialResult
-
     try:
         return run_trial(model, seed, start, kidnap, navigator, estimator, wc, max_time_s=spec.max_time_s, **kw)
     except Exception as exc:  # noqa: BLE001 (recorded in the row; the run goes on)
@@ -219,7 +216,7 @@ def run(args) -> int:
                "ours": ours, "baseline": base, "estimators": per_estimator}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     _print_table(per_estimator, base)
-    from .plots import plot_experiment
+    from .plots import plot_experiment  # matplotlib: a slow import only the pictures need
 
     pictures = plot_experiment(rows, first, model, out)
     print(f"  wrote {out / 'trials.csv'}, {out / 'trials.jsonl'}, {out / 'summary.json'}, "

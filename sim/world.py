@@ -16,6 +16,10 @@ import numpy as np
 from qrnav_prob.config import require
 from qrnav_prob.estimation.likelihood import SightingModel
 from qrnav_prob.mapmodel import MapModel
+from qrnav_prob.perception.camera import OAKD_RGB
+from qrnav_prob.perception.decode import SignReader
+from qrnav_prob.perception.geometry import sighting_from_corners
+from qrnav_prob.perception.render import REALISTIC, CameraRenderer, code_modules
 from qrnav_prob.perception.sighting_model import AnalyticSightingModel
 from qrnav_prob.records import OdometryIncrement, Sighting
 
@@ -81,10 +85,6 @@ class SimWorld:
         if config.camera == "analytic":
             self.camera_model = AnalyticSightingModel.load()
         else:
-            from qrnav_prob.perception.camera import OAKD_RGB
-            from qrnav_prob.perception.decode import SignReader
-            from qrnav_prob.perception.render import REALISTIC, CameraRenderer
-
             self.renderer = CameraRenderer(model, OAKD_RGB)
             self.reader = SignReader()
             self.degradation = REALISTIC
@@ -198,8 +198,6 @@ class SimWorld:
     def sightings(self) -> list[Sighting]:
         if self.cfg.camera == "render":
             return self._rendered_sightings()
-        from qrnav_prob.perception.render import code_modules
-
         out = []
         m = self.camera_model
         # only signs in range can be seen: the visibility model (field of view, line of sight) runs on those
@@ -223,8 +221,6 @@ class SimWorld:
         return out
 
     def _rendered_sightings(self) -> list[Sighting]:
-        from qrnav_prob.perception.geometry import sighting_from_corners
-
         frame = self.renderer.render(self.pose, self.rng, self.degradation)
         out = []
         for det in self.reader.decode(frame):

@@ -22,6 +22,7 @@ from ..perception.camera import OAKD_RGB
 from ..perception.decode import SignReader, raw_backends
 from ..perception.geometry import geometry_from_corners
 from ..perception.render import REALISTIC, CameraRenderer, Degradation, code_modules
+from ..perception.sighting_model import fit_from_cells
 
 DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.3, 1.6, 1.8, 2.0, 2.2, 2.4, 2.6, 3.0, 3.5, 4.0)
 YAWS_DEG = (0, 15, 30, 45, 60, 70)
@@ -165,8 +166,6 @@ def run(args) -> int:
 
 
 def _write_fit(path, stats, distances, yaws, per_cell, range_err, bearing_err) -> None:
-    from ..perception.sighting_model import fit_from_cells
-
     modules = code_modules("STRAIGHTON")
     cells = []
     speeds = {"clean": 0.0, "degraded": 0.0, "turning": TURNING.motion_blur_px / (OAKD_RGB.fx * EXPOSURE_S)}

@@ -9,6 +9,8 @@ from ..mapmodel import MapModel
 from ..records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation
 from ..settings import override
 from .base import Estimator, EstimatorConfig, SightingOutcome
+from .grid_filter import GridBayesFilter, GridFilterConfig
+from .particle_filter import ParticleFilter, ParticleFilterConfig
 
 ESTIMATOR_NAMES = ("pf", "fg", "exact")
 # what the navigator runs on unless told otherwise: the particle filter, measured best for missions on DIEM
@@ -20,15 +22,11 @@ DEFAULT_ESTIMATOR = "pf"
 def estimator_config_class(name: str):
     """The config dataclass of estimator ``name``."""
     if name == "pf":
-        from .particle_filter import ParticleFilterConfig
-
         return ParticleFilterConfig
     if name == "exact":
-        from .grid_filter import GridFilterConfig
-
         return GridFilterConfig
     if name == "fg":
-        from .factor_graph import FactorGraphConfig
+        from .factor_graph import FactorGraphConfig  # gtsam: a heavy import only the factor graph needs
 
         return FactorGraphConfig
     raise ConfigError("estimator", f"unknown estimator '{name}' (one of {', '.join(ESTIMATOR_NAMES)})")
@@ -43,14 +41,10 @@ def make_estimator(name: str, model: MapModel, rng: np.random.Generator, config:
     """
     own = override(own if own is not None else estimator_config_class(name)(), options)
     if name == "pf":
-        from .particle_filter import ParticleFilter
-
         return ParticleFilter(model, rng, config, own)
     if name == "exact":
-        from .grid_filter import GridBayesFilter
-
         return GridBayesFilter(model, rng, config, own)
-    from .factor_graph import FactorGraphEstimator  # (the name was checked by estimator_config_class)
+    from .factor_graph import FactorGraphEstimator  # gtsam: heavy (the name was checked above)
 
     return FactorGraphEstimator(model, rng, config, own)
 

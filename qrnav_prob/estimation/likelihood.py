@@ -115,7 +115,7 @@ class SightingModel:
         the centre misjudges a sign near the edge of the view by up to half a
         bin, which shifts mode masses that a point-sampled filter does not shift.
         """
-        from scipy.special import ndtr  # scipy.special: only the grid filter needs it
+        from scipy.special import ndtr  # scipy.special: a slow import only the grid filter needs
 
         c, d = cell
         sd_r = c / math.sqrt(12.0)  # a uniform square cell, projected on a direction

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import require
 from ..records import Belief, Sighting
 from ..settings import Settings, param, section
 from .base import Estimator, EstimatorConfig, weighted_pose_stats
@@ -58,8 +59,6 @@ class ParticleFilterConfig(Settings):
     rivals: RivalConfig = section(RivalConfig, "rival modes' quasi-Monte Carlo moments and tracking")
 
     def check(self):
-        from ..config import require
-
         require("particle_filter", "recovery_alpha_slow", self.recovery_alpha_slow,
                 self.recovery_alpha_slow < self.recovery_alpha_fast, "need alpha_slow < alpha_fast")
 

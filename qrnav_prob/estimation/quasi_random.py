@@ -65,7 +65,7 @@ def uniform_points(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
 
 def normal_from_uniform(u: np.ndarray) -> np.ndarray:
     """Standard normal values of uniform ones (the inverse normal CDF)."""
-    from scipy.special import ndtri  # imported here: only put-downs and ambiguous beliefs need it
+    from scipy.special import ndtri  # scipy.special: a slow import only put-downs and rival modes need
 
     return ndtri(u)
 

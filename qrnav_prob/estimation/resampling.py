@@ -29,7 +29,7 @@ def filterpy_systematic(weights: np.ndarray, rng: np.random.Generator, n: int | 
     filterpy draws from numpy's global random state; we seed it from ``rng`` so that
     runs stay reproducible.
     """
-    from filterpy.monte_carlo import systematic_resample as fp_systematic
+    from filterpy.monte_carlo import systematic_resample as fp_systematic  # filterpy: only this resampler
 
     w = np.asarray(weights, float)
     w = w / w.sum()

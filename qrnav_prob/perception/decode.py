@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+import zxingcpp
 
 
 @dataclass(frozen=True)
@@ -60,8 +61,6 @@ class ZxingBackend:
     name = "zxing"
 
     def __init__(self, upscale: float = 1.0):
-        import zxingcpp
-
         self._zx = zxingcpp
         self.upscale = upscale
         if upscale != 1.0:
@@ -90,7 +89,7 @@ class PyzbarBackend:
     name = "pyzbar"
 
     def __init__(self):
-        from pyzbar import pyzbar  # needs the system's libzbar
+        from pyzbar import pyzbar  # pyzbar: optional, and it needs the system's libzbar
 
         self._zb = pyzbar
 
@@ -122,8 +121,6 @@ class SignReader:
     name = "qrnav"
 
     def __init__(self, max_candidates: int = 3, crop_upscale: float = 3.0):
-        import zxingcpp
-
         self._zx = zxingcpp
         self.max_candidates = max_candidates
         self.crop_upscale = crop_upscale

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -28,6 +29,7 @@ from ..perception.debounce import CommandDebouncer, DebounceConfig
 from ..perception.decode import SignReader
 from ..perception.geometry import sighting_from_corners
 from .images import compressed_to_bgr, image_to_bgr
+from .runner import run_node
 
 
 class CameraNode(Node):
@@ -66,8 +68,6 @@ class CameraNode(Node):
         self.add_on_set_parameters_callback(self._validate)
 
     def _validate(self, params):
-        from rcl_interfaces.msg import SetParametersResult
-
         for prm in params:
             if prm.name in ("sign_size_m", "hfov_deg", "process_hz") and not (
                     isinstance(prm.value, int | float) and math.isfinite(prm.value) and prm.value > 0):
@@ -118,6 +118,4 @@ class CameraNode(Node):
 
 
 def main(args=None) -> None:
-    from .runner import run_node
-
     run_node(CameraNode, args)

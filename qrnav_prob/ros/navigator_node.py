@@ -24,6 +24,7 @@ import time
 import numpy as np
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -32,10 +33,12 @@ from std_msgs.msg import Bool, String
 
 from ..errors import ConfigError, InputError, QrnavError
 from ..estimation import DEFAULT_ESTIMATOR, OdometryIncrement, Pose2D, Sighting, SignAssociation, make_estimator
+from ..estimation.particle_filter import ParticleFilterConfig
 from ..mapfile import load_map
 from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait, explore_direction
 from ..navigation.discovery import discovery_sequence
 from ..navigation.navigator import Navigator, NavigatorConfig
+from .runner import run_node
 
 KIDNAP_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
 
@@ -70,8 +73,6 @@ class NavigatorNode(Node):
     def __init__(self, context=None, **overrides):
         super().__init__("qrnav_navigator", context=context,
                          parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-        from ..estimation.particle_filter import ParticleFilterConfig
-
         # defaults mirror the core's config dataclasses
         defaults = {"map": "diem", "estimator": DEFAULT_ESTIMATOR, "n_particles": ParticleFilterConfig().n_particles,
                     "random_seed": 0, "confidence_threshold": NavigatorConfig().confidence_threshold,
@@ -109,7 +110,7 @@ class NavigatorNode(Node):
         self.create_subscription(LaserScan, "scan", self._on_scan, qos_profile_sensor_data)
         self._scan: LaserScan | None = None
         try:
-            from irobot_create_msgs.msg import KidnapStatus  # on the robot
+            from irobot_create_msgs.msg import KidnapStatus  # irobot_create_msgs: on the robot, not on PyPI
 
             self.create_subscription(KidnapStatus, "kidnap_status", lambda m: self._on_kidnap(m.is_kidnapped),
                                      KIDNAP_QOS)
@@ -169,8 +170,6 @@ class NavigatorNode(Node):
 
     def _on_set_parameters(self, params):
         """Live parameters are validated and applied; the rest are read at start and refused here."""
-        from rcl_interfaces.msg import SetParametersResult
-
         for prm in params:
             if prm.name not in LIVE_PARAMETERS:
                 return SetParametersResult(successful=False, reason=f"{prm.name} is read at start: restart the node")
@@ -356,8 +355,8 @@ class NavigatorNode(Node):
     def _navigate_to_pose_client(self):
         """Nav2's NavigateToPose action when nav2_msgs is importable (the robot); else None: goals go to goal_pose."""
         try:
-            from nav2_msgs.action import NavigateToPose
-            from rclpy.action import ActionClient
+            from nav2_msgs.action import NavigateToPose  # nav2_msgs: on the robot, not on PyPI
+            from rclpy.action import ActionClient  # rclpy.action: only with nav2_msgs
         except ImportError:
             return None
         return ActionClient(self, NavigateToPose, "navigate_to_pose")
@@ -372,7 +371,7 @@ class NavigatorNode(Node):
         if self._nav2 is None or not self._nav2.server_is_ready():
             self.goal_pub.publish(msg)  # bt_navigator listens here; arrival is read from our estimate
             return
-        from nav2_msgs.action import NavigateToPose
+        from nav2_msgs.action import NavigateToPose  # nav2_msgs: on the robot only
 
         goal = NavigateToPose.Goal()
         goal.pose = msg
@@ -387,7 +386,7 @@ class NavigatorNode(Node):
         handle.get_result_async().add_done_callback(self._on_goal_result)
 
     def _on_goal_result(self, future) -> None:
-        from action_msgs.msg import GoalStatus
+        from action_msgs.msg import GoalStatus  # action_msgs: only with nav2_msgs
 
         result = future.result()
         if result is not None and self._goal_handle is not None:
@@ -445,8 +444,6 @@ class NavigatorNode(Node):
 
 def main(args=None) -> None:
     """Runs until the mission ends (STOP, or given up); the process then exits cleanly."""
-    from .runner import run_node
-
     def finished(node: NavigatorNode) -> bool:
         if node.navigator.finished:
             node.get_logger().info(f"mission ended: {node.navigator.stop_reason or node.navigator.state.value}")

@@ -162,7 +162,7 @@ def test_unannounced_kidnap_is_caught_by_augmented_mcl(diem):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_approaching_a_sign_while_localised_injects_nothing(diem, seed):
     """Augmented MCL must not mistake sharper sightings (closing in on a sign from 2.5 m) for a kidnap."""
-    from qrnav_prob.bench.estimator import _tracking_setup
+    from sim.bench.estimator import _tracking_setup
 
     start, steps = _tracking_setup(diem, seed=seed)
     pf = pf_for(diem, seed=seed)

@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from ..estimation.likelihood import SightingModel
-from ..estimation.motion import MotionModelConfig
-from ..records import Sighting
+from qrnav_prob.estimation.likelihood import SightingModel
+from qrnav_prob.estimation.motion import MotionModelConfig
+from qrnav_prob.records import Sighting
 
 
 def _wrap(a: float) -> float:

@@ -17,6 +17,7 @@ import json
 import math
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -25,10 +26,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, LaserScan
 from std_msgs.msg import Bool, String
 
-from ..headings import Heading
-from ..mapfile import load_map
-from ..navigation.actions import DriveTo
-from .navigator_node import KIDNAP_QOS, set_yaw, yaw_of
+from qrnav_prob.headings import Heading
+from qrnav_prob.mapfile import load_map
+from qrnav_prob.navigation.actions import DriveTo
+from qrnav_prob.ros.navigator_node import KIDNAP_QOS, set_yaw, yaw_of
+from qrnav_prob.ros.runner import run_node
+
+from .executor import GoalExecutor
+from .world import SimWorld, WorldConfig
 
 
 class SimBridge(Node):
@@ -41,9 +46,6 @@ class SimBridge(Node):
         for name, value in defaults.items():
             self.declare_parameter(name, value)
         p = {name: self.get_parameter(name).value for name in defaults}
-        from sim.executor import GoalExecutor
-        from sim.world import SimWorld, WorldConfig
-
         self.model = load_map(p["map"])
         heading = Heading[str(p["start_heading"]).upper()]
         x, y = self.model.approach_point(p["start_node"], heading)
@@ -130,12 +132,8 @@ class SimBridge(Node):
 
     @staticmethod
     def _stamp(t: float):
-        from builtin_interfaces.msg import Time
-
         return Time(sec=int(t), nanosec=int((t - math.floor(t)) * 1e9))
 
 
 def main(args=None) -> None:
-    from .runner import run_node
-
     run_node(SimBridge, args)

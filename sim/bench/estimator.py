@@ -5,27 +5,31 @@ A full update is: odometry (0.1 m, applied) + one sighting update + resampling w
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import json
 import math
 import time
 
 import numpy as np
 
-from ..estimation import make_estimator
-from ..headings import Heading
-from ..mapfile import load_map
-from ..payload import parse_payload
-from ..records import Pose2D, Sighting
+from qrnav_prob.config import require
+from qrnav_prob.estimation import make_estimator
+from qrnav_prob.estimation.likelihood import SightingModel
+from qrnav_prob.estimation.resampling import filterpy_systematic, state_stratified_resample, systematic_resample
+from qrnav_prob.headings import Heading
+from qrnav_prob.mapfile import load_map
+from qrnav_prob.payload import parse_payload
+from qrnav_prob.records import Pose2D, Sighting
+
+from ..scripted import ScriptedRobot
+from .loop_pf import LoopParticleFilter
 
 START_COV = np.diag([0.02, 0.02, 0.005])  # the tracked start: ~0.14 m and 4 degrees
 
 
 def _tracking_setup(model, seed: int):
     """A robot driving into C (DIEM) with its sightings precomputed along the way."""
-    from sim.scripted import ScriptedRobot
-
-    from ..estimation.likelihood import SightingModel
-
     sensor = SightingModel(model)
     node, heading = ("C", Heading.NORTH) if "C" in model.nodes else model.arrival_states()[0]
     x, y = model.approach_point(node, heading)
@@ -66,8 +70,6 @@ def _time_full_updates(est, start, steps, repeat: int) -> float:
 
 def _time_resamplers(pf, seed: int) -> dict[str, float]:
     """Microseconds per call of each resampler on a tracked cloud's weights (after one more sighting)."""
-    from ..estimation.resampling import filterpy_systematic, state_stratified_resample, systematic_resample
-
     rng = np.random.default_rng(seed)
     w = pf.weights * rng.uniform(0.1, 1.0, len(pf.weights))  # unnormalised, as after an update
     states = pf.map.state_index(pf.poses[:, 0], pf.poses[:, 1], pf.poses[:, 2])
@@ -104,10 +106,6 @@ def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
     into the node. One row per drive; the PF's figures per seed, since its
     error is mostly chance (which twin mode gains) and one seed says little.
     """
-    from sim.scripted import ScriptedRobot
-
-    from ..estimation.likelihood import SightingModel
-
     out = []
     for map_name in ("diem", "grid3"):
         model = load_map(map_name)
@@ -144,13 +142,6 @@ def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
     put-down cloud has settled to 2000 particles; the rest of the drive's
     updates are timed on copies of that filter, the median of ``repeats``.
     """
-    import copy
-    import dataclasses
-
-    from sim.scripted import ScriptedRobot
-
-    from ..estimation.likelihood import SightingModel
-
     model = load_map("diem")
     robot = ScriptedRobot((*model.approach_point("C", Heading.WEST), model.heading_yaw(Heading.WEST)),
                           SightingModel(model), np.random.default_rng(seed + 52))
@@ -186,10 +177,6 @@ def _tv_long_twin_drive(seed: int, pf_seeds: int, cell_m: float) -> dict:
     what the PF's twin masses do over many sightings, which the short drives
     above do not show.
     """
-    from sim.scripted import ScriptedRobot
-
-    from ..estimation.likelihood import SightingModel
-
     model = load_map("grid3")
     robot = ScriptedRobot((0.0, 1.4, -math.pi / 2), SightingModel(model), np.random.default_rng(seed + 6))
     events = [*robot.look(1), *robot.drive_to(0.0, 18.0), *robot.drive_to(0.0, 2.0), *robot.drive_to(0.0, 18.0)]
@@ -208,9 +195,6 @@ ROUNDS = 5  # timed rounds, interleaved between the filters compared; each rate 
 
 def _loop_rate(model, start, steps, seed: int) -> float:
     """Full updates per second of the per-particle Python loop (same filter as the core), the drive once."""
-    from ..estimation.likelihood import SightingModel
-    from .loop_pf import LoopParticleFilter
-
     sensor = SightingModel(model)
     rng = np.random.default_rng(seed)
     init = rng.multivariate_normal(start, START_COV, size=2000)
@@ -225,8 +209,6 @@ def _loop_rate(model, start, steps, seed: int) -> float:
 
 
 def run(args) -> int:
-    from ..config import require
-
     require("bench estimator", "--tv-seeds", args.tv_seeds, args.tv_seeds >= 0, "must be >= 0")
     require("bench estimator", "--tv-cell", args.tv_cell, 0.02 <= args.tv_cell <= 0.1, "must be in [0.02, 0.1] m")
     model = load_map(args.map)
