@@ -19,7 +19,13 @@ from .errors import InputError
 
 MAX_ODOM_SPEED_M_S = 3.0  # a Create3 drives at most 0.46 m/s; beyond this the message is absurd
 MAX_ODOM_STEP_M = 2.0  # one increment longer than this is refused whatever its duration
+MIN_SIGHTING_RANGE_M = 0.02  # a camera cannot read a code closer than this (it would not fit the frame)
 MAX_SIGHTING_RANGE_M = 50.0
+# what the likelihoods can take without overflow or a singular system: a reported noise outside these is not a
+# measurement (a sigma of 1e300 overflowed every estimator's density; 1e-300 made gtsam's system indeterminate)
+SIGMA_BOUNDS = {"range_sigma_m": (1e-4, 10.0), "bearing_sigma_rad": (1e-5, math.pi),
+                "sign_yaw_sigma_rad": (1e-5, math.pi)}
+MAX_SCAN_BEAMS = 8192
 
 
 def _finite(where: str, **values: float) -> None:
@@ -115,13 +121,70 @@ class Sighting:
                 stamp=self.stamp)
         if self.sign_yaw_rad is not None:
             _finite(where, sign_yaw_rad=self.sign_yaw_rad)
-        if not 0.0 < self.range_m <= MAX_SIGHTING_RANGE_M:
-            raise InputError(where, f"range_m={self.range_m} outside (0, {MAX_SIGHTING_RANGE_M}]")
+        if not MIN_SIGHTING_RANGE_M <= self.range_m <= MAX_SIGHTING_RANGE_M:
+            raise InputError(where, f"range_m={self.range_m} outside [{MIN_SIGHTING_RANGE_M}, {MAX_SIGHTING_RANGE_M}]")
         if abs(self.bearing_rad) > math.pi:
             raise InputError(where, f"bearing_rad={self.bearing_rad} outside [-pi, pi]")
-        for name in ("range_sigma_m", "bearing_sigma_rad", "sign_yaw_sigma_rad"):
-            if getattr(self, name) <= 0:
-                raise InputError(where, f"{name}={getattr(self, name)} must be > 0")
+        if self.sign_yaw_rad is not None and abs(self.sign_yaw_rad) > math.pi:
+            raise InputError(where, f"sign_yaw_rad={self.sign_yaw_rad} outside [-pi, pi]")
+        for name, (lo, hi) in SIGMA_BOUNDS.items():
+            if not lo <= getattr(self, name) <= hi:
+                raise InputError(where, f"{name}={getattr(self, name)} outside [{lo:g}, {hi:g}]")
+        if not isinstance(self.yaw_ambiguous, bool | np.bool_):
+            raise InputError(where, f"yaw_ambiguous={self.yaw_ambiguous!r} is not true or false")
+
+
+@dataclass(frozen=True)
+class Scan:
+    """A planar lidar scan in the robot frame (base_link): beam i at ``angle_min + i * angle_increment``, left
+    positive. Ranges that are infinite mean no return within ``max_range_m``; NaN (no reading) beams are ignored."""
+
+    angle_min: float
+    angle_increment: float
+    ranges: np.ndarray
+    max_range_m: float
+    stamp: float = 0.0
+
+    def __post_init__(self):
+        _finite("scan", angle_min=float(self.angle_min), angle_increment=float(self.angle_increment),
+                max_range_m=float(self.max_range_m), stamp=float(self.stamp))
+        r = np.asarray(self.ranges, float).ravel()
+        if not 1 <= len(r) <= MAX_SCAN_BEAMS:
+            raise InputError("scan", f"{len(r)} beams (1 to {MAX_SCAN_BEAMS} accepted)")
+        if not 0 < self.max_range_m <= 100.0 or not 0 < abs(self.angle_increment) <= math.pi:
+            raise InputError("scan", f"max range {self.max_range_m} m / increment {self.angle_increment} rad")
+        r = np.where(np.isinf(r) | (r > self.max_range_m), self.max_range_m, r)
+        r = np.where(r < 0, np.nan, r)
+        object.__setattr__(self, "ranges", r)
+        angles = wrap(self.angle_min + self.angle_increment * np.arange(len(r)))
+        object.__setattr__(self, "_angles", angles)
+
+    def clearances(self, rel_angles, half_width: float = 0.06) -> np.ndarray:
+        """The nearest return within +-half_width of each angle (robot frame), max_range_m where there is none."""
+        a = np.atleast_1d(np.asarray(rel_angles, float))
+        d = np.abs(wrap(self._angles[None, :] - a[:, None]))
+        near = d <= max(half_width, 0.5 * abs(self.angle_increment) + 1e-9)
+        r = np.where(near & np.isfinite(self.ranges)[None, :], self.ranges[None, :], np.inf)
+        out = r.min(1)
+        return np.where(np.isfinite(out), out, self.max_range_m)
+
+    def clearance(self, rel_angle: float, half_width: float = 0.06) -> float:
+        return float(self.clearances([rel_angle], half_width)[0])
+
+    def free_along(self, rel_angles, half_width_m: float) -> np.ndarray:
+        """How far the robot can drive along each direction (robot frame): the nearest return inside the band
+        of +-half_width_m around that line, ahead of the robot; max_range_m where there is none."""
+        a = np.atleast_1d(np.asarray(rel_angles, float))
+        ok = np.isfinite(self.ranges) & (self.ranges < self.max_range_m)
+        if not ok.any():
+            return np.full(len(a), self.max_range_m)
+        px = self.ranges[ok] * np.cos(self._angles[ok])
+        py = self.ranges[ok] * np.sin(self._angles[ok])
+        c, s = np.cos(a)[:, None], np.sin(a)[:, None]
+        forward = px[None, :] * c + py[None, :] * s
+        lateral = py[None, :] * c - px[None, :] * s
+        inside = (forward > 0) & (np.abs(lateral) < half_width_m)
+        return np.where(inside, forward, self.max_range_m).min(1)
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 
 from qrnav_prob.estimation import DEFAULT_ESTIMATOR
+from qrnav_prob.profiles.camera import DEFAULT_CAMERA_PROFILE, camera_profile_names
 
 
 def _run(module: str, function: str = "run"):
@@ -16,40 +17,60 @@ def _run(module: str, function: str = "run"):
     return lambda args: getattr(importlib.import_module(module), function)(args)
 
 
+def add_cell_flags(k) -> None:
+    """What one experiment cell is: a scenario and the flags that override it (the sweep file's axes)."""
+    k.add_argument("--scenario", help="a scenario: shipped name (kidnap, demo-diem, demo-grid3) or YAML file "
+                                      "(default: kidnap)")
+    k.add_argument("--map", help="map file or built-in name (default: the scenario's, diem)")
+    k.add_argument("--estimator", default=DEFAULT_ESTIMATOR,
+                   help=f"pf | fg | exact, or several comma-separated (pf,fg): each runs the same trials "
+                        f"(default {DEFAULT_ESTIMATOR})")
+    k.add_argument("--camera-profile", help=f"the camera, in the world and on the robot: "
+                                            f"{', '.join(camera_profile_names())} or a YAML file "
+                                            f"(default: the scenario's, {DEFAULT_CAMERA_PROFILE})")
+    k.add_argument("--odometry-drift", help="the world's odometry drift, 1-sigma fraction of distance (0.05) or a "
+                                            "profile; the estimators assume the same (default 0.05)")
+    k.add_argument("--filter-drift", help="the drift the estimators assume instead (a mismatch row)")
+    k.add_argument("--camera", choices=["analytic", "render"],
+                   help="analytic: readings from the fitted detection model; render: real frames through the reader")
+    k.add_argument("--kidnaps", type=int, help="lifts per trial (default 1)")
+    k.add_argument("--put-down", choices=["free", "approach"],
+                   help="random free-space pose, or a random approach point (random heading either way)")
+    k.add_argument("--silent", action="store_true", help="the put-down is not announced (no kidnap_status)")
+    k.add_argument("--exact-every", type=int, default=0, metavar="K",
+                   help="also run the exact filter on every K-th trial, for the relocalisation gap")
+    k.add_argument("--exact-cell", type=float, default=0.1, metavar="M",
+                   help="the exact filter's cell size [m] (0.05: 4x the cost, no close-range grid error)")
+    k.add_argument("--no-baseline", action="store_true", help="do not run the original system beside ours")
+    k.add_argument("--max-time", type=float, help="simulated seconds per trial (default: the scenario's, 900)")
+
+
+def add_engine_flags(k, default_out: str) -> None:
+    k.add_argument("--workers", type=int, default=2, help="local worker processes (1: in this process)")
+    k.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler instead (tcp://HOST:8786)")
+    k.add_argument("--out", default=default_out, help="folder for the rows, the summary and the pictures")
+    k.add_argument("--force", action="store_true", help="replace another experiment's rows in --out")
+    k.add_argument("--json", action="store_true", help="last line: the summary as one JSON object")
+
+
 def register(groups: dict, parser_class) -> None:
     sub = groups[""]
     ex = sub.add_parser("experiment", help="Monte Carlo experiments in the simulator")
     exsub = ex.add_subparsers(dest="experiment_command", required=True, parser_class=parser_class)
     k = exsub.add_parser("kidnap", help="kidnap-recovery trials: qrnav_prob beside the original system")
-    k.add_argument("--map", default="maps/diem.yaml", help="map file or built-in name")
+    add_cell_flags(k)
     k.add_argument("--trials", type=int, default=100)
     k.add_argument("--seed", type=int, default=1)
-    k.add_argument("--workers", type=int, default=2)
-    k.add_argument("--out", default="out/kidnap", help="folder for trials.csv/jsonl, summary.json, pictures")
-    k.add_argument("--estimator", default=DEFAULT_ESTIMATOR,
-                   help=f"pf | fg | exact, or several comma-separated (pf,fg): each runs the same trials "
-                        f"(default {DEFAULT_ESTIMATOR})")
-    k.add_argument("--put-down", choices=["free", "approach"], default="free",
-                   help="random free-space pose, or a random approach point (random heading either way)")
-    k.add_argument("--silent", action="store_true", help="the put-down is not announced (no KidnapStatus)")
-    k.add_argument("--camera", choices=["analytic", "render"], default="analytic")
-    k.add_argument("--exact-every", type=int, default=0, metavar="K",
-                   help="also run the exact filter on every K-th trial, for the relocalisation gap")
-    k.add_argument("--exact-cell", type=float, default=0.1, metavar="M",
-                   help="the exact filter's cell size [m] (0.05: 4x the cost, no close-range grid error)")
     k.add_argument("--first-trial", type=int, default=0, metavar="I",
                    help="run trials I .. I+N-1 (same seeds as in a longer run: rerun a trial alone)")
-    k.add_argument("--no-baseline", action="store_true")
-    k.add_argument("--max-time", type=float, default=900.0, help="simulated seconds per trial")
-    k.add_argument("--odometry-noise", type=float, default=1.0, help="scale of the default odometry drift")
-    k.add_argument("--json", action="store_true", help="last line: the summary as one JSON object")
+    add_engine_flags(k, "out/kidnap")
     k.set_defaults(func=_run("sim.experiment"))
 
-    d = sub.add_parser("demo", help="one mission on the DIEM map with a kidnap mid-leg")
-    d.add_argument("--map", default="diem")
+    d = sub.add_parser("demo", help="one kidnapped mission, told as it happens (DIEM by default)")
+    d.add_argument("--map", default="diem", help="a built-in map or a map file (its demo-NAME scenario if shipped)")
+    d.add_argument("--scenario", help="a scenario (shipped name or YAML file) instead of the map's demo")
     d.add_argument("--seed", type=int, default=3)
-    d.add_argument("--kidnap-at", type=float, default=60.0, help="simulated seconds before the lift")
-    d.add_argument("--camera", choices=["analytic", "render"], default="analytic")
+    d.add_argument("--camera", choices=["analytic", "render"], help="the simulated camera (default: the scenario's)")
     d.add_argument("--out", default="out/demo")
     d.add_argument("--gif", action="store_true", help="also write an animation")
     d.set_defaults(func=_run("sim.demo"))

@@ -1,39 +1,57 @@
-"""`qrnav demo`: one mission on the DIEM map with a kidnap mid-leg, told as it happens."""
+"""`qrnav demo`: one kidnapped mission (DIEM by default), told as it happens, ours beside the original."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 
-from qrnav_prob.estimation import DEFAULT_ESTIMATOR
-from qrnav_prob.headings import Heading
 from qrnav_prob.mapfile import load_map
 
-from .mission import KidnapPlan, run_trial
-from .world import WorldConfig
+from .mission import run_trial
+from .scenario import Scenario, load_scenario, plan_trial, scenario_names
+
+
+def demo_scenario(args) -> Scenario:
+    """The scenario named, else the map's shipped demo, else the kidnap scenario on that map."""
+    if args.scenario:
+        scenario = load_scenario(args.scenario)
+    else:
+        model = load_map(args.map)
+        name = f"demo-{model.name.lower()}"
+        scenario = load_scenario(name) if name in scenario_names() else \
+            dataclasses.replace(load_scenario("kidnap"), map=args.map, name=f"kidnap on {model.name}")
+        if scenario.map != args.map and name not in scenario_names():
+            scenario = dataclasses.replace(scenario, map=args.map)
+    if args.camera:
+        scenario = dataclasses.replace(scenario, world=dataclasses.replace(scenario.world, camera=args.camera))
+    return scenario
 
 
 def run(args) -> int:
-    model = load_map(args.map)
+    scenario = demo_scenario(args)
+    model = load_map(scenario.map)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    start = ("A", Heading.WEST) if "A" in model.nodes else model.arrival_states()[0]
-    put_down = (16.0, -6.0, 1.2) if model.name == "DIEM" else tuple(model.nodes[model.node_names[-1]].centre) + (0.5,)
-    kidnap = KidnapPlan(args.kidnap_at, 5.0, put_down, announced=True)
-    print(f"qrnav demo: map {model.name}, seed {args.seed}, start {start[0]}/{start[1].name}, kidnap at "
-          f"{args.kidnap_at:.0f} s, put down at {put_down}")
-    res = run_trial(model, args.seed, start, kidnap, "ours", DEFAULT_ESTIMATOR, WorldConfig(camera=args.camera),
-                    record=True, verbose=print)
-    base = run_trial(model, args.seed, start, kidnap, "baseline", "deadreckoning", WorldConfig(camera=args.camera))
+    plan = plan_trial(model, scenario, args.seed, 0)
+    first = plan.kidnaps[0] if plan.kidnaps else None
+    when = f"at {plan.at_s:.0f} s" if plan.at_s >= 0 else f"after {100 * first.share:.0f}% of the route" if first \
+        else "never"
+    print(f"qrnav demo: scenario {scenario.name}, map {model.name}, seed {args.seed}, start "
+          f"{plan.start[0]}/{plan.start[1].name}, lifted {when}, put down at "
+          f"{np.round(first.pose, 2).tolist() if first else '-'}; camera {scenario.world.camera} "
+          f"{scenario.world.camera_profile}, odometry {scenario.world.odometry}")
+    res = run_trial(model, scenario, plan, "ours", record=True, verbose=print)
+    base = run_trial(model, scenario, plan, "baseline")
     print("\nsummary")
     for r in (res, base):
-        reloc = None if r.relocalise_s is None else round(r.relocalise_s, 1)
+        row = r.row()
         print(f"  {'qrnav_prob' if r.navigator == 'ours' else 'original  '}: {r.outcome:<22} end {r.end_node} "
-              f"(signs lead to {r.oracle_node}), relocalised after {reloc} s, transitions {r.transitions} "
-              f"({r.wrong_transitions} wrong), collisions {r.collisions}, {r.sim_time_s:.0f} s simulated in "
-              f"{r.cpu_s:.1f} s CPU")
+              f"(signs lead to {r.oracle_node}), relocalised after {row['relocalise_s']} s, transitions "
+              f"{row['transitions']} ({row['wrong_transitions']} wrong), collisions {r.collisions}, "
+              f"{r.sim_time_s:.0f} s simulated in {r.cpu_s:.1f} s CPU")
     from .plots import plot_trajectory  # matplotlib: a slow import only the pictures need
 
     png = out / "demo.png"

@@ -1,133 +1,133 @@
 """`qrnav experiment kidnap`: Monte Carlo kidnap-recovery trials, our navigator beside the original.
 
-Per trial (seeded from --seed and the trial index): a start arrival, a lift
-time, a put-down pose (random free-space pose and heading, or a random
-approach point), the same for both navigators. Raw rows go to DIR/trials.csv
-and DIR/trials.jsonl, the summary to DIR/summary.json, pictures to DIR/*.png.
+Every trial is a kidnap trial: the robot is lifted during the mission, after
+a random share of the route still to drive (``--kidnaps K`` lifts), and put
+down anywhere; a trial that ends before its lift is counted apart and never
+as a recovery. The headline is the success rate over kidnapped trials, for
+ours and the original on the same plans, with Wilson 95% intervals. Per
+navigator also: time from each put-down to the first sign read and to the
+first right decision on a sure belief (relocalised), the distance driven,
+wrong transitions, calibration. Raw rows go to DIR/trials.jsonl and
+DIR/trials.csv, the summary to DIR/summary.json, pictures to DIR/*.png.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
-import os
 import sys
+import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from qrnav_prob.config import require
 from qrnav_prob.errors import QrnavError
-from qrnav_prob.estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
+from qrnav_prob.estimation import ESTIMATOR_NAMES
 from qrnav_prob.mapfile import load_map
+from qrnav_prob.profiles.camera import load_camera_profile
+from qrnav_prob.profiles.odometry import load_odometry_profile, odometry_profile_names
+from qrnav_prob.settings import to_dict
 
-from .kinematics import OdometryNoise
-from .mission import KidnapPlan, TrialResult, run_trial
-from .world import SimWorld, WorldConfig
+from .engine import RunStats, run_cells
+from .scenario import load_scenario
+from .scorer import expected_calibration_error
+from .trials import Cell
 
-
-@dataclass(frozen=True)
-class ExperimentSpec:
-    map_path: str
-    trials: int
-    seed: int
-    workers: int
-    out: str
-    estimator: str = DEFAULT_ESTIMATOR  # one name, or several comma-separated: every one runs the same trials
-    put_down: str = "free"  # free | approach
-    announced: bool = True
-    camera: str = "analytic"
-    exact_every: int = 0  # run the exact filter as a shadow on every k-th trial (0: never)
-    baseline: bool = True
-    max_time_s: float = 900.0
-    odometry_noise_scale: float = 1.0
-    exact_cell_m: float = 0.1  # the exact shadow's cells (0.05 m: 4x the cost, no close-range grid error)
-    first_trial: int = 0  # trials first_trial .. first_trial + trials - 1 (their seeds follow the index)
-
-    @property
-    def estimators(self) -> list[str]:
-        return self.estimator.split(",")
+MAX_TRIALS = 100_000
+MAX_WORKERS = 64
 
 
-def trial_plan(model, spec: ExperimentSpec, index: int):
-    rng = np.random.default_rng([spec.seed, index])
-    states = model.arrival_states()
-    start = states[int(rng.integers(len(states)))]
-    lift_time = float(rng.uniform(20.0, 90.0))
-    world = SimWorld(model, WorldConfig(static_obstacles=0, moving_obstacles=0), rng, (0.0, 0.0, 0.0))
-    if spec.put_down == "approach":
-        node, heading = states[int(rng.integers(len(states)))]
-        x, y = model.approach_point(node, heading)
-        pose = (x, y, float(rng.uniform(-math.pi, math.pi)))
-    else:
-        pose = tuple(float(v) for v in world.random_free_pose(rng))
-    return start, KidnapPlan(lift_time, float(rng.uniform(3.0, 8.0)), pose, spec.announced)
-
-
-_MAPS: dict = {}  # per worker process: the map and its line-of-sight rasters are built once
-
-
-def _one(args):
-    spec, index = args
-    model = _MAPS.get(spec.map_path) or _MAPS.setdefault(spec.map_path, load_map(spec.map_path))
-    start, kidnap = trial_plan(model, spec, index)
-    n = OdometryNoise()
-    wc = WorldConfig(camera=spec.camera, odometry=OdometryNoise(n.trans_fraction * spec.odometry_noise_scale,
-                                                                n.rot_fraction * spec.odometry_noise_scale,
-                                                                n.rot_per_m * spec.odometry_noise_scale))
-    seed = int(np.random.default_rng([spec.seed, index, 7]).integers(2**31))
-    rows = []
-    first = index == spec.first_trial  # its trajectory and particles are drawn
-    for k, name in enumerate(spec.estimators):
-        rows.append(_guarded(model, seed, start, kidnap, "ours", name, wc, spec, record=first and k == 0,
-                             exact_shadow=bool(spec.exact_every) and index % spec.exact_every == 0 and k == 0,
-                             exact_cell_m=spec.exact_cell_m))
-    if spec.baseline:
-        rows.append(_guarded(model, seed, start, kidnap, "baseline", "deadreckoning", wc, spec, record=first))
-    out = []
-    for r in rows:
-        d = r.row()
-        d["trial"] = index
-        out.append((d, (r.trajectory, r.particles_at) if first else None))
-    return out
-
-
-def _guarded(model, seed, start, kidnap, navigator, estimator, wc, spec, **kw):
-    """A trial that raises is a failed trial with its error recorded, not a lost experiment."""
-    try:
-        return run_trial(model, seed, start, kidnap, navigator, estimator, wc, max_time_s=spec.max_time_s, **kw)
-    except Exception as exc:  # noqa: BLE001 (recorded in the row; the run goes on)
-        r = TrialResult(model.name, seed, navigator, estimator, f"{start[0]}/{start[1].name}", kidnap.lift_time_s,
-                        list(kidnap.put_down), kidnap.announced)
-        r.outcome = f"error: {type(exc).__name__}: {exc}"
-        return r
-
-
-def validate(args) -> ExperimentSpec:
-    try:
-        load_map(args.map)
-    except QrnavError:
-        raise
-    if args.trials <= 0:
-        raise QrnavError("--trials", f"must be > 0, got {args.trials}")
-    if args.workers <= 0:
-        raise QrnavError("--workers", f"must be > 0, got {args.workers}")
-    if args.odometry_noise < 0:
-        raise QrnavError("--odometry-noise", f"must be >= 0, got {args.odometry_noise}")
-    if not 0.02 <= args.exact_cell <= 1.0:
-        raise QrnavError("--exact-cell", f"must be in [0.02, 1] m, got {args.exact_cell}")
-    if args.first_trial < 0:
-        raise QrnavError("--first-trial", f"must be >= 0, got {args.first_trial}")
+# -- the command line ---------------------------------------------------------------------------------
+def cell_from_args(args) -> Cell:
+    """The experiment's cell from `experiment kidnap` flags over its scenario; one-line errors for bad flags."""
+    scenario = load_scenario(args.scenario) if args.scenario else load_scenario("kidnap")
+    if args.map:
+        load_map(args.map)  # a bad map is refused now, with its own one-line error
+        scenario = dataclasses.replace(scenario, map=args.map)
+    world, robot, kidnap = scenario.world, scenario.robot, scenario.kidnap
+    if args.camera_profile:
+        load_camera_profile(args.camera_profile)
+        world = dataclasses.replace(world, camera_profile=args.camera_profile)
+        robot = dataclasses.replace(robot, camera=dataclasses.replace(robot.camera, profile=args.camera_profile))
+    if args.odometry_drift is not None:
+        world = dataclasses.replace(world, odometry=load_odometry_profile(_drift(args.odometry_drift)).name
+                                    if _is_name(args.odometry_drift) else str(_drift(args.odometry_drift)))
+        robot = dataclasses.replace(robot, odometry_profile=_profile_arg(args.odometry_drift))
+    if args.filter_drift is not None:
+        robot = dataclasses.replace(robot, odometry_profile=_profile_arg(args.filter_drift))
+    if args.camera:
+        world = dataclasses.replace(world, camera=args.camera)
+    if args.kidnaps is not None:
+        require("--kidnaps", "value", args.kidnaps, 1 <= args.kidnaps <= 20, "must be 1..20")
+        kidnap = dataclasses.replace(kidnap, kidnaps=args.kidnaps)
+    if args.put_down:
+        kidnap = dataclasses.replace(kidnap, put_down=args.put_down)
+    if args.silent:
+        kidnap = dataclasses.replace(kidnap, announced=False)
+    if args.max_time is not None:
+        if not (math.isfinite(args.max_time) and 0 < args.max_time <= 86400):
+            raise QrnavError("--max-time", f"{args.max_time!r}: must be in (0, 86400] simulated seconds")
+        scenario = dataclasses.replace(scenario, max_time_s=args.max_time)
+    scenario = dataclasses.replace(scenario, world=world, robot=robot, kidnap=kidnap)
     names = args.estimator.split(",")
     for name in names:
         if name not in ESTIMATOR_NAMES:
             raise QrnavError("--estimator", f"unknown estimator '{name}' (one or more of {', '.join(ESTIMATOR_NAMES)},"
-                             " comma-separated)")
+                                            " comma-separated)")
     if len(set(names)) != len(names):
         raise QrnavError("--estimator", f"'{args.estimator}' names an estimator twice")
+    if args.exact_every < 0:
+        raise QrnavError("--exact-every", f"must be >= 0, got {args.exact_every}")
+    if not 0.02 <= args.exact_cell <= 1.0:
+        raise QrnavError("--exact-cell", f"must be in [0.02, 1] m, got {args.exact_cell}")
+    return Cell(scenario, tuple(names), not args.no_baseline, args.exact_every, args.exact_cell)
+
+
+def _is_name(value: str) -> bool:
+    try:
+        float(value)
+        return False
+    except ValueError:
+        return True
+
+
+def _drift(value: str):
+    if _is_name(value):
+        return value
+    v = float(value)
+    if not (math.isfinite(v) and 0.0 <= v <= 0.5):
+        raise QrnavError("--odometry-drift", f"{value!r}: a fraction of distance in [0, 0.5] (0.05: 5%), or a "
+                                             "profile name")
+    return v
+
+
+def _profile_arg(value: str) -> str:
+    """A drift flag as what RobotConfig.odometry_profile takes: a shipped profile's name, or a YAML file."""
+    profile = load_odometry_profile(_drift(value))
+    return profile.name if profile.name.startswith("drift-") and _is_shipped(profile.name) else _write_profile(profile)
+
+
+def _is_shipped(name: str) -> bool:
+    return name in odometry_profile_names()
+
+
+def _write_profile(profile) -> str:
+    """A drift level no shipped profile has, as a profile file the workers can read."""
+    path = Path(tempfile.gettempdir()) / f"qrnav-odometry-{profile.drift:g}.yaml"
+    path.write_text(yaml.safe_dump(to_dict(profile)))
+    return str(path)
+
+
+def validate_run(args) -> None:
+    require("--trials", "value", args.trials, 1 <= args.trials <= MAX_TRIALS, f"must be 1..{MAX_TRIALS}")
+    require("--workers", "value", args.workers, 1 <= args.workers <= MAX_WORKERS, f"must be 1..{MAX_WORKERS}")
+    require("--seed", "value", args.seed, 0 <= args.seed < 2**32, "must be in [0, 2^32)")
+    require("--first-trial", "value", args.first_trial, args.first_trial >= 0, "must be >= 0")
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -136,11 +136,42 @@ def validate(args) -> ExperimentSpec:
         probe.unlink()
     except OSError as exc:
         raise QrnavError("--out", f"cannot write to {out}: {exc.strerror}") from None
-    return ExperimentSpec(str(args.map), args.trials, args.seed, args.workers, str(out), args.estimator,
-                          args.put_down, not args.silent, args.camera, args.exact_every, not args.no_baseline,
-                          args.max_time, args.odometry_noise, args.exact_cell, args.first_trial)
 
 
+def run(args) -> int:
+    validate_run(args)
+    cell = cell_from_args(args)
+    s = cell.scenario
+    print(f"qrnav experiment kidnap: map {s.map}, {args.trials} trials, seed {args.seed}, estimator "
+          f"{','.join(cell.estimators)}, camera {s.world.camera} {s.world.camera_profile}, odometry "
+          f"{s.world.odometry} (estimators assume {s.robot.odometry_profile}), {s.kidnap.kidnaps} kidnap(s) per trial, "
+          f"put-down {s.kidnap.put_down} ({'announced' if s.kidnap.announced else 'silent'}) -> {args.out}", flush=True)
+    t0 = time.time()
+    stats = RunStats()
+    rows = run_cells({"kidnap": cell}, args.trials, args.seed, args.first_trial, Path(args.out), args.workers,
+                     args.scheduler, record_first=True, force=args.force, stats=stats)
+    summary = summarise_cell(rows, cell)
+    summary.update({"map": s.map, "seed": args.seed, "trials": args.trials, "wall_time_s": round(time.time() - t0, 1),
+                    "rows": len(rows), "resumed_rows": stats.rows_resumed,
+                    "scheduler_overhead_pct": stats.scheduler_overhead_pct, "backend": stats.backend,
+                    "interrupted": stats.interrupted})
+    out = Path(args.out)
+    write_tables(rows, out)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print_table(summary)
+    from .plots import plot_experiment  # matplotlib: a slow import only the pictures need
+
+    pictures = plot_experiment(rows, load_map(s.map), out)
+    print(f"  wrote {out / 'trials.csv'}, {out / 'trials.jsonl'}, {out / 'summary.json'}, "
+          + ", ".join(str(p) for p in pictures))
+    if stats.interrupted:
+        print(f"qrnav: interrupted: {len(rows)} rows on disk in {out}; the same command resumes", file=sys.stderr)
+    if args.json:
+        print(json.dumps(summary))
+    return 130 if stats.interrupted else 0
+
+
+# -- summaries -----------------------------------------------------------------------------------------
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     if n == 0:
         return (0.0, 0.0)
@@ -151,110 +182,136 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
+def _median(values):
+    return round(float(np.median(values)), 2) if values else None
+
+
+def _pct(values, q):
+    return round(float(np.percentile(values, q)), 2) if values else None
+
+
 def summarise(rows: list[dict], navigator: str, estimator: str | None = None) -> dict:
     rs = [r for r in rows if r["navigator"] == navigator and (estimator is None or r["estimator"] == estimator)]
-    n = len(rs)
-    k = sum(r["success"] for r in rs)
-    reloc = [r["relocalise_s"] for r in rs if r["relocalise_s"] is not None]
-    transitions = sum(r["transitions"] for r in rs)
-    wrong = sum(r["wrong_transitions"] for r in rs)
+    kidnapped = [r for r in rs if r["kidnapped"]]
+    n, k = len(kidnapped), sum(r["success"] for r in kidnapped)
     lo, hi = wilson(k, n)
-    rmse = [r["tracking_rmse_m"] for r in rs if r["tracking_rmse_m"] is not None]
+    put_downs = [p for r in kidnapped for p in r.get("put_downs", [])]
+    reloc = [p["relocalise_s"] for p in put_downs if p.get("relocalise_s") is not None]
+    first = [p["first_sighting_s"] for p in put_downs if p.get("first_sighting_s") is not None]
+    dist = [p["relocalise_m"] for p in put_downs if p.get("relocalise_m") is not None]
+    transitions = sum(r.get("transitions", 0) for r in kidnapped)
+    wrong = sum(r.get("wrong_transitions", 0) for r in kidnapped)
+    sure = sum(r.get("sure_decisions", 0) for r in kidnapped)
+    sure_right = sum(r.get("sure_decisions_right", 0) for r in kidnapped)
+    state_bins = np.sum([r["calibration_state_bins"] for r in kidnapped if "calibration_state_bins" in r], 0) \
+        if kidnapped else np.zeros((10, 3))
+    sign_bins = np.sum([r["calibration_sign_bins"] for r in kidnapped if "calibration_sign_bins" in r], 0) \
+        if kidnapped else np.zeros((10, 3))
+    rmse = [r["tracking_rmse_m"] for r in kidnapped if r.get("tracking_rmse_m") is not None]
+    ece = expected_calibration_error(state_bins) if np.ndim(state_bins) == 2 else None
     return {
-        "trials": n, "success_rate": round(k / n, 4) if n else 0.0, "success_ci95": [round(lo, 4), round(hi, 4)],
-        "wrong_transitions": wrong, "transitions": transitions,
+        "trials": len(rs), "kidnapped_trials": n, "unkidnapped_trials": len(rs) - n,
+        "kidnapped_success_rate": round(k / n, 4) if n else None,
+        "kidnapped_success_ci95": [round(lo, 4), round(hi, 4)],
+        "success_rate_all_trials": round(sum(r["success"] for r in rs) / len(rs), 4) if rs else None,
+        "transitions": transitions, "wrong_transitions": wrong,
         "wrong_per_1000_transitions": round(1000 * wrong / transitions, 2) if transitions else 0.0,
-        "wrong_transitions_per_trial": round(wrong / n, 4) if n else 0.0,
-        "relocalised": len(reloc), "median_relocalise_s": round(float(np.median(reloc)), 2) if reloc else None,
-        "p95_relocalise_s": round(float(np.percentile(reloc, 95)), 2) if reloc else None,
-        "collisions_per_trial": round(sum(r["collisions"] for r in rs) / n, 3) if n else 0.0,
+        "put_downs": len(put_downs), "relocalised": len(reloc),
+        "median_first_sighting_s": _median(first), "median_relocalise_s": _median(reloc),
+        "p95_relocalise_s": _pct(reloc, 95), "median_relocalise_m": _median(dist),
+        "first_sighting_s": first, "relocalise_s": reloc,
+        "calibration_ece": round(ece, 4) if ece is not None else None,
+        "sign_calibration_ece": round(expected_calibration_error(sign_bins), 4)
+        if np.ndim(sign_bins) == 2 and expected_calibration_error(sign_bins) is not None else None,
+        "decision_accuracy_at_threshold": round(sure_right / sure, 5) if sure else None, "sure_decisions": sure,
+        "collisions_per_trial": round(sum(r["collisions"] for r in kidnapped) / n, 3) if n else None,
         "tracking_rmse_m": round(float(np.median(rmse)), 4) if rmse else None,
-        "update_ms_median": round(float(np.median([r["update_ms_median"] for r in rs])), 4) if rs else None,
-        "update_cpu_ms_median": round(float(np.median([r["update_cpu_ms_median"] for r in rs])), 4) if rs else None,
-        "outcomes": {o: sum(r["outcome"] == o for r in rs) for o in sorted({r["outcome"] for r in rs})},
+        "update_cpu_ms_median": round(float(np.median([r["update_cpu_ms"] for r in kidnapped])), 4) if n else None,
+        "outcomes": {o: sum(r["outcome"] == o for r in kidnapped) for o in sorted({r["outcome"] for r in kidnapped})},
     }
 
 
-def run(args) -> int:
-    spec = validate(args)
-    model = load_map(spec.map_path)
-    print(f"qrnav experiment kidnap: map {model.name}, {spec.trials} trials, seed {spec.seed}, "
-          f"estimator {spec.estimator}, put-down {spec.put_down} ({'announced' if spec.announced else 'silent'}), "
-          f"camera {spec.camera}, {spec.workers} workers -> {spec.out}", flush=True)
-    t0 = time.time()
-    rows, first = [], None
-    jobs = [(spec, i) for i in range(spec.first_trial, spec.first_trial + spec.trials)]
-    out = Path(spec.out)
-    # rows are written as trials finish: a run that is stopped keeps every finished trial's rows
-    with ProcessPoolExecutor(max_workers=spec.workers) as pool, open(out / "trials.jsonl", "w") as raw:
-        for done, result in enumerate(pool.map(_one, jobs, chunksize=1), 1):
-            for d, extra in result:
-                rows.append(d)
-                raw.write(json.dumps(d) + "\n")
-                if extra is not None and d["navigator"] == "ours" and first is None:
-                    first = (d, extra)
-            raw.flush()
-            _progress(done, spec.trials, t0)
-    print(file=sys.stderr)
-    with open(out / "trials.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: json.dumps(v) if isinstance(v, list | dict) else v for k, v in r.items()})
-    per_estimator = {name: summarise(rows, "ours", name) for name in spec.estimators}
-    ours, base = per_estimator[spec.estimators[0]], summarise(rows, "baseline") if spec.baseline else None
+def summarise_cell(rows: list[dict], cell: Cell) -> dict:
+    s = cell.scenario
+    per_estimator = {name: summarise(rows, "ours", name) for name in cell.estimators}
+    ours = per_estimator[cell.estimators[0]]
+    base = summarise(rows, "baseline") if cell.baseline else None
+    head = {k: ours[k] for k in ("kidnapped_success_rate", "kidnapped_success_ci95", "kidnapped_trials",
+                                 "unkidnapped_trials", "wrong_per_1000_transitions", "median_first_sighting_s",
+                                 "median_relocalise_s", "p95_relocalise_s", "median_relocalise_m", "calibration_ece",
+                                 "decision_accuracy_at_threshold")}
     exact = [r["exact_relocalise_s"] for r in rows if r.get("exact_relocalise_s") is not None]
-    gaps = [r["relocalise_s"] - r["exact_relocalise_s"] for r in rows
-            if r.get("exact_relocalise_s") is not None and r["relocalise_s"] is not None]
-    summary = {"map": model.name, "seed": spec.seed, "trials": spec.trials, "estimator": spec.estimator,
-               "put_down": spec.put_down, "announced": spec.announced, "camera": spec.camera,
-               "wall_time_s": round(time.time() - t0, 1),
-               "success_rate": ours["success_rate"], "baseline_success_rate": base["success_rate"] if base else None,
-               "wrong_transitions": ours["wrong_transitions"], "median_relocalise_s": ours["median_relocalise_s"],
-               "exact_median_relocalise_s": round(float(np.median(exact)), 2) if exact else None,
-               "relocalise_gap_vs_exact_median_s": round(float(np.median(gaps)), 2) if gaps else None,
-               "ours": ours, "baseline": base, "estimators": per_estimator}
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    _print_table(per_estimator, base)
-    from .plots import plot_experiment  # matplotlib: a slow import only the pictures need
-
-    pictures = plot_experiment(rows, first, model, out)
-    print(f"  wrote {out / 'trials.csv'}, {out / 'trials.jsonl'}, {out / 'summary.json'}, "
-          + ", ".join(str(p) for p in pictures))
-    if args.json:
-        print(json.dumps(summary))
-    return 0
+    return {**head, "baseline_kidnapped_success_rate": base["kidnapped_success_rate"] if base else None,
+            "baseline_kidnapped_success_ci95": base["kidnapped_success_ci95"] if base else None,
+            "camera": s.world.camera, "camera_profile": s.world.camera_profile,
+            "odometry_drift": load_odometry_profile(_world_drift(s.world.odometry)).drift,
+            "filter_odometry_profile": s.robot.odometry_profile, "kidnaps_per_trial": s.kidnap.kidnaps,
+            "put_down": s.kidnap.put_down, "announced": s.kidnap.announced, "estimator": ",".join(cell.estimators),
+            "exact_median_relocalise_s": _median(exact),
+            "ours": _public(ours), "baseline": _public(base) if base else None,
+            "estimators": {k: _public(v) for k, v in per_estimator.items()}}
 
 
-def _progress(done: int, total: int, t0: float) -> None:
-    width = 30
-    filled = int(width * done / total)
-    rate = done / max(time.time() - t0, 1e-9)
-    eta = (total - done) / rate if rate else 0
-    print(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} trials, {rate:.2f}/s, eta {eta:.0f} s",
-          end="", file=sys.stderr, flush=True)
-    if os.environ.get("CI") and done % max(1, total // 10):
+def _world_drift(value: str):
+    return value if _is_name(value) else float(value)
+
+
+def _public(s: dict) -> dict:
+    """A summary without its raw lists (those are in the rows)."""
+    return {k: v for k, v in s.items() if k not in ("first_sighting_s", "relocalise_s")}
+
+
+def write_tables(rows: list[dict], out: Path) -> None:
+    """The merged table of every trial's rows: trials.jsonl, trials.csv (lists and dicts as JSON), and
+    trials.parquet when pyarrow is installed."""
+    public = [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
+    tmp = out / "trials.jsonl.tmp"
+    with open(tmp, "w") as f:
+        for r in public:
+            f.write(json.dumps(r) + "\n")
+    tmp.replace(out / "trials.jsonl")
+    if not public:
         return
+    try:
+        import pyarrow  # pyarrow: optional, for the Parquet table
+        import pyarrow.parquet as pq  # pyarrow
+
+        flat = [{k: json.dumps(v) if isinstance(v, list | dict) else v for k, v in r.items()} for r in public]
+        pq.write_table(pyarrow.Table.from_pylist(flat), out / "trials.parquet")
+    except ImportError:
+        pass
+    with open(out / "trials.csv", "w", newline="") as f:
+        fields = list(dict.fromkeys(k for r in public for k in r))
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for r in public:
+            w.writerow({k: json.dumps(v) if isinstance(v, list | dict) else v for k, v in r.items()})
 
 
-def _print_table(per_estimator: dict[str, dict], base: dict | None) -> None:
+def print_table(summary: dict) -> None:
+    columns = [(f"qrnav_prob ({name})", s) for name, s in summary["estimators"].items()]
+    if summary["baseline"]:
+        columns.append(("original (baseline)", summary["baseline"]))
+
     def ci(s):
-        return f"{s['success_rate']:.3f} [{s['success_ci95'][0]:.3f}, {s['success_ci95'][1]:.3f}]"
+        rate = s["kidnapped_success_rate"]
+        return "n/a" if rate is None else \
+            f"{rate:.3f} [{s['kidnapped_success_ci95'][0]:.3f}, {s['kidnapped_success_ci95'][1]:.3f}]"
 
-    cols = [("success rate", ci),
-            ("wrong transitions / trial", lambda s: f"{s['wrong_transitions_per_trial']:.3f}"),
+    rows = [("kidnapped success rate", ci),
+            ("kidnapped / unkidnapped trials", lambda s: f"{s['kidnapped_trials']} / {s['unkidnapped_trials']}"),
             ("wrong per 1000 transitions", lambda s: f"{s['wrong_per_1000_transitions']:.2f}"),
-            ("relocalised (trials)", lambda s: f"{s['relocalised']}"),
-            ("median time to relocalise [s]", lambda s: f"{s['median_relocalise_s']}"),
-            ("p95 time to relocalise [s]", lambda s: f"{s['p95_relocalise_s']}"),
-            ("collisions / trial", lambda s: f"{s['collisions_per_trial']:.3f}"),
-            ("tracking RMSE [m] (median)", lambda s: f"{s['tracking_rmse_m']}"),
+            ("relocalised put-downs", lambda s: f"{s['relocalised']} / {s['put_downs']}"),
+            ("median first sign read [s]", lambda s: f"{s['median_first_sighting_s']}"),
+            ("median / p95 relocalise [s]", lambda s: f"{s['median_relocalise_s']} / {s['p95_relocalise_s']}"),
+            ("median distance to relocalise [m]", lambda s: f"{s['median_relocalise_m']}"),
+            ("calibration ECE", lambda s: f"{s['calibration_ece']}"),
+            ("sure decisions right", lambda s: f"{s['decision_accuracy_at_threshold']}"),
+            ("collisions / trial", lambda s: f"{s['collisions_per_trial']}"),
             ("update CPU [ms] (median)", lambda s: f"{s['update_cpu_ms_median']}")]
-    columns = [(f"qrnav_prob ({name})", s) for name, s in per_estimator.items()]
-    if base:
-        columns.append(("original (baseline)", base))
-    print("\n  " + f"{'':32}" + "".join(f" {title:>28}" for title, _ in columns))
-    for name, fmt in cols:
-        print(f"  {name:32}" + "".join(f" {fmt(s):>28}" for _, s in columns))
+    print(file=sys.stderr)
+    print("\n  " + f"{'':36}" + "".join(f" {title:>30}" for title, _ in columns))
+    for name, fmt in rows:
+        print(f"  {name:36}" + "".join(f" {fmt(s):>30}" for _, s in columns))
     for title, s in columns:
         print(f"  outcomes, {title}: {s['outcomes']}")

@@ -1,14 +1,18 @@
-"""Unicycle kinematics and drifting wheel odometry (pure numpy, exact-value tested)."""
+"""Unicycle kinematics and drifting wheel odometry (pure numpy, exact-value tested).
+
+The odometry's error follows an odometry profile (``qrnav_prob.profiles.odometry``): a scale error of
+distance and one of turns drawn once per run (a wheel diameter, a wheelbase: UMBmark's systematic errors),
+plus random walks in distance, turn and heading that grow with the square root of what was driven.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from qrnav_prob.angles import wrap
-from qrnav_prob.config import require
+from qrnav_prob.profiles.odometry import OdometryProfile
 from qrnav_prob.records import OdometryIncrement, Pose2D
 
 MAX_SPEED_M_S = 0.306  # TurtleBot4 with safety on
@@ -25,41 +29,29 @@ def unicycle_step(pose: np.ndarray, v: float, w: float, dt: float) -> np.ndarray
     return np.array([x + r * (math.sin(th2) - math.sin(th)), y - r * (math.cos(th2) - math.cos(th)), wrap(th2)])
 
 
-@dataclass(frozen=True)
-class OdometryNoise:
-    """Wheel odometry drift, as fractions of each step (Create3-like defaults).
-
-    A Create3 on a smooth floor drifts about 1-2% of distance and a degree or
-    two per turn; these defaults are at the upper end of that range.
-    """
-
-    trans_fraction: float = 0.02  # 1-sigma distance error per metre travelled
-    rot_fraction: float = 0.02  # 1-sigma heading error per radian turned
-    rot_per_m: float = 0.01  # 1-sigma heading error per metre travelled [rad/m]
-
-    def __post_init__(self):
-        for name in ("trans_fraction", "rot_fraction", "rot_per_m"):
-            require("odometry_noise", name, getattr(self, name), getattr(self, name) >= 0, "must be >= 0")
-
-
 class WheelOdometry:
-    """Integrates the true motion with drift, in its own frame starting at (0, 0, 0)."""
+    """Integrates the true motion with the profile's drift, in its own frame starting at (0, 0, 0)."""
 
-    def __init__(self, noise: OdometryNoise, rng: np.random.Generator):
-        self.noise = noise
+    def __init__(self, profile: OdometryProfile, rng: np.random.Generator):
+        self.profile = profile
         self.rng = rng
         self.pose = np.zeros(3)
+        # the systematic part, fixed for the run
+        self.scale = 1.0 + profile.scale_sigma * float(rng.standard_normal())
+        self.turn_scale = 1.0 + profile.turn_scale_sigma * float(rng.standard_normal())
 
     def measure(self, true_before: np.ndarray, true_after: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The odometry (before, after) for a true motion step; noise grows with the step."""
+        """The odometry (before, after) for a true motion step."""
         dx, dy = true_after[0] - true_before[0], true_after[1] - true_before[1]
         c, s = math.cos(true_before[2]), math.sin(true_before[2])
         fwd, lat = c * dx + s * dy, -s * dx + c * dy
         dth = wrap(true_after[2] - true_before[2])
         dist = math.hypot(fwd, lat)
-        n = self.noise
-        fwd *= 1 + n.trans_fraction * self.rng.standard_normal()
-        dth += (n.rot_fraction * abs(dth) + n.rot_per_m * dist) * self.rng.standard_normal()
+        p = self.profile
+        n = self.rng.standard_normal(3)
+        fwd = fwd * self.scale + p.trans_walk * math.sqrt(dist) * math.copysign(1.0, fwd) * n[0]
+        lat *= self.scale
+        dth = dth * self.turn_scale + p.turn_walk * math.sqrt(abs(dth)) * n[1] + p.heading_walk * math.sqrt(dist) * n[2]
         before = self.pose.copy()
         c2, s2 = math.cos(before[2]), math.sin(before[2])
         self.pose = np.array([before[0] + c2 * fwd - s2 * lat, before[1] + s2 * fwd + c2 * lat,

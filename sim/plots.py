@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib
@@ -37,26 +38,47 @@ def plot_trajectory(model, trajectory, particles_at: dict, path: Path, title: st
     plt.close(fig)
 
 
-def plot_experiment(rows, first, model, out: Path) -> list[Path]:
+def _cdf(ax, values, label, colour):
+    v = np.sort(np.asarray(values, float))
+    if len(v):
+        ax.step(v, np.arange(1, len(v) + 1) / len(v), where="post", color=colour, label=f"{label} (n={len(v)})")
+
+
+def plot_experiment(rows, model, out: Path) -> list[Path]:
+    """Per navigator (and estimator, and policy): CDFs of time to the first sign read, time to relocalise and
+    distance driven after a put-down; the recorded trial's trajectory."""
     pics = []
-    if first is not None:
-        d, (trajectory, particles) = first
-        p = out / "trajectory_trial0.png"
-        plot_trajectory(model, trajectory, particles, p, f"{model.name} trial 0: {d['outcome']}")
-        pics.append(p)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for nav, colour in (("ours", "#2ca02c"), ("baseline", "#d62728")):
-        vals = [r["relocalise_s"] for r in rows if r["navigator"] == nav and r["relocalise_s"] is not None]
-        n = sum(r["navigator"] == nav for r in rows)
-        if n:
-            ax.hist(vals, bins=30, alpha=0.6, color=colour,
-                    label=f"{'qrnav_prob' if nav == 'ours' else 'original'}: relocalised {len(vals)}/{n}")
-    ax.set_xlabel("time from put-down to relocalised [s]")
-    ax.set_ylabel("trials")
-    ax.legend()
-    ax.set_title(f"{model.name}: time to relocalise")
+    record = sorted((out / "parts").glob("*.record.json")) if (out / "parts").is_dir() else []
+    if record:
+        extra = json.loads(record[0].read_text())
+        if extra and extra[0].get("_trajectory"):
+            d = extra[0]
+            particles = {k: np.array(v) for k, v in d.get("_particles", {}).items()}
+            p = out / "trajectory_trial0.png"
+            plot_trajectory(model, d["_trajectory"], particles, p, f"{model.name} trial {d['trial']}: {d['outcome']}")
+            pics.append(p)
+    groups: dict = {}
+    for r in rows:
+        if not r.get("kidnapped"):
+            continue
+        label = "original" if r["navigator"] == "baseline" else f"qrnav_prob {r['estimator']}" + \
+            (f" {r['policy']}" if r.get("policy") else "")
+        groups.setdefault(label, []).extend(r.get("put_downs", []))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    colours = ["#2ca02c", "#1f77b4", "#9467bd", "#8c564b", "#d62728"]
+    for (label, pds), colour in zip(sorted(groups.items()), colours * 4, strict=False):
+        for ax, key in zip(axes, ("first_sighting_s", "relocalise_s", "relocalise_m"), strict=True):
+            _cdf(ax, [pd[key] for pd in pds if pd.get(key) is not None], label, colour)
+    for ax, title in zip(axes, ("time to the first sign read [s]", "time to relocalise [s]",
+                                "distance driven to relocalise [m]"), strict=True):
+        ax.set_xlabel(title)
+        ax.set_ylabel("share of put-downs")
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"{model.name}: after each put-down (kidnapped trials; unrelocalised put-downs never reach 1)")
     fig.tight_layout()
-    p = out / "relocalise_time.png"
+    p = out / "relocalise_cdf.png"
     fig.savefig(p, dpi=130)
     plt.close(fig)
     pics.append(p)

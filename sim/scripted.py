@@ -1,4 +1,9 @@
-"""Scripted drives for tests and benchmarks: a true pose, odometry, sightings, no controller."""
+"""Scripted drives for tests and benchmarks: a true pose, odometry, sightings, no controller.
+
+The sightings come from the simulator's own camera (``sim.camera``), by default the analytic one on the 640x480
+profile reading every sign in view (no chance in detection): a test then sees what the world shows, not what an
+estimator's model of the camera would predict.
+"""
 
 from __future__ import annotations
 
@@ -8,27 +13,34 @@ from collections.abc import Iterator
 import numpy as np
 
 from qrnav_prob.angles import wrap
-from qrnav_prob.estimation.likelihood import SightingModel
+from qrnav_prob.mapmodel import MapModel
+from qrnav_prob.profiles.camera import load_camera_profile
+from qrnav_prob.profiles.odometry import OdometryProfile, load_odometry_profile
 from qrnav_prob.records import OdometryIncrement, Sighting
 
-from .kinematics import OdometryNoise, WheelOdometry, increment, unicycle_step
-from .sensors import SightingNoise, sightings_from
+from .camera import AnalyticCamera
+from .kinematics import WheelOdometry, increment, unicycle_step
+
+SCRIPTED_CAMERA_PROFILE = "vga"
+SCRIPTED_ODOMETRY = "drift-2pct"
 
 
 class ScriptedRobot:
     """Drives straight segments and turns on the spot; yields odometry and sightings."""
 
-    def __init__(self, pose, sensor: SightingModel, rng: np.random.Generator,
-                 odometry_noise: OdometryNoise = OdometryNoise(), sighting_noise: SightingNoise = SightingNoise(),
-                 dt: float = 0.1, speed: float = 0.3, sight_every: int = 5):
+    def __init__(self, pose, model: MapModel, rng: np.random.Generator, camera=None,
+                 odometry: OdometryProfile | None = None, dt: float = 0.1, speed: float = 0.3, sight_every: int = 5):
         self.pose = np.asarray(pose, float)
-        self.sensor = sensor
+        self.map = model
         self.rng = rng
-        self.odom = WheelOdometry(odometry_noise, rng)
-        self.sighting_noise = sighting_noise
+        self.camera = camera or AnalyticCamera(model, load_camera_profile(SCRIPTED_CAMERA_PROFILE), certain=True)
+        self.odom = WheelOdometry(odometry or load_odometry_profile(SCRIPTED_ODOMETRY), rng)
         self.dt, self.speed, self.sight_every = dt, speed, sight_every
         self.t = 0.0
         self._tick = 0
+
+    def sightings(self) -> list[Sighting]:
+        return [r.sighting for r in self.camera.read(self.pose, 0.0, (), self.rng, self.t)]
 
     def _step(self, v: float, w: float) -> Iterator[OdometryIncrement | Sighting]:
         after = unicycle_step(self.pose, v, w, self.dt)
@@ -38,7 +50,7 @@ class ScriptedRobot:
         self.t += self.dt
         self._tick += 1
         if self._tick % self.sight_every == 0:
-            yield from sightings_from(self.sensor, self.pose, self.rng, self.sighting_noise, self.t)
+            yield from self.sightings()
 
     def turn_to(self, yaw: float) -> Iterator[OdometryIncrement | Sighting]:
         while abs(err := wrap(yaw - self.pose[2])) > 1e-3:
@@ -53,7 +65,7 @@ class ScriptedRobot:
 
     def look(self, n: int = 1) -> Iterator[Sighting]:
         for _ in range(n):
-            yield from sightings_from(self.sensor, self.pose, self.rng, self.sighting_noise, self.t)
+            yield from self.sightings()
 
 
 def feed(estimators, events) -> int:

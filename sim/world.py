@@ -1,49 +1,52 @@
-"""The 2D kinematic world: a TurtleBot4-sized unicycle, walls, obstacles, odometry, a camera, kidnaps.
+"""The 2D kinematic world: a TurtleBot4-sized unicycle, walls, obstacles, odometry, a lidar, a camera, kidnaps.
 
-Speeds are clamped to the TurtleBot4's (0.306 m/s, 1.9 rad/s). Walls come from
-the map's corridors and obstacles are discs (some moving back and forth); a
-step that would hit either is refused and counted as a collision. The clock
+Speeds are clamped to the TurtleBot4's (0.306 m/s, 1.9 rad/s). Walls come
+from the map's corridors and obstacles are discs (some moving back and
+forth); a step that would hit either is refused and counted as a collision
+(the bumper). Obstacles are placed only where the robot can still get past:
+every approach point stays reachable from every other in the robot's
+configuration space (free space shrunk by its radius and a margin). A
+put-down never lands on an obstacle or against a wall. The wheel odometry
+drifts as its profile says; the lidar scans walls and obstacles; the camera
+is ``sim.camera``'s (analytic or rendered), with views of its own. The clock
 is simulated: a trial runs as fast as the CPU allows.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
-from qrnav_prob.config import require
-from qrnav_prob.estimation.likelihood import SightingModel
 from qrnav_prob.mapmodel import MapModel
-from qrnav_prob.perception.camera import OAKD_RGB
-from qrnav_prob.perception.decode import SignReader
-from qrnav_prob.perception.geometry import sighting_from_corners
-from qrnav_prob.perception.render import REALISTIC, CameraRenderer, code_modules
-from qrnav_prob.perception.sighting_model import AnalyticSightingModel
-from qrnav_prob.records import OdometryIncrement, Sighting
+from qrnav_prob.profiles.camera import DEFAULT_CAMERA_PROFILE
+from qrnav_prob.profiles.odometry import load_odometry_profile
+from qrnav_prob.records import OdometryIncrement, Scan
+from qrnav_prob.settings import Settings, param
 
-from .kinematics import MAX_SPEED_M_S, MAX_TURN_RAD_S, OdometryNoise, WheelOdometry, increment, unicycle_step
+from .kinematics import MAX_SPEED_M_S, MAX_TURN_RAD_S, WheelOdometry, increment, unicycle_step
 
-ROBOT_RADIUS_M = 0.17  # Create3 base
+ROBOT_RADIUS_M = 0.17  # Create 3 base
+PASSAGE_MARGIN_M = 0.08  # a passage must be this much wider than the robot on each side
+PUT_DOWN_CLEARANCE_M = 0.30  # a put-down pose keeps this from walls and obstacles
+CAMERA_KINDS = ("analytic", "render")
 
 
 @dataclass(frozen=True)
-class WorldConfig:
-    dt_s: float = 0.1
-    camera_hz: float = 5.0
-    camera: str = "analytic"  # or "render": real frames through the project's reader
-    odometry: OdometryNoise = field(default_factory=OdometryNoise)
-    static_obstacles: int = 3
-    moving_obstacles: int = 2
-    obstacle_radius_m: float = 0.25
-
-    def __post_init__(self):
-        require("world", "dt_s", self.dt_s, 0 < self.dt_s <= 0.5, "must be in (0, 0.5]")
-        require("world", "camera_hz", self.camera_hz, 0 < self.camera_hz <= 30, "must be in (0, 30]")
-        require("world", "camera", self.camera, self.camera in ("analytic", "render"), "analytic or render")
-        require("world", "static_obstacles", self.static_obstacles, self.static_obstacles >= 0, "must be >= 0")
-        require("world", "moving_obstacles", self.moving_obstacles, self.moving_obstacles >= 0, "must be >= 0")
+class WorldConfig(Settings):
+    dt_s: float = param(0.1, "simulation step", unit="s", lo=0.0, hi=0.5, lo_open=True)
+    camera: str = param("analytic", "analytic: readings from the fitted detection model; render: real frames "
+                                    "through the project's reader", choices=CAMERA_KINDS)
+    camera_profile: str = param(DEFAULT_CAMERA_PROFILE, "the camera the world has")
+    odometry: str = param("drift-5pct", "the world's odometry drift: a profile name or file")
+    static_obstacles: int = param(3, "discs that stand still", lo=0, hi=50)
+    moving_obstacles: int = param(2, "discs that walk back and forth", lo=0, hi=50)
+    obstacle_radius_m: float = param(0.25, "disc radius", unit="m", lo=0.05, hi=2.0)
+    scan_hz: float = param(5.0, "lidar scans per second", unit="Hz", lo=0.0, hi=50.0, lo_open=True)
+    scan_beams: int = param(180, "beams per scan, all around", lo=8, hi=4096)
+    lidar_range_m: float = param(12.0, "lidar range", unit="m", lo=0.5, hi=50.0)
 
 
 @dataclass
@@ -72,33 +75,29 @@ class SimWorld:
         self.cfg = config
         self.rng = rng
         self.pose = np.asarray(start_pose, float)
-        self.odom = WheelOdometry(config.odometry, rng)
+        self.odom = WheelOdometry(load_odometry_profile(_drift_or_name(config.odometry)), rng)
         self.t = 0.0
         self.collisions = 0
         self._in_contact = False
         self.lifted = False
         self.distance_m = 0.0
-        self.sensor = SightingModel(model)
-        self.obstacles = self._place_obstacles()
-        self._next_frame = 0.0
         self.angular_speed = 0.0
-        if config.camera == "analytic":
-            self.camera_model = AnalyticSightingModel.load()
-        else:
-            self.renderer = CameraRenderer(model, OAKD_RGB)
-            self.reader = SignReader()
-            self.degradation = REALISTIC
-            self.intrinsics = OAKD_RGB
+        self._reachable = _ConfigurationSpace(model)
+        self.obstacles = self._place_obstacles()
+        self._scan_angles = np.linspace(-math.pi, math.pi, config.scan_beams, endpoint=False)
+        self._next_scan = 0.0
 
     # -- obstacles ------------------------------------------------------------------------------
     def _place_obstacles(self) -> list[Obstacle]:
-        """Discs in corridors, away from approach points, signs and node centres (a robot must get through)."""
-        out = []
+        """Discs in corridors, away from approach points, signs, node centres and the start, never closing a
+        passage: every approach point keeps a path to every other one wider than the robot."""
+        out: list[Obstacle] = []
         keep_clear = [n.centre for n in self.map.nodes.values()] + [p for n in self.map.nodes.values()
                                                                      for p in n.approach.values()]
         keep_clear += [(s.x, s.y) for s in self.map.signs]
+        wanted = self.cfg.static_obstacles + self.cfg.moving_obstacles
         tries = 0
-        while len(out) < self.cfg.static_obstacles + self.cfg.moving_obstacles and tries < 2000:
+        while len(out) < wanted and tries < 400:
             tries += 1
             x, y = self.map.free.sample(1, self.rng)[0]
             r = self.cfg.obstacle_radius_m
@@ -106,11 +105,7 @@ class SimWorld:
                 continue
             if math.hypot(x - self.pose[0], y - self.pose[1]) < 1.5:
                 continue
-            if any(math.hypot(x - o.x, y - o.y) < 2.5 for o in out):  # two discs must not seal a corridor
-                continue
-            # leave a passage: at least 1.0 m of free space beside the disc on one side
-            sides = self.map.free.clearances(x, y, np.linspace(0, 2 * math.pi, 8, endpoint=False), 2.0)
-            if max(sides) < r + 1.0 or min(sides) < r:
+            if not self._reachable.still_connected([(o.x, o.y, o.r) for o in out] + [(x, y, r)]):
                 continue
             moving = len(out) >= self.cfg.static_obstacles
             ang = self.rng.uniform(0, 2 * math.pi)
@@ -118,11 +113,14 @@ class SimWorld:
             out.append(Obstacle(x, y, r, speed * math.cos(ang), speed * math.sin(ang), 6.0))
         return out
 
+    def discs(self) -> list[tuple[float, float, float]]:
+        return [(o.x, o.y, o.r) for o in self.obstacles]
+
     # -- the robot ---------------------------------------------------------------------------------
-    def blocked(self, x: float, y: float) -> bool:
+    def blocked(self, x: float, y: float, clearance: float = ROBOT_RADIUS_M) -> bool:
         if not self.map.free.contains_point(x, y):
             return True
-        return any(math.hypot(x - o.x, y - o.y) < o.r + ROBOT_RADIUS_M for o in self.obstacles)
+        return any(math.hypot(x - o.x, y - o.y) < o.r + clearance for o in self.obstacles)
 
     def step(self, v: float, w: float) -> OdometryIncrement | None:
         """Advance dt with commanded (v, w); returns the wheel odometry increment (None while lifted)."""
@@ -133,8 +131,8 @@ class SimWorld:
         self.t += dt
         if self.lifted:
             return None
-        v = min(max(float(v), -MAX_SPEED_M_S), MAX_SPEED_M_S)
-        w = min(max(float(w), -MAX_TURN_RAD_S), MAX_TURN_RAD_S)
+        v = min(max(float(v), -MAX_SPEED_M_S), MAX_SPEED_M_S) if math.isfinite(v) else 0.0
+        w = min(max(float(w), -MAX_TURN_RAD_S), MAX_TURN_RAD_S) if math.isfinite(w) else 0.0
         self.angular_speed = w
         new = unicycle_step(self.pose, v, w, dt)
         if abs(v) > 0 and self.blocked(new[0], new[1]):
@@ -149,21 +147,15 @@ class SimWorld:
         self.pose = new
         return increment(o0, o1, t0, self.t)
 
-    def clearance(self, rel_angle: float, max_m: float = 3.0) -> float:
-        """A lidar beam: free distance from the robot along yaw + rel_angle (walls and obstacles)."""
-        return float(self.clearances(np.array([rel_angle]), max_m)[0])
-
     def clearances(self, rel_angles: np.ndarray, max_m: float = 3.0) -> np.ndarray:
-        """A lidar fan: free distance along yaw + each relative angle (walls and obstacles)."""
+        """Free distance along yaw + each relative angle (walls and obstacles, each grown by nothing)."""
         x, y = float(self.pose[0]), float(self.pose[1])
         a = self.pose[2] + np.asarray(rel_angles, float)
         d = self.map.free.clearances(x, y, a, max_m)
-        reach = max_m + ROBOT_RADIUS_M
-        near = [o for o in self.obstacles if abs(o.x - x) < reach + o.r and abs(o.y - y) < reach + o.r]
+        near = [o for o in self.obstacles if abs(o.x - x) < max_m + o.r and abs(o.y - y) < max_m + o.r]
         if not near:
             return d
-        # every beam against every obstacle in reach (a disc grown by the robot's radius) at once
-        obs = np.array([(o.x - x, o.y - y, (o.r + ROBOT_RADIUS_M) ** 2) for o in near])
+        obs = np.array([(o.x - x, o.y - y, o.r**2) for o in near])
         dx, dy = np.cos(a)[:, None], np.sin(a)[:, None]
         along = obs[None, :, 0] * dx + obs[None, :, 1] * dy
         perp2 = (obs[:, 0] ** 2 + obs[:, 1] ** 2)[None, :] - along**2
@@ -174,58 +166,120 @@ class SimWorld:
         dist = np.where(hit, np.maximum(0.0, along - np.sqrt(np.maximum(gap, 0.0))), np.inf)
         return np.minimum(d, dist.min(1))
 
+    def scan_due(self) -> bool:
+        if self.lifted or self.t + 1e-9 < self._next_scan:
+            return False
+        self._next_scan = self.t + 1.0 / self.cfg.scan_hz
+        return True
+
+    def scan(self) -> Scan:
+        """A lidar scan around the robot in its own frame (base_link), ranges to walls and obstacles."""
+        ranges = self.clearances(self._scan_angles, self.cfg.lidar_range_m)
+        ranges = np.where(ranges >= self.cfg.lidar_range_m, np.inf, ranges)
+        return Scan(float(self._scan_angles[0]), float(self._scan_angles[1] - self._scan_angles[0]), ranges,
+                    self.cfg.lidar_range_m, self.t)
+
     # -- kidnaps ----------------------------------------------------------------------------------
     def lift(self) -> None:
         self.lifted = True
 
-    def put_down(self, pose) -> None:
-        self.pose = np.asarray(pose, float)
+    def put_down(self, pose) -> np.ndarray:
+        """Put the robot down at ``pose``, or at the nearest pose clear of walls and obstacles; returns where."""
+        pose = self.safe_pose(np.asarray(pose, float))
+        self.pose = pose
         self.lifted = False
+        self._in_contact = False
+        return pose
+
+    def safe_pose(self, pose: np.ndarray) -> np.ndarray:
+        """``pose``, or the nearest one (same yaw) whose footprint keeps PUT_DOWN_CLEARANCE_M from everything."""
+        if self._clear(pose[0], pose[1]):
+            return pose
+        for radius in np.arange(0.05, 5.0, 0.05):
+            for ang in np.linspace(0, 2 * math.pi, max(8, int(2 * math.pi * radius / 0.05)), endpoint=False):
+                x, y = pose[0] + radius * math.cos(ang), pose[1] + radius * math.sin(ang)
+                if self._clear(x, y):
+                    return np.array([x, y, pose[2]])
+        raise RuntimeError(f"no free pose within 5 m of {pose[:2]}")
+
+    def _clear(self, x: float, y: float) -> bool:
+        if self.blocked(x, y, ROBOT_RADIUS_M + PUT_DOWN_CLEARANCE_M):
+            return False
+        ring = self.map.free.clearances(x, y, np.linspace(0, 2 * math.pi, 12, endpoint=False), 1.0)
+        return bool(ring.min() >= PUT_DOWN_CLEARANCE_M)
 
     def random_free_pose(self, rng: np.random.Generator):
         while True:
             x, y = self.map.free.sample(1, rng)[0]
-            if not self.blocked(x, y) and self.map.free.clearance(x, y, 0.0, 0.3) >= 0.2:
+            if self._clear(x, y):
                 return np.array([x, y, rng.uniform(-math.pi, math.pi)])
 
-    # -- the camera -------------------------------------------------------------------------------
-    def camera_due(self) -> bool:
-        if self.lifted or self.t + 1e-9 < self._next_frame:
+
+def _drift_or_name(value: str):
+    """An odometry setting: a number is a drift fraction, anything else a profile name or file."""
+    try:
+        return float(value)
+    except ValueError:
+        return value
+
+
+class _ConfigurationSpace:
+    """The robot's free configuration space of a map: where its centre can be, and which places connect."""
+
+    def __init__(self, model: MapModel):
+        free = model.free
+        self.free = free
+        radius_cells = int(math.ceil((ROBOT_RADIUS_M + PASSAGE_MARGIN_M) / free.resolution))
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_cells + 1, 2 * radius_cells + 1))
+        self.space = cv2.erode(free.raster.astype(np.uint8), kernel)
+        pts = [p for n in model.nodes.values() for p in n.approach.values()]
+        self.cells = [self._cell(x, y) for x, y in pts]
+        self.base = self._components(self.space)
+
+    def _cell(self, x: float, y: float) -> tuple[int, int]:
+        f = self.free
+        return (min(max(int((y - f.y_min) / f.resolution), 0), f.height - 1),
+                min(max(int((x - f.x_min) / f.resolution), 0), f.width - 1))
+
+    def _components(self, space: np.ndarray) -> list[int]:
+        _, labels = cv2.connectedComponents(space, connectivity=8)
+        return [int(labels[c]) for c in self.cells]
+
+    def still_connected(self, discs) -> bool:
+        """Whether the discs leave a way past each of them wider than the robot, and every approach point its
+        way to the others: in the window around each disc, the openings that connected without the discs
+        stay connected with them (a corridor with a way around still counts as closed)."""
+        space = self.space.copy()
+        for x, y, r in discs:
+            self._draw(space, x, y, r)
+        now = self._components(space)
+        groups: dict[int, set] = {}
+        for before, after in zip(self.base, now, strict=True):
+            if before:
+                groups.setdefault(before, set()).add(after)
+        if not all(0 not in g and len(g) == 1 for g in groups.values()):
             return False
-        self._next_frame = self.t + 1.0 / self.cfg.camera_hz
+        return all(self._passes(space, x, y, r) for x, y, r in discs)
+
+    def _draw(self, space: np.ndarray, x: float, y: float, r: float) -> None:
+        grown = (r + ROBOT_RADIUS_M + PASSAGE_MARGIN_M) / self.free.resolution
+        cy, cx = self._cell(x, y)
+        cv2.circle(space, (cx, cy), int(math.ceil(grown)), 0, -1)
+
+    def _passes(self, space: np.ndarray, x: float, y: float, r: float) -> bool:
+        f = self.free
+        half = int(math.ceil((r + ROBOT_RADIUS_M + PASSAGE_MARGIN_M + 1.5) / f.resolution))
+        cy, cx = self._cell(x, y)
+        y0, y1, x0, x1 = max(cy - half, 0), min(cy + half + 1, f.height), max(cx - half, 0), min(cx + half + 1, f.width)
+        before, after = self.space[y0:y1, x0:x1], space[y0:y1, x0:x1]
+        _, lb = cv2.connectedComponents(np.ascontiguousarray(before), connectivity=8)
+        _, la = cv2.connectedComponents(np.ascontiguousarray(after), connectivity=8)
+        ring = np.zeros(before.shape, bool)
+        ring[0, :] = ring[-1, :] = ring[:, 0] = ring[:, -1] = True
+        for label in np.unique(lb[ring & (lb > 0)]):
+            now = la[ring & (lb == label)]
+            if (now == 0).any() and not (now > 0).any():
+                continue  # an opening another disc closed outright is that disc's business
+            if len(np.unique(now[now > 0])) > 1 or (now == 0).all():
+                return False
         return True
-
-    def sightings(self) -> list[Sighting]:
-        if self.cfg.camera == "render":
-            return self._rendered_sightings()
-        out = []
-        m = self.camera_model
-        # only signs in range can be seen: the visibility model (field of view, line of sight) runs on those
-        d2 = ((self.sensor.sign_xy - self.pose[None, :2]) ** 2).sum(1)
-        idx = np.nonzero(d2 <= self.sensor.cfg.max_range_m**2)[0]
-        if len(idx) == 0:
-            return out
-        r, b, y, vis = self.sensor.visibility.expected_pairs(np.repeat(self.pose[None, :], len(idx), 0), idx)
-        for j in np.nonzero(vis)[0]:
-            s = self.sensor.signs[idx[j]]
-            rng_m, bearing, rel_yaw = float(r[j]), float(b[j]), float(y[j])
-            incidence = abs((s.yaw - math.atan2(s.y - self.pose[1], s.x - self.pose[0]) - math.pi + math.pi)
-                            % (2 * math.pi) - math.pi)
-            ppm = m.px_per_module(rng_m, s.size_m, code_modules(s.payload))
-            if self.rng.random() > float(m.detection_probability(ppm, incidence, self.angular_speed)):
-                continue
-            sr = max(m.range_fraction * rng_m, 1e-3)
-            out.append(Sighting(s.payload, abs(rng_m + sr * self.rng.standard_normal()),
-                                bearing + m.bearing_rad * self.rng.standard_normal(), sr, m.bearing_rad,
-                                rel_yaw + m.sign_yaw_rad * self.rng.standard_normal(), m.sign_yaw_rad, True, self.t))
-        return out
-
-    def _rendered_sightings(self) -> list[Sighting]:
-        frame = self.renderer.render(self.pose, self.rng, self.degradation)
-        out = []
-        for det in self.reader.decode(frame):
-            size = next((s.size_m for s in self.map.signs if s.payload == det.text), 0.2)
-            z = sighting_from_corners(det.text, det.corners, self.intrinsics, size, stamp=self.t)
-            if z is not None:
-                out.append(z)
-        return out

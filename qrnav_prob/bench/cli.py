@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import importlib
 
+from ..profiles.camera import DEFAULT_CAMERA_PROFILE, camera_profile_names
+
 
 def add_bench_parser(sub):
     """`qrnav bench perception` (the simulator's plugin adds its own benchmarks); returns the bench subparsers."""
@@ -14,6 +16,10 @@ def add_bench_parser(sub):
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--frames", type=int, default=20, help="frames per (distance, yaw) cell")
     p.add_argument("--quick", action="store_true", help="a coarser grid, for a smoke run")
-    p.add_argument("--fit", metavar="JSON", help="also fit the analytic sighting model and write it here")
+    p.add_argument("--profile", default=DEFAULT_CAMERA_PROFILE,
+                   help=f"camera profile: {', '.join(camera_profile_names())} or a YAML file "
+                        f"(default {DEFAULT_CAMERA_PROFILE})")
+    p.add_argument("--reader-only", action="store_true", help="only the project's reader (no raw backends)")
+    p.add_argument("--fit", metavar="JSON", help="also fit the profile's detection model and write it here")
     p.set_defaults(func=lambda a: importlib.import_module("qrnav_prob.bench.perception").run(a))
     return bsub

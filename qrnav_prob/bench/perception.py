@@ -1,38 +1,46 @@
-"""`qrnav bench perception`: decode rate vs distance and yaw per backend, latency, pose error.
+"""`qrnav bench perception`: decode rate vs distance and yaw per backend, latency, pose error, on a camera profile.
 
-All frames are rendered (seeded) by the project's renderer: a 0.20 m sign in
-an open room, the camera at distance D and sign yaw Y, with a little jitter so
-frames differ; clean and with realistic degradations (blur, noise, uneven
-lighting, low contrast, JPEG). Every backend decodes the same frames.
+All frames are rendered (seeded) by the project's renderer at the profile's
+resolution, field of view and mount height: a 0.20 m sign in an open room,
+the camera at distance D and sign yaw Y, with a little jitter so frames
+differ; clean, with the profile's degradations (blur, noise, uneven light,
+low contrast, JPEG), and turning (the motion blur of a turn over the
+profile's exposure, at 0.3 and at 1 rad/s). Every backend decodes the same frames. ``--fit FILE``
+fits the profile's detection model (``profiles.detection``) to the reader's
+degraded and turning cells and writes it with its provenance.
 """
 
 from __future__ import annotations
 
+import datetime
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
+from ..angles import wrap
+from ..config import require
 from ..headings import Command
 from ..mapfile import parse_map
-from ..payload import parse_payload
-from ..perception.camera import OAKD_RGB
 from ..perception.decode import SignReader, raw_backends
 from ..perception.geometry import geometry_from_corners
-from ..perception.render import REALISTIC, CameraRenderer, Degradation, code_modules
-from ..perception.sighting_model import fit_from_cells
+from ..perception.render import SIGN_CENTRE_HEIGHT_M, CameraRenderer, Degradation, code_modules, degradation_for
+from ..profiles.camera import load_camera_profile
+from ..profiles.detection import FEATURES, fit_detection
 
-DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.3, 1.6, 1.8, 2.0, 2.2, 2.4, 2.6, 3.0, 3.5, 4.0)
+DISTANCES = (0.3, 0.5, 0.7, 1.0, 1.3, 1.6, 2.0, 2.4, 3.0, 3.5, 4.0, 4.5, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0)
 YAWS_DEG = (0, 15, 30, 45, 60, 70)
 QUICK_DISTANCES = (0.5, 1.0, 1.8, 2.2, 3.0)
 QUICK_YAWS_DEG = (0, 15, 45)
 SIGN_SIZE_M = 0.20
-EXPOSURE_S = 0.03  # OAK-D auto exposure indoors: turns motion blur into an angular speed
-TURNING = Degradation(blur_sigma_px=0.6, motion_blur_px=8.0, noise_sigma=4.0, lighting_gradient=0.3, contrast=0.8,
-                      jpeg_quality=80)
-NEAREST_FIT_M = 0.5  # closer than this a 0.20 m sheet overflows a 640x480 frame at 69 deg HFOV
+TURN_RATES_RAD_S = {"turning-slow": 0.3, "turning": 1.0}  # turning frames: blurred over the profile's exposure
+MAX_RANGE_RATE = 0.95  # a backend "reaches" a distance where it decodes this share at yaw <= 15 deg
+MAX_FRAMES = 1000
+CONDITIONS = ("clean", "degraded", *TURN_RATES_RAD_S)
 
 
 def bench_world(payload: str):
@@ -57,12 +65,14 @@ def bench_world(payload: str):
     return parse_map(data, "bench-world")
 
 
-def _frames(distances, yaws, per_cell, degradations, rng):
+def _frames(profile, distances, yaws, per_cell, rng):
+    """(condition, distance, yaw, payload, frame, true range, true bearing, true relative sign yaw, speed)."""
     payloads = [c.value for c in Command]
-    worlds = {p: (bench_world(p), None) for p in payloads}
-    renderers = {p: CameraRenderer(worlds[p][0], OAKD_RGB) for p in payloads}
+    renderers = {p: CameraRenderer.for_profile(bench_world(p), profile) for p in payloads}
+    conditions = [("clean", Degradation(), 0.0), ("degraded", degradation_for(profile), 0.0)]
+    conditions += [(name, degradation_for(profile, w), w) for name, w in TURN_RATES_RAD_S.items()]
     k = 0
-    for deg_name, deg in degradations:
+    for name, deg, speed in conditions:
         for d in distances:
             for yaw_deg in yaws:
                 for _ in range(per_cell):
@@ -72,114 +82,169 @@ def _frames(distances, yaws, per_cell, degradations, rng):
                     dd = d * (1 + 0.02 * rng.standard_normal())
                     cam = np.array([0.9 + dd * math.cos(math.pi + psi), dd * math.sin(math.pi + psi)])
                     look = math.atan2(-cam[1], 0.9 - cam[0]) + math.radians(8.0) * (2 * rng.random() - 1)
-                    pose = (cam[0], cam[1], look)
-                    frame = renderers[payload].render(pose, rng, deg)
+                    frame = renderers[payload].render((cam[0], cam[1], look), rng, deg)
                     truth_r = math.hypot(0.9 - cam[0], cam[1])
                     truth_b = math.atan2(-cam[1], 0.9 - cam[0]) - look
-                    yield deg_name, d, yaw_deg, payload, frame, truth_r, truth_b
+                    truth_yaw = wrap(math.pi - look - math.pi)  # the sign faces west (yaw pi)
+                    yield name, d, yaw_deg, payload, frame, truth_r, truth_b, truth_yaw, speed
 
 
 def run(args) -> int:
+    require("bench perception", "--frames", args.frames, 1 <= args.frames <= MAX_FRAMES, f"must be 1..{MAX_FRAMES}")
+    require("bench perception", "--seed", args.seed, args.seed >= 0, "must be >= 0")
+    profile = load_camera_profile(args.profile)
+    if args.fit:  # refuse an unwritable fit path now, not after the whole bench
+        try:
+            Path(args.fit).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.fit).touch()
+        except OSError as exc:
+            require("bench perception", "--fit", args.fit, False, f"cannot write: {exc.strerror}")
     rng = np.random.default_rng(args.seed)
     distances, yaws = (QUICK_DISTANCES, QUICK_YAWS_DEG) if args.quick else (DISTANCES, YAWS_DEG)
     per_cell = args.frames
-    degradations = [("clean", Degradation()), ("degraded", REALISTIC), ("turning", TURNING)]
-    backends = [SignReader(), *raw_backends()]
+    backends = [SignReader(), *raw_backends()] if not args.reader_only else [SignReader()]
     names = [b.name for b in backends]
-    print(f"qrnav bench perception: seed {args.seed}, {per_cell} frames per cell, 640x480, "
-          f"sign {SIGN_SIZE_M} m, backends {', '.join(names)}")
+    k = profile.intrinsics
+    print(f"qrnav bench perception: profile {profile.name} ({profile.width}x{profile.height}, {profile.hfov_deg} deg,"
+          f" camera {profile.mount_height_m} m up), seed {args.seed}, {per_cell} frames per cell, sign {SIGN_SIZE_M} m,"
+          f" backends {', '.join(names)}", flush=True)
     stats: dict = {}
     latency = {n: [] for n in names}
-    wrong = {n: 0 for n in names}
-    range_err, bearing_err = [], []
-    for deg_name, d, yaw_deg, payload, frame, tr, tb in _frames(distances, yaws, per_cell, degradations, rng):
+    wrong = dict.fromkeys(names, 0)
+    errors = {"range": [], "bearing": [], "yaw": [], "ambiguous": [], "wrong_flip": []}
+    for cond, d, yaw_deg, payload, frame, tr, tb, tyaw, _ in _frames(profile, distances, yaws, per_cell, rng):
         for b in backends:
             t0 = time.perf_counter()
             found = b.decode(frame) if b.name == "qrnav" else b.decode(frame[:, :, 0])
             latency[b.name].append((time.perf_counter() - t0) * 1e3)
-            key = (b.name, deg_name, d, yaw_deg)
+            key = (b.name, cond, d, yaw_deg)
             ok = any(det.text == payload for det in found)
             stats[key] = stats.get(key, 0) + ok
-            for det in found:
-                parsed = parse_payload(det.text)
-                if parsed is not None and det.text != payload:
-                    wrong[b.name] += 1
-            if b.name == "qrnav" and ok and deg_name == "clean":
-                det = next(det for det in found if det.text == payload)
-                g = geometry_from_corners(det.corners, OAKD_RGB, SIGN_SIZE_M)
-                if g is not None:
-                    range_err.append(abs(g.range_m - tr) / tr * 100)
-                    bearing_err.append(abs(math.degrees((g.bearing_rad - tb + math.pi) % (2 * math.pi) - math.pi)))
+            wrong[b.name] += sum(det.text != payload for det in found)
+            if b.name == "qrnav" and ok and cond != "turning":
+                _measure(errors, next(det for det in found if det.text == payload), k, tr, tb, tyaw)
 
-    def rate(name, deg, d, y):
-        return stats.get((name, deg, d, y), 0) / per_cell
+    def rate(name, cond, d, y):
+        return stats.get((name, cond, d, y), 0) / per_cell
 
-    def max_range(name, deg="clean"):
-        """Largest tested distance up to which every distance (from NEAREST_FIT_M) decodes >= 95% at yaw <= 15."""
+    nearest = _nearest_fit_m(profile)
+
+    def max_range(name, cond="clean"):
+        """Largest distance up to which every tested distance (from where the code fits the frame) decodes
+        MAX_RANGE_RATE at yaw <= 15 deg."""
         best = 0.0
         for d in distances:
-            if d < NEAREST_FIT_M:
+            if d < nearest:
                 continue
-            if all(rate(name, deg, d, y) >= 0.95 for y in yaws if y <= 15):
+            if all(rate(name, cond, d, y) >= MAX_RANGE_RATE for y in yaws if y <= 15):
                 best = d
             else:
                 break
         return best
 
-    for deg in ("clean", "degraded", "turning"):
-        print(f"\n  decode rate, {deg} frames (rows: distance m; columns: yaw deg {', '.join(map(str, yaws))})")
+    for cond in CONDITIONS:
+        print(f"\n  decode rate, {cond} frames (rows: distance m; columns: yaw deg {', '.join(map(str, yaws))})")
         for name in names:
-            print(f"    {name:<13} max range at yaw<=15: {max_range(name, deg):.1f} m")
+            print(f"    {name:<13} max range at yaw<=15: {max_range(name, cond):.1f} m")
             for d in distances:
-                cells = "  ".join(f"{rate(name, deg, d, y) * 100:5.0f}" for y in yaws)
-                print(f"      {d:4.1f} m  {cells}")
-    print("\n  latency per 640x480 frame (ms): median / p95")
+                print(f"      {d:4.1f} m  " + "  ".join(f"{rate(name, cond, d, y) * 100:5.0f}" for y in yaws))
+    print(f"\n  latency per {profile.width}x{profile.height} frame (ms): median / p95")
     for name in names:
         print(f"    {name:<13} {np.median(latency[name]):6.2f} / {np.percentile(latency[name], 95):6.2f}"
-              f"   wrong commands: {wrong[name]}")
-    raw_best = max(names[1:], key=lambda n: max_range(n))
+              f"   wrong payloads: {wrong[name]}")
+    raw = names[1:] or names
+    raw_best = max(raw, key=lambda n: max_range(n))
     ours, theirs = max_range("qrnav"), max_range(raw_best)
     print(f"\n  qrnav reader reaches {ours:.1f} m, best raw backend ({raw_best}) {theirs:.1f} m "
-          f"(ratio {ours / theirs if theirs else float('inf'):.2f})")
-    if range_err:
-        print(f"  pose from corners (clean, decoded): range error p95 {np.percentile(range_err, 95):.2f}%, "
-              f"bearing error p95 {np.percentile(bearing_err, 95):.3f} deg")
+          f"(ratio {ours / theirs if theirs else float('inf'):.2f}); the code fits the frame from {nearest:.2f} m")
+    if errors["range"]:
+        print(f"  pose from corners (decoded): range error p95 {np.percentile(errors['range'], 95) * 100:.2f}%, "
+              f"bearing error p95 {math.degrees(np.percentile(errors['bearing'], 95)):.3f} deg, sign yaw error "
+              f"68% {math.degrees(np.percentile(errors['yaw'], 68.3)):.1f} deg, ambiguous "
+              f"{np.mean(errors['ambiguous']):.2f}")
     summary = {
-        "seed": args.seed, "frames_per_cell": per_cell, "max_range_m_640": ours,
+        "profile": profile.name, "width": profile.width, "height": profile.height, "hfov_deg": profile.hfov_deg,
+        "seed": args.seed, "frames_per_cell": per_cell, "nearest_fit_m": round(nearest, 3),
+        "max_range_m": ours, "max_range_m_640": ours,
         "best_backend": raw_best, "best_backend_max_range_m_640": theirs,
         "max_range_by_backend": {n: max_range(n) for n in names},
         "max_range_degraded_by_backend": {n: max_range(n, "degraded") for n in names},
         "max_range_turning_by_backend": {n: max_range(n, "turning") for n in names},
+        "max_range_turning_slow_by_backend": {n: max_range(n, "turning-slow") for n in names},
+        "median_ms": round(float(np.median(latency["qrnav"])), 3),
+        "p95_ms": round(float(np.percentile(latency["qrnav"], 95)), 3),
         "median_ms_640": round(float(np.median(latency["qrnav"])), 3),
         "p95_ms_640": round(float(np.percentile(latency["qrnav"], 95)), 3),
         "median_ms_by_backend": {n: round(float(np.median(latency[n])), 3) for n in names},
-        "range_err_p95_pct": round(float(np.percentile(range_err, 95)), 3) if range_err else None,
-        "bearing_err_p95_deg": round(float(np.percentile(bearing_err, 95)), 4) if bearing_err else None,
+        "range_err_p95_pct": round(float(np.percentile(errors["range"], 95)) * 100, 3) if errors["range"] else None,
+        "bearing_err_p95_deg": round(math.degrees(float(np.percentile(errors["bearing"], 95))), 4)
+        if errors["bearing"] else None,
         "wrong_commands": wrong["qrnav"], "wrong_commands_by_backend": wrong,
     }
-    if getattr(args, "fit", None):
-        _write_fit(args.fit, stats, distances, yaws, per_cell, range_err, bearing_err)
-        print(f"  wrote the analytic sighting model fit to {args.fit}")
+    if args.fit:
+        fit = _write_fit(args.fit, profile, stats, distances, yaws, per_cell, errors, args)
+        summary["fit"] = fit
+        print(f"  wrote the detection model of {profile.name} to {args.fit}: " +
+              ", ".join(f"{k} {v:.4g}" for k, v in fit.items()))
     if args.json:
         print(json.dumps(summary))
     return 0
 
 
-def _write_fit(path, stats, distances, yaws, per_cell, range_err, bearing_err) -> None:
+def _measure(errors: dict, det, k, tr: float, tb: float, tyaw: float) -> None:
+    g = geometry_from_corners(det.corners, k, SIGN_SIZE_M)
+    if g is None:
+        return
+    errors["range"].append(abs(g.range_m - tr) / tr)
+    errors["bearing"].append(abs(wrap(g.bearing_rad - tb)))
+    errors["ambiguous"].append(g.yaw_ambiguous)
+    if g.yaw_ambiguous:
+        errors["yaw"].append(min(abs(wrap(g.sign_yaw_rad - tyaw)), abs(wrap(-g.sign_yaw_rad - tyaw))))
+    else:
+        err = abs(wrap(g.sign_yaw_rad - tyaw))
+        flipped = abs(wrap(-g.sign_yaw_rad - tyaw))
+        errors["wrong_flip"].append(flipped < err and abs(tyaw) > 0.2)
+        errors["yaw"].append(min(err, flipped))
+
+
+def _nearest_fit_m(profile) -> float:
+    """The distance from which the whole printed sheet (quiet zone included) fits the frame, seen head-on."""
+    half = SIGN_SIZE_M / 2 * (code_modules("STRAIGHTON") + 8) / code_modules("STRAIGHTON")
+    k = profile.intrinsics
+    tan_v, tan_h = (k.height / 2) / k.fx, (k.width / 2) / k.fx
+    above = SIGN_CENTRE_HEIGHT_M + half - profile.mount_height_m
+    below = profile.mount_height_m - (SIGN_CENTRE_HEIGHT_M - half)
+    return max(above / tan_v, below / tan_v, half / tan_h, 0.1)
+
+
+def _write_fit(path, profile, stats, distances, yaws, per_cell, errors, args) -> dict:
     modules = code_modules("STRAIGHTON")
+    nearest = _nearest_fit_m(profile)
     cells = []
-    speeds = {"clean": 0.0, "degraded": 0.0, "turning": TURNING.motion_blur_px / (OAKD_RGB.fx * EXPOSURE_S)}
-    for deg in ("clean", "degraded", "turning"):
+    for cond, speed in (("clean", 0.0), ("degraded", 0.0), *TURN_RATES_RAD_S.items()):
         for d in distances:
             for y in yaws:
-                ppm = OAKD_RGB.fx * (SIGN_SIZE_M / modules) / d
-                cells.append({"degradation": deg, "distance_m": d, "yaw_deg": y, "px_per_module": ppm,
-                              "yaw_rad": math.radians(y), "speed_rad_s": speeds[deg],
-                              "decoded": stats.get(("qrnav", deg, d, y), 0), "frames": per_cell})
-    noise = {"range_fraction": float(np.percentile(range_err, 68.3)) / 100 if range_err else 0.01,
-             "bearing_rad": math.radians(float(np.percentile(bearing_err, 68.3))) if bearing_err else 0.005,
-             "sign_yaw_rad": math.radians(8.0)}
-    used = [c for c in cells if c["degradation"] != "clean" and c["distance_m"] >= NEAREST_FIT_M]
-    fit = fit_from_cells(used, OAKD_RGB.fx, noise)
-    Path(path).write_text(json.dumps({"fit": fit, "fitted_on": "degraded and turning frames, distance >= "
-                                      f"{NEAREST_FIT_M} m (see cells)", "cells": cells}, indent=1))
+                cells.append({"condition": cond, "distance_m": d, "yaw_deg": y,
+                              "px_per_module": profile.intrinsics.fx * (SIGN_SIZE_M / modules) / d,
+                              "incidence_rad": math.radians(y), "speed_rad_s": speed,
+                              "decoded": stats.get(("qrnav", cond, d, y), 0), "frames": per_cell})
+    used = [c for c in cells if c["condition"] != "clean" and c["distance_m"] >= nearest]
+    a, b, c, d = fit_detection(used)
+    fit = {"a": a, "b": b, "c": c, "d": d,
+           "range_fraction": float(np.percentile(errors["range"], 68.3)) if errors["range"] else 0.01,
+           "bearing_rad": float(np.percentile(errors["bearing"], 68.3)) if errors["bearing"] else 0.005,
+           "sign_yaw_rad": float(np.percentile(errors["yaw"], 68.3)) if errors["yaw"] else math.radians(10.0),
+           "ambiguous_share": float(np.mean(errors["ambiguous"])) if errors["ambiguous"] else 1.0,
+           "wrong_flip_share": float(np.mean(errors["wrong_flip"])) if errors["wrong_flip"] else 0.0,
+           "fx_px": profile.intrinsics.fx}
+    provenance = {"command": "qrnav " + " ".join(sys.argv[1:]) if sys.argv and "qrnav" in sys.argv[0]
+                  else f"qrnav bench perception --profile {profile.name} --seed {args.seed} --frames {per_cell} "
+                       f"--fit {path}",
+                  "seed": args.seed, "frames_per_cell": per_cell, "quick": bool(args.quick),
+                  "created": datetime.date.today().isoformat(), "qrnav_prob": __version__,
+                  "fitted_on": f"degraded and turning frames from {nearest:.2f} m (where the code fits the frame)",
+                  "features": list(FEATURES)}
+    Path(path).write_text(json.dumps({"profile": profile.name, "fit": fit, "provenance": provenance,
+                                      "cells": cells}, indent=1))
+    return fit
+

@@ -11,12 +11,14 @@ since then (``survives_history``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..angles import TWO_PI, wrap
+from ..profiles.odometry import OdometryProfile
 from ..records import motion_deltas, then_move
 from ..settings import Settings, param
 
@@ -34,12 +36,37 @@ class MotionModelConfig(Settings):
     alpha2: float = param(0.002, "rotation noise per translation", unit="rad^2/m^2", lo=0.0)
     alpha3: float = param(0.01, "translation noise per translation (variance ratio)", unit="m^2/m^2", lo=0.0)
     alpha4: float = param(0.0005, "translation noise per rotation", unit="m^2/rad^2", lo=0.0)
+    scale_sigma: float = param(0.0, "prior spread of each particle's odometry scale error (systematic part)",
+                               lo=0.0, hi=0.5)
+    turn_scale_sigma: float = param(0.0, "prior spread of each particle's turn scale error", lo=0.0, hi=0.5)
+    scale_walk: float = param(0.002, "random walk of a particle's scale errors per metre or radian, so that they "
+                                     "can follow what the sightings say", lo=0.0, hi=0.1)
 
     def variances(self, rot1: float, trans: float, rot2: float) -> tuple[float, float, float]:
         """Noise variances of (rot1, trans, rot2) for one increment (Probabilistic Robotics Table 5.6)."""
         return (self.alpha1 * rot1**2 + self.alpha2 * trans**2,
                 self.alpha3 * trans**2 + self.alpha4 * (rot1**2 + rot2**2),
                 self.alpha1 * rot2**2 + self.alpha2 * trans**2)
+
+
+STEP_M = 0.1  # odometry is applied in steps of about this much travel (EstimatorConfig.update_min_d)
+STEP_RAD = 0.1  # ... or this much turn (update_min_a)
+
+
+def motion_config_for(profile: OdometryProfile, base: MotionModelConfig | None = None) -> MotionModelConfig:
+    """The estimators' motion model for an odometry profile, ``profile.filter_inflation`` times its errors.
+
+    The random part as per-step variances of the odometry motion model over
+    steps of ~STEP_M / STEP_RAD (a random walk: variance per metre or radian,
+    whatever the step), the systematic part as the prior spread of the
+    per-particle scale errors (``sample_motion``'s ``scales``).
+    """
+    k = profile.filter_inflation
+    base = base or MotionModelConfig()
+    return dataclasses.replace(
+        base, alpha1=(k * profile.turn_walk) ** 2 / STEP_RAD, alpha2=(k * profile.heading_walk) ** 2 / STEP_M,
+        alpha3=(k * profile.trans_walk) ** 2 / STEP_M, scale_sigma=k * profile.scale_sigma,
+        turn_scale_sigma=k * profile.turn_scale_sigma)
 
 
 def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
@@ -60,11 +87,13 @@ def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
 
 
 def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg: MotionModelConfig,
-                  rng: np.random.Generator, strata: np.ndarray | None = None) -> np.ndarray:
+                  rng: np.random.Generator, strata: np.ndarray | None = None,
+                  scales: np.ndarray | None = None) -> np.ndarray:
     """sample_motion_model_odometry for (N, 3) poses; returns new (N, 3) poses.
 
     ``strata``: an int per pose; poses with the same one share their noise draws (common random numbers: see
-    ``inverse_sensor.proposal_strata``).
+    ``inverse_sensor.proposal_strata``). ``scales``: (N, 2) per-pose errors of the odometry's distance and turn
+    scale (the systematic part: the pose moves ``trans * (1 + scales[:, 0])``, turns ``rot * (1 + scales[:, 1])``).
     """
     rot1, trans, rot2 = float(rot1), float(trans), float(rot2)
     sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in cfg.variances(rot1, trans, rot2))
@@ -72,14 +101,28 @@ def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg
         noise = standard_normal(rng, 3, len(poses))
     else:
         noise = standard_normal(rng, 3, int(strata.max()) + 1)[:, strata]
-    heading = poses[:, 2] + (rot1 + sd_rot1 * noise[0])
-    tr = trans + sd_trans * noise[1]
+    if scales is None:
+        heading = poses[:, 2] + (rot1 + sd_rot1 * noise[0])
+        tr = trans + sd_trans * noise[1]
+        turn2 = rot2 + sd_rot2 * noise[2]
+    else:
+        turn = 1.0 + scales[:, 1]
+        heading = poses[:, 2] + (rot1 * turn + sd_rot1 * noise[0])
+        tr = trans * (1.0 + scales[:, 0]) + sd_trans * noise[1]
+        turn2 = rot2 * turn + sd_rot2 * noise[2]
     direction = heading.astype(np.float32)  # float32 cos / sin: SIMD, ~5x faster; ample for a step of < 1 m
     out = np.empty_like(poses)
     out[:, 0] = poses[:, 0] + tr * np.cos(direction)
     out[:, 1] = poses[:, 1] + tr * np.sin(direction)
-    out[:, 2] = wrap(heading + (rot2 + sd_rot2 * noise[2]))
+    out[:, 2] = wrap(heading + turn2)
     return out
+
+
+def draw_scales(cfg: MotionModelConfig, n: int, rng: np.random.Generator) -> np.ndarray | None:
+    """(n, 2) per-particle distance and turn scale errors from their prior; None when the model has none."""
+    if cfg.scale_sigma == 0.0 and cfg.turn_scale_sigma == 0.0:
+        return None
+    return rng.standard_normal((n, 2)) * np.array([cfg.scale_sigma, cfg.turn_scale_sigma])
 
 
 def move_gaussians(mean: np.ndarray, cov: np.ndarray, rot1: float, trans: float, rot2: float,
@@ -91,6 +134,7 @@ def move_gaussians(mean: np.ndarray, cov: np.ndarray, rot1: float, trans: float,
     G = d(pose')/d(rot1, trans, rot2). A test holds it to 200000 sampled moves.
     """
     var = np.array(cfg.variances(rot1, trans, rot2))
+    var += (cfg.turn_scale_sigma * rot1) ** 2, (cfg.scale_sigma * trans) ** 2, (cfg.turn_scale_sigma * rot2) ** 2
     heading = mean[:, 2] + rot1
     c, s = np.cos(heading), np.sin(heading)
     new_mean = np.column_stack([mean[:, 0] + trans * c, mean[:, 1] + trans * s, wrap(heading + rot2)])

@@ -30,7 +30,7 @@ from ..records import Belief, Sighting
 from ..settings import Settings, param, section
 from .base import Estimator, EstimatorConfig, weighted_pose_stats
 from .modes import jitter_modes
-from .motion import sample_motion
+from .motion import draw_scales, sample_motion
 from .putdown import PutDown, PutDownConfig, SettlingCloud, first_sighting_cloud
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
 from .rivals import RivalConfig, RivalTracker
@@ -82,6 +82,8 @@ class ParticleFilter(Estimator):
         self.weights = np.full(self.n, 1.0 / self.n)
         self.w_slow = self.w_fast = 0.0
         self.injected = 0
+        self.scales: np.ndarray | None = None  # (N, 2) per-particle odometry scale errors (distance, turn), if modelled
+        self._moved = 0.0  # metres + radians since the scales were last resampled
         self.phase = Phase.GLOBAL
         self.put_down: PutDown | None = None  # while GLOBAL
         self.settling: SettlingCloud | None = None  # while SETTLING
@@ -111,6 +113,7 @@ class ParticleFilter(Estimator):
         """Replace the cloud (tests and tools build beliefs by hand): a tracked belief with these particles."""
         self.poses = poses
         self.weights = np.asarray(weights, float) / np.sum(weights)
+        self.scales = draw_scales(self.config.motion, self.n, self.rng)
         self._enter(Phase.TRACKING)
         self.version += 1
 
@@ -136,11 +139,19 @@ class ParticleFilter(Estimator):
         yaw = self.rng.uniform(-math.pi, math.pi, n)
         return np.column_stack([xy, yaw])
 
+    def _scale_population(self, n: int) -> np.ndarray | None:
+        """n odometry scale errors for new particles: drawn from what the cloud has learnt (a kidnap does not
+        change the wheels), or from the prior at first."""
+        if self.scales is None:
+            return draw_scales(self.config.motion, n, self.rng)
+        return self.scales[self.rng.integers(0, len(self.scales), n)]
+
     def _go_global(self, lift_pose):
         self._enter(Phase.GLOBAL)
         self.put_down = PutDown(lift_pose)
         self.poses = self._sample_prior(self.pf.n_particles, lift_pose)
         self.weights = np.full(self.n, 1.0 / self.n)
+        self.scales = self._scale_population(self.n)
         self.w_slow = self.w_fast = 0.0
 
     def _set_gaussian(self, mean, cov):
@@ -150,11 +161,15 @@ class ParticleFilter(Estimator):
         free = self.map.free.contains(self.poses[:, 0], self.poses[:, 1])
         self.weights = np.where(free, 1.0, 0.0) if free.any() else np.ones(self.n)
         self.weights /= self.weights.sum()
+        self.scales = self._scale_population(self.n)
         self.w_slow = self.w_fast = 0.0
 
     # -- motion ----------------------------------------------------------------------------
     def _apply_motion(self, rot1, trans, rot2):
-        self.poses = sample_motion(self.poses, rot1, trans, rot2, self.config.motion, self.rng, self.strata)
+        self.poses = sample_motion(self.poses, rot1, trans, rot2, self.config.motion, self.rng, self.strata,
+                                   self.scales)
+        if self.scales is not None:
+            self._moved += abs(trans) + abs(rot1) + abs(rot2)
         self.rivals.predict(rot1, trans, rot2)
         if self.phase == Phase.GLOBAL:
             self.put_down.record(rot1, trans, rot2)
@@ -226,6 +241,8 @@ class ParticleFilter(Estimator):
         old_poses, old_w = self.poses, self.weights
         self.poses = np.repeat(old_poses, k, axis=0)
         self.weights = np.repeat(old_w, k) / k
+        if self.scales is not None:
+            self.scales = np.repeat(self.scales, k, axis=0)
         states = self.map.state_index(old_poses[:, 0], old_poses[:, 1], old_poses[:, 2])
         jitter_modes(self.poses, self.weights, old_poses, old_w, states, states[np.arange(len(self.poses)) // k],
                      self.map.n_states, len(old_poses), self.map.free, self.rng)
@@ -268,6 +285,8 @@ class ParticleFilter(Estimator):
         if found is None:
             return  # nothing consistent: keep the global belief
         self.poses, self.weights, strata = found
+        population = self._scale_population(int(strata.max()) + 1)  # one per stratum: twin clouds stay congruent
+        self.scales = None if population is None else population[strata]
         cfg = self.pf.put_down
         if cfg.settle_sightings == 0:
             self._enter(Phase.TRACKING)
@@ -292,6 +311,10 @@ class ParticleFilter(Estimator):
         old_poses, old_w = self.poses, self.weights
         self.poses = self.poses[keep]
         self.weights = np.full(self.n, 1.0 / self.n) if new_w is None else new_w
+        if self.scales is not None:  # the scales follow their particles, with a random walk to keep up
+            walk = self.config.motion.scale_walk * np.sqrt(self._moved)
+            self.scales = self.scales[keep] + walk * self.rng.standard_normal((len(keep), 2))
+            self._moved = 0.0
         self.rivals.reindex(keep)
         if self.pf.regularise:
             # Regularised PF (Musso et al. 2001): resampling duplicates the particles that happened

@@ -26,11 +26,11 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-from ..config import require
 from ..headings import Command, Heading
 from ..mapmodel import MapModel, Sign
 from ..payload import parse_payload
 from ..records import Belief, Sighting, SignAssociation
+from ..settings import Settings, param
 from .actions import Action, DriveForward, DriveTo, Rotate, Wait
 from .discovery import discovery_sequence
 
@@ -47,30 +47,32 @@ class NavState(enum.Enum):
 
 
 @dataclass(frozen=True)
-class NavigatorConfig:
-    confidence_threshold: float = 0.97  # act on the belief only at or above this probability
-    sign_wait_s: float = 1.5  # at an intersection, wait this long for its sign before discovery
-    max_discoveries: int = 2  # discovery routines at one intersection before moving on
-    explore_distance_m: float = 10.0  # drive this far ahead (or to a wall) when the belief is not sure enough
-    lead_probability: float = 0.5  # unsure but above this: drive on to the node ahead (never a transition)
-    max_explorations: int = 15  # evidence-gathering rounds before the mission fails
-    command_memory_s: float = 8.0  # a sign read on the way in is used on arrival if this recent
-    approach_standoff_m: float = 1.0  # a sign read from afar: drive up to this distance from it
-    max_approaches: int = 2  # approaches before a sure sign is obeyed from where the robot is
-
-    def __post_init__(self):
-        require("navigator", "confidence_threshold", self.confidence_threshold,
-                0.5 < self.confidence_threshold <= 1.0, "must be in (0.5, 1]")
-        require("navigator", "sign_wait_s", self.sign_wait_s, self.sign_wait_s >= 0, "must be >= 0")
-        require("navigator", "max_discoveries", self.max_discoveries, self.max_discoveries >= 1, "must be >= 1")
-        require("navigator", "explore_distance_m", self.explore_distance_m, self.explore_distance_m > 0, "must be > 0")
-        require("navigator", "approach_standoff_m", self.approach_standoff_m, self.approach_standoff_m > 0,
-                "must be > 0")
-        require("navigator", "max_approaches", self.max_approaches, self.max_approaches >= 0, "must be >= 0")
+class NavigatorConfig(Settings):
+    confidence_threshold: float = param(0.97, "act on the belief only at or above this probability", lo=0.5,
+                                        hi=1.0, lo_open=True, live=True)
+    sign_wait_s: float = param(1.5, "at an intersection, wait this long for its sign before discovery", unit="s",
+                               lo=0.0, hi=60.0)
+    max_discoveries: int = param(2, "discovery routines at one intersection before moving on", lo=1, hi=20)
+    explore_distance_m: float = param(10.0, "drive this far ahead (or to a wall) when the belief is not sure",
+                                      unit="m", lo=0.0, lo_open=True, hi=100.0)
+    lead_probability: float = param(0.5, "unsure but above this: drive on to the node ahead (never a transition)",
+                                    lo=0.0, hi=1.0)
+    max_explorations: int = param(15, "evidence-gathering rounds before the mission fails", lo=1, hi=1000)
+    command_memory_s: float = param(8.0, "a sign read on the way in is used on arrival if this recent", unit="s",
+                                    lo=0.0, hi=600.0)
+    approach_standoff_m: float = param(1.0, "a sign read from afar: drive up to this distance from it", unit="m",
+                                       lo=0.0, lo_open=True, hi=10.0)
+    max_approaches: int = param(2, "approaches before a sure sign is obeyed from where the robot is", lo=0, hi=20)
+    max_leg_failures: int = param(1, "a leg whose goal failed is issued again at most this many times", lo=0,
+                                  hi=10)
+    leg_failure_memory_s: float = param(300.0, "... within this long (a person in the way moves on)", unit="s",
+                                        lo=0.0)
 
 
 @dataclass
 class Transition:
+    """A sign's command executed: at ``node`` arriving ``heading`` (the side of the sign acted on)."""
+
     t: float
     node: str
     heading: str
@@ -78,6 +80,25 @@ class Transition:
     next_node: str | None
     next_heading: str | None
     probability: float
+    sign: str | None = None  # the map sign acted on (its key)
+    reading_t: float | None = None  # when the sighting that decided it was read
+
+
+@dataclass
+class Decision:
+    """Something the navigator did because the belief was sure: what it was sure of, and how sure.
+
+    kind: "transition" (a sign's command, STOP included), "at_node" (sure of the node: reads its sign there),
+    "drive_on" (sure of the (node, heading) between nodes), "approach" (sure of the sign read from afar).
+    """
+
+    t: float
+    kind: str
+    node: str
+    heading: str | None
+    sign: str | None
+    probability: float
+    reading_t: float | None = None
 
 
 @dataclass
@@ -87,16 +108,18 @@ class Navigator:
     state: NavState = NavState.LOCALISING
     log: list[tuple[float, str]] = field(default_factory=list)
     transitions: list[Transition] = field(default_factory=list)
+    decisions: list[Decision] = field(default_factory=list)
 
     def __post_init__(self):
         self._discoveries = 0
         self._explorations = 0
         self._pending: tuple[float, Sign, Command, float] | None = None  # (t, sign, command, probability)
-        self._approached: tuple[Sign, Command, float] | None = None  # the sure sign an approach drives up to
+        self._approached: tuple[Sign, Command, float, float] | None = None  # the sure sign an approach drives to
         self._leg: DriveTo | None = None
         self._reapproached: str | None = None  # the node last re-approached after a failed discovery
         self._gave_up_at: str | None = None  # a node where no sign could be read: leaving it, not waiting there
         self._approaches = 0  # signs driven up to since the last transition or put-down
+        self._failed_legs: dict[tuple, list[float]] = {}  # (node, heading, goal) -> when its goal failed
         self.stop_reason = ""
 
     # -- events -------------------------------------------------------------------------------
@@ -128,15 +151,16 @@ class Navigator:
                               NavState.APPROACHING):
             return None
         if p_near >= self.config.confidence_threshold:
-            return self._execute(t, sign, parsed.command, p_near)
+            return self._execute(t, sign, parsed.command, p_near, t)
         if self._approaches >= self.config.max_approaches:  # as near as it gets: the sign is sure
-            return self._execute(t, sign, parsed.command, p)
+            return self._execute(t, sign, parsed.command, p, t)
         if self.state == NavState.APPROACHING:
             return None
         # sure which sign, not that it is read from its node: turn to it and drive up to it
         self._approaches += 1
-        self._approached = (sign, parsed.command, p)
+        self._approached = (sign, parsed.command, p, t)
         self.state = NavState.APPROACHING
+        self._decide(t, "approach", sign.node, self.map.heading_of_side(sign.side).name, sign.key, p, t)
         self._say(t, f"{sign.command.value} of {sign.node} read from {z.range_m:.1f} m (p={p:.2f}, from within "
                      f"its radius {p_near:.2f}): approaching it")
         return [Rotate(z.bearing_rad, 0.0),
@@ -151,10 +175,10 @@ class Navigator:
             if approached is not None and approached[0].node == belief.node and self._sure_at_node(belief):
                 # in front of the sign it was sure of, and now sure of being at its node: that is the
                 # reading from within the node (the camera does not repeat a payload it has just sent)
-                sign, command, p = approached
+                sign, command, p, read_at = approached
                 self._say(t, f"in front of {sign.command.value} of {sign.node}, now sure of the node "
                              f"(p={belief.node_probability():.2f})")
-                return self._execute(t, sign, command, min(p, belief.node_probability()))
+                return self._execute(t, sign, command, min(p, belief.node_probability()), read_at)
             self.state = NavState.READING_SIGN  # in front of the sign: read it again from here
             return [Wait(self.config.sign_wait_s)]
         if self.state == NavState.READING_SIGN:
@@ -181,6 +205,15 @@ class Navigator:
         return None
 
     def on_goal_failed(self, t: float, belief: Belief) -> list[Action]:
+        """The executor gave up on a goal (blocked, or no arrival in time): look around, and do not insist.
+
+        The same leg (node, heading, goal) is issued again at most max_leg_failures times; after that the
+        navigator gathers evidence elsewhere instead of driving into the same obstacle.
+        """
+        if self._leg is not None:
+            key = (self._leg.node, self._leg.heading, self._leg.waypoints[-1])
+            self._failed_legs.setdefault(key, []).append(t)
+            self._leg = None
         self._say(t, "goal failed: relocalising")
         return self._localise(t, belief, look=True)
 
@@ -275,11 +308,13 @@ class Navigator:
     def _act_on_belief(self, t: float, belief: Belief) -> list[Action]:
         if self._sure_at_node(belief):
             self._say(t, f"localised at {belief.node} p={belief.node_probability():.2f}")
+            self._decide(t, "at_node", belief.node, None, None, belief.node_probability())
             self.state = NavState.READING_SIGN
             self._discoveries = 0
             return [Wait(self.config.sign_wait_s)]
         # between intersections: continue to the one ahead (no sign, no transition)
         self._say(t, f"localised: {belief.node}/{belief.heading} p={belief.probability:.2f}")
+        self._decide(t, "drive_on", belief.node, belief.heading, None, belief.probability)
         return self._drive(t, belief.node, Heading[belief.heading], via=None)
 
     def _arrived(self, t: float, belief: Belief) -> list[Action]:
@@ -291,7 +326,7 @@ class Navigator:
         self._discoveries = 0
         pending, self._pending = self._pending, None
         if pending and t - pending[0] <= self.config.command_memory_s and pending[1].node == belief.node:
-            return self._execute(t, pending[1], pending[2], pending[3])
+            return self._execute(t, pending[1], pending[2], pending[3], pending[0])
         self.state = NavState.READING_SIGN
         return [Wait(self.config.sign_wait_s)]
 
@@ -328,13 +363,15 @@ class Navigator:
         self._leg = None
         return plan
 
-    def _execute(self, t: float, sign: Sign, command: Command, probability: float) -> list[Action]:
+    def _execute(self, t: float, sign: Sign, command: Command, probability: float, read_at: float) -> list[Action]:
         self._reapproached = self._gave_up_at = None
         self._approaches = self._explorations = 0
         heading = self.map.heading_of_side(sign.side)
         nxt = self.map.next_state(sign.node, heading, command)
         self.transitions.append(Transition(t, sign.node, heading.name, command.value,
-                                           nxt[0] if nxt else None, nxt[1].name if nxt else None, probability))
+                                           nxt[0] if nxt else None, nxt[1].name if nxt else None, probability,
+                                           sign.key, read_at))
+        self._decide(t, "transition", sign.node, heading.name, sign.key, probability, read_at)
         if command == Command.STOP:
             self.state = NavState.STOPPED
             self.stop_reason = f"STOP at {sign.node}"
@@ -357,11 +394,24 @@ class Navigator:
         # heading: then the node's centre is the goal
         goal = self.map.approach_point(node, heading) if self.map.has_approach(node, heading) else \
             self.map.nodes[node].centre
+        failed = [f for f in self._failed_legs.get((node, heading.name, goal), ())
+                  if t - f <= self.config.leg_failure_memory_s]
+        if len(failed) > self.config.max_leg_failures:
+            self._say(t, f"the leg to {node}/{heading.name} failed {len(failed)} times: not again for now; "
+                         "gathering evidence elsewhere")
+            self._leg = None
+            self._gave_up_at = node  # (on_tick would decide the same again: not before this exploration ends)
+            self.state = NavState.LOCALISING
+            return [DriveForward(self.config.explore_distance_m)]
         waypoints = ((self.map.nodes[via].centre,) if via else ()) + (goal,)
         self._leg = DriveTo(tuple(waypoints), self.map.heading_yaw(heading), node, heading.name)
         self._pending = None
         self.state = NavState.DRIVING
         return [self._leg]
+
+    def _decide(self, t: float, kind: str, node: str, heading: str | None, sign: str | None, p: float,
+                read_at: float | None = None) -> None:
+        self.decisions.append(Decision(t, kind, node, heading, sign, float(p), read_at))
 
     def _say(self, t: float, text: str) -> None:
         self.log.append((t, text))

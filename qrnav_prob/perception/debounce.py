@@ -12,20 +12,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config import require
 from ..payload import NOSIGNAL, parse_payload
+from ..settings import Settings, param
 
 
 @dataclass(frozen=True)
-class DebounceConfig:
-    repeat_window_s: float = 15.0
-    nosignal_hold_s: float = 3.0
-    consensus_frames: int = 2
-
-    def __post_init__(self):
-        require("debounce", "repeat_window_s", self.repeat_window_s, self.repeat_window_s >= 0, "must be >= 0")
-        require("debounce", "nosignal_hold_s", self.nosignal_hold_s, self.nosignal_hold_s >= 0, "must be >= 0")
-        require("debounce", "consensus_frames", self.consensus_frames, self.consensus_frames >= 1, "must be >= 1")
+class DebounceConfig(Settings):
+    repeat_window_s: float = param(15.0, "the same payload is not republished within this (the original's 15 s)",
+                                   unit="s", lo=0.0, hi=3600.0, live=True)
+    nosignal_hold_s: float = param(3.0, "no NOSIGNAL within this of a sign read", unit="s", lo=0.0, hi=3600.0,
+                                   live=True)
+    consensus_frames: int = param(2, "consecutive frames that must agree on a payload", lo=1, hi=100, live=True)
 
 
 class FrameConsensus:

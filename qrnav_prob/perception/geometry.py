@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..profiles.camera import CameraIntrinsics
 from ..records import Sighting
-from .camera import CameraIntrinsics
 
 AMBIGUITY_RATIO = 2.0  # second-best / best reprojection error below this: the yaw flip is undecided
 

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from ..mapmodel import MapModel, Sign
-from .camera import OAKD_RGB, CameraIntrinsics
+from ..profiles.camera import CameraIntrinsics, CameraProfile
 
 QUIET_MODULES = 4  # white border printed around the code, in modules
 SUPERSAMPLE = 2
@@ -40,6 +40,25 @@ class Degradation:
 
 
 REALISTIC = Degradation(blur_sigma_px=0.6, noise_sigma=4.0, lighting_gradient=0.3, contrast=0.8, jpeg_quality=80)
+SIGN_CENTRE_HEIGHT_M = 0.35  # signs hang with their centre this high above the floor
+
+
+def degradation_for(profile: CameraProfile, angular_speed_rad_s: float = 0.0) -> Degradation:
+    """A profile's frame degradations, with the motion blur of turning at angular_speed_rad_s during the exposure."""
+    blur = abs(angular_speed_rad_s) * profile.exposure_s * profile.intrinsics.fx
+    return Degradation(profile.blur_sigma_px, blur, profile.noise_sigma, profile.lighting_gradient, profile.contrast,
+                       profile.jpeg_quality)
+
+
+def _disc_hits(ox, oy, r2, x, y, directions) -> np.ndarray:
+    """Distance along each direction from (x, y) to the first of the discs (centres ox, oy; radii^2 r2), inf if none."""
+    dx, dy = np.cos(directions)[:, None], np.sin(directions)[:, None]
+    along = (ox - x)[None, :] * dx + (oy - y)[None, :] * dy
+    perp2 = ((ox - x) ** 2 + (oy - y) ** 2)[None, :] - along**2
+    gap = r2[None, :] - perp2
+    hit = (along > 0) & (gap > 0)
+    dist = np.where(hit, np.maximum(0.0, along - np.sqrt(np.maximum(gap, 0.0))), np.inf)
+    return dist.min(1) if dist.shape[1] else np.full(len(directions), np.inf)
 
 
 @lru_cache(maxsize=64)
@@ -59,14 +78,18 @@ def code_modules(payload: str) -> int:
 
 
 class CameraRenderer:
-    def __init__(self, model: MapModel, intrinsics: CameraIntrinsics = OAKD_RGB, camera_height_m: float = 0.25,
-                 sign_height_m: float = 0.35, wall_height_m: float = 2.5, max_depth_m: float = 15.0):
+    def __init__(self, model: MapModel, intrinsics: CameraIntrinsics | None = None, camera_height_m: float = 0.25,
+                 sign_height_m: float = SIGN_CENTRE_HEIGHT_M, wall_height_m: float = 2.5, max_depth_m: float = 15.0):
         self.map = model
-        self.k = intrinsics
+        self.k = intrinsics or CameraIntrinsics()
         self.cam_h = camera_height_m
         self.sign_h = sign_height_m
         self.wall_h = wall_height_m
         self.max_depth = max_depth_m
+
+    @classmethod
+    def for_profile(cls, model: MapModel, profile: CameraProfile) -> CameraRenderer:
+        return cls(model, profile.intrinsics, camera_height_m=profile.mount_height_m)
 
     # -- geometry ------------------------------------------------------------------------------
     def project(self, pose, points_xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -94,7 +117,7 @@ class CameraRenderer:
         z_top, z_bot = self.sign_h + half, self.sign_h - half
         return np.array([[*tl, z_top], [*tr, z_top], [*tr, z_bot], [*tl, z_bot]])
 
-    def visible(self, pose, sign: Sign) -> bool:
+    def visible(self, pose, sign: Sign, obstacles=()) -> bool:
         x, y, _ = pose
         to_cam = np.array([x - sign.x, y - sign.y])
         if to_cam @ [math.cos(sign.yaw), math.sin(sign.yaw)] <= 0:
@@ -104,10 +127,15 @@ class CameraRenderer:
             return False
         start = np.array([x, y])
         end = np.array([sign.x, sign.y]) + 0.05 * to_cam / max(np.linalg.norm(to_cam), 1e-9)
+        if obstacles:
+            ox, oy, r = (np.array(v, float) for v in zip(*obstacles, strict=True))
+            d = math.hypot(sign.x - x, sign.y - y)
+            if _disc_hits(ox, oy, r * r, x, y, np.array([math.atan2(sign.y - y, sign.x - x)]))[0] < d:
+                return False
         return bool(self.map.free.segment_clear(start[None], end[None], step_m=0.05)[0])
 
     # -- pixels --------------------------------------------------------------------------------
-    def _background(self, pose) -> np.ndarray:
+    def _background(self, pose, obstacles=()) -> np.ndarray:
         w, h = self.k.width * SUPERSAMPLE, self.k.height * SUPERSAMPLE
         f = self.k.fx * SUPERSAMPLE
         u = np.arange(w) + 0.5
@@ -119,6 +147,9 @@ class CameraRenderer:
         free = self.map.free.contains(xs, ys)
         hit = np.argmax(~free, axis=0)
         dist = np.where((~free).any(0), steps[hit], self.max_depth)
+        if obstacles:  # discs (people, boxes) stand from the floor up like walls
+            ox, oy, r = (np.array(v, float) for v in zip(*obstacles, strict=True))
+            dist = np.minimum(dist, _disc_hits(ox, oy, r * r, pose[0], pose[1], yaw))
         depth = np.maximum(dist * np.cos(ang), 0.05)
         v = np.arange(h)[:, None] + 0.5
         v_floor = h / 2 + f * self.cam_h / depth
@@ -133,13 +164,14 @@ class CameraRenderer:
         return img.astype(np.float32)
 
     def render(self, pose, rng: np.random.Generator | None = None,
-               degradation: Degradation = Degradation()) -> np.ndarray:
-        """A BGR uint8 frame seen from camera pose (x, y, yaw)."""
+               degradation: Degradation = Degradation(), obstacles=()) -> np.ndarray:
+        """A BGR uint8 frame seen from camera pose (x, y, yaw); ``obstacles``: (x, y, radius) discs."""
         pose = np.asarray(pose, float)
-        canvas = self._background(pose)
+        canvas = self._background(pose, obstacles)
         order = sorted(self.map.signs, key=lambda s: -math.hypot(s.x - pose[0], s.y - pose[1]))
         for sign in order:
-            if math.hypot(sign.x - pose[0], sign.y - pose[1]) > self.max_depth or not self.visible(pose, sign):
+            if math.hypot(sign.x - pose[0], sign.y - pose[1]) > self.max_depth or \
+                    not self.visible(pose, sign, obstacles):
                 continue
             sheet = qr_sheet(sign.payload).astype(np.float32) * 0.82 + 25  # paper is not pure white, ink not black
             uv, _ = self.project(pose, self.sign_corners_3d(sign, True))

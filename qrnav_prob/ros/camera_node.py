@@ -24,10 +24,10 @@ from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
 from ..errors import InputError
-from ..perception.camera import CameraIntrinsics
 from ..perception.debounce import CommandDebouncer, DebounceConfig
 from ..perception.decode import SignReader
 from ..perception.geometry import sighting_from_corners
+from ..profiles.camera import CameraIntrinsics
 from .images import compressed_to_bgr, image_to_bgr
 from .runner import run_node
 

@@ -30,12 +30,11 @@ START_COV = np.diag([0.02, 0.02, 0.005])  # the tracked start: ~0.14 m and 4 deg
 
 def _tracking_setup(model, seed: int):
     """A robot driving into C (DIEM) with its sightings precomputed along the way."""
-    sensor = SightingModel(model)
     node, heading = ("C", Heading.NORTH) if "C" in model.nodes else model.arrival_states()[0]
     x, y = model.approach_point(node, heading)
     yaw = model.heading_yaw(heading)
     start = (x - 2.5 * math.cos(yaw), y - 2.5 * math.sin(yaw), yaw)
-    robot = ScriptedRobot(start, sensor, np.random.default_rng(seed), sight_every=1, speed=0.1, dt=1.0)
+    robot = ScriptedRobot(start, model, np.random.default_rng(seed), sight_every=1, speed=0.1, dt=1.0)
     steps = []
     pending = None
     for ev in robot.drive_to(x, y):
@@ -111,7 +110,7 @@ def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
         model = load_map(map_name)
         for k, (node, heading) in enumerate(model.arrival_states()[2:8:2]):
             x, y = model.approach_point(node, heading)
-            robot = ScriptedRobot((x, y, model.heading_yaw(heading)), SightingModel(model),
+            robot = ScriptedRobot((x, y, model.heading_yaw(heading)), model,
                                   np.random.default_rng(seed + 50 + k))
             cx, cy = model.nodes[node].centre
             events = [*robot.look(1), *robot.drive_to(cx, cy)]
@@ -143,8 +142,8 @@ def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
     updates are timed on copies of that filter, the median of ``repeats``.
     """
     model = load_map("diem")
-    robot = ScriptedRobot((*model.approach_point("C", Heading.WEST), model.heading_yaw(Heading.WEST)),
-                          SightingModel(model), np.random.default_rng(seed + 52))
+    robot = ScriptedRobot((*model.approach_point("C", Heading.WEST), model.heading_yaw(Heading.WEST)), model,
+                          np.random.default_rng(seed + 52))
     events = [*robot.look(1), *robot.drive_to(*model.nodes["C"].centre)]
     pf = make_estimator("pf", model, np.random.default_rng(seed))
     sightings_seen = 0
@@ -178,7 +177,7 @@ def _tv_long_twin_drive(seed: int, pf_seeds: int, cell_m: float) -> dict:
     above do not show.
     """
     model = load_map("grid3")
-    robot = ScriptedRobot((0.0, 1.4, -math.pi / 2), SightingModel(model), np.random.default_rng(seed + 6))
+    robot = ScriptedRobot((0.0, 1.4, -math.pi / 2), model, np.random.default_rng(seed + 6))
     events = [*robot.look(1), *robot.drive_to(0.0, 18.0), *robot.drive_to(0.0, 2.0), *robot.drive_to(0.0, 18.0)]
     ests = {"reference": make_estimator("exact", model, np.random.default_rng(seed), cell_m=cell_m)}
     ests.update({f"pf{j}": make_estimator("pf", model, np.random.default_rng(seed + 7 + 100 * j))

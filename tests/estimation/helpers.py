@@ -19,7 +19,7 @@ def true_state(model, pose):
 
 def robot_at_approach(model, sensor, node, heading: Heading, seed: int) -> ScriptedRobot:
     x, y = model.approach_point(node, heading)
-    return ScriptedRobot((x, y, model.heading_yaw(heading)), sensor, np.random.default_rng(seed))
+    return ScriptedRobot((x, y, model.heading_yaw(heading)), model, np.random.default_rng(seed))
 
 
 def drive_from_a_to_b_on_diem(diem, est):

@@ -359,7 +359,7 @@ def _twin_share_error(grid3, rival_tracking: bool, seed: int) -> float:
     shape = np.random.default_rng(100 + seed).normal(0, [0.1, 0.1, 0.03], (1000, 3))
     pf.set_particles(np.concatenate([(0.0, 2.0, np.pi / 2) + shape, (10.0, 2.0, np.pi / 2) + shape]),
                      np.full(2000, 1 / 2000))
-    robot = ScriptedRobot((0.0, 2.0, np.pi / 2), pf.sensor, np.random.default_rng(200 + seed))
+    robot = ScriptedRobot((0.0, 2.0, np.pi / 2), grid3, np.random.default_rng(200 + seed))
     errors = []
     for ev in robot.drive_to(0.0, 18.0):
         if isinstance(ev, Sighting):

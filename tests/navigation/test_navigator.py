@@ -160,7 +160,7 @@ def test_dead_end_is_handled_safely(grid3):
     from qrnav_prob.headings import Command
 
     for _ in range(3):
-        nav._execute(1.0, sign, Command.STRAIGHTON, 0.99)  # west of A there is nothing
+        nav._execute(1.0, sign, Command.STRAIGHTON, 0.99, 1.0)  # west of A there is nothing
     assert nav.state == NavState.STOPPED and "dead end" in nav.stop_reason
 
 

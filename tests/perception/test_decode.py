@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 
 from qrnav_prob.bench.perception import bench_world
-from qrnav_prob.perception.camera import OAKD_RGB
 from qrnav_prob.perception.decode import OpenCVBackend, SignReader, ZxingBackend, to_grey
 from qrnav_prob.perception.render import REALISTIC, CameraRenderer, qr_sheet
+from qrnav_prob.profiles.camera import CameraIntrinsics
+
+OAKD_RGB = CameraIntrinsics(640, 480, 69.0)  # the 640x480 stream these tests were written for
 
 
 def frame_at(payload, distance, yaw_deg=0.0, degradation=None, seed=0):

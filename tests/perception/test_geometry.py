@@ -5,10 +5,12 @@ import pytest
 
 from qrnav_prob.bench.perception import SIGN_SIZE_M, bench_world
 from qrnav_prob.estimation.likelihood import SightingModel
-from qrnav_prob.perception.camera import OAKD_RGB
 from qrnav_prob.perception.decode import SignReader
 from qrnav_prob.perception.geometry import geometry_from_corners, sighting_from_corners
 from qrnav_prob.perception.render import CameraRenderer
+from qrnav_prob.profiles.camera import CameraIntrinsics
+
+OAKD_RGB = CameraIntrinsics(640, 480, 69.0)  # the 640x480 stream these tests were written for
 
 
 @pytest.mark.parametrize("distance, yaw_deg, offset_deg", [(0.8, 0, 0), (1.5, 20, 10), (2.2, 10, -15)])

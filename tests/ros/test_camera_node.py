@@ -13,9 +13,11 @@ from sensor_msgs.msg import Image  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from qrnav_prob.bench.perception import bench_world  # noqa: E402
-from qrnav_prob.perception.camera import OAKD_RGB  # noqa: E402
 from qrnav_prob.perception.render import CameraRenderer  # noqa: E402
+from qrnav_prob.profiles.camera import CameraIntrinsics  # noqa: E402
 from qrnav_prob.ros.camera_node import CameraNode  # noqa: E402
+
+OAKD_RGB = CameraIntrinsics(640, 480, 69.0)  # the 640x480 stream these tests were written for
 
 
 def image_msg(frame):

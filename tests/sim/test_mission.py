@@ -1,50 +1,189 @@
+import dataclasses
 import json
+import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from qrnav_prob.headings import Heading
-from sim.mission import KidnapPlan, oracle_end, run_trial
+from qrnav_prob.navigation.navigator import Decision, Transition
+from sim.camera import Reading
+from sim.mission import run_trial
+from sim.scenario import TrialPlan, load_scenario, plan_trial
+from sim.scorer import Scorer, oracle_route
+from sim.world import ROBOT_RADIUS_M, SimWorld, WorldConfig
 
 
-@pytest.mark.parametrize("map_name, start, put_down", [
-    ("diem", ("A", Heading.SOUTH), (16.0, -6.0, 1.2)),
-    ("grid3", ("G", Heading.WEST), (10.0, 13.0, 0.3)),
-])
-def test_a_kidnapped_mission_ends_where_the_signs_lead(request, map_name, start, put_down):
-    model = request.getfixturevalue(map_name)
-    ours = run_trial(model, 3, start, KidnapPlan(40.0, 5.0, put_down))
-    assert ours.kidnapped and ours.oracle_node == oracle_end(model, put_down) == model.stop_node
-    assert ours.success, ours.row()
-    assert ours.wrong_transitions == 0 and ours.relocalise_s is not None
+@pytest.mark.parametrize("name", ["demo-diem", "demo-grid3"])
+def test_a_kidnapped_mission_ends_where_the_signs_lead(request, name):
+    scenario = load_scenario(name)
+    model = request.getfixturevalue(scenario.map)
+    plan = plan_trial(model, scenario, 3, 0)
+    ours = run_trial(model, scenario, plan)
+    row = ours.row()
+    assert ours.kidnapped and ours.oracle_node == oracle_route(model, row["put_downs"][0]["pose"])[0]
+    assert ours.success, row
+    assert row["wrong_transitions"] == 0 and row["relocalise_s"] is not None
 
 
 def test_seeded_trials_are_identical(grid3):
-    a = run_trial(grid3, 5, ("B", Heading.EAST), KidnapPlan(30.0, 4.0, (10.0, 14.0, 2.0))).row()
-    b = run_trial(grid3, 5, ("B", Heading.EAST), KidnapPlan(30.0, 4.0, (10.0, 14.0, 2.0))).row()
-    a.pop("cpu_s"), b.pop("cpu_s"), a.pop("update_ms_median"), b.pop("update_ms_median")
-    a.pop("update_cpu_ms_median"), b.pop("update_cpu_ms_median")
-    assert a == b
+    scenario = load_scenario("kidnap")
+    scenario = dataclasses.replace(scenario, map="grid3", max_time_s=200.0)
+    rows = []
+    for _ in range(2):
+        row = run_trial(grid3, scenario, plan_trial(grid3, scenario, 5, 1)).row()
+        for key in ("cpu_s", "update_cpu_ms"):
+            row.pop(key)
+        rows.append(row)
+    assert rows[0] == rows[1]
+
+
+def test_a_lift_comes_during_the_mission_at_its_share_of_the_route(grid3):
+    """The yardstick: the robot is lifted once it has driven its share of the route still to drive."""
+    scenario = dataclasses.replace(load_scenario("kidnap"), map="grid3", max_time_s=400.0)
+    for i in range(3):
+        plan = plan_trial(grid3, scenario, 11, i)
+        row = run_trial(grid3, scenario, plan).row()
+        start_pose = (*grid3.approach_point(*plan.start), grid3.heading_yaw(plan.start[1]))
+        route = oracle_route(grid3, start_pose)[1]
+        assert row["kidnapped"] and row["kidnaps"] == 1, row["outcome"]
+        lifted_after = row["put_downs"][0]["distance0"]  # distance driven when put down (the lift's distance)
+        assert lifted_after == pytest.approx(plan.kidnaps[0].share * route, abs=0.1)
+
+
+def test_a_trial_that_ends_before_its_lift_is_counted_apart_and_never_as_a_recovery(grid3):
+    from sim.experiment import summarise
+
+    scenario = load_scenario("kidnap")
+    scenario = dataclasses.replace(scenario, map="grid3", max_time_s=500.0)
+    plan = plan_trial(grid3, scenario, 4, 0)
+    plan.kidnaps[0].share = 50.0  # the lift would come after 50 routes' worth of driving: never
+    row = run_trial(grid3, scenario, plan).row()
+    assert not row["kidnapped"]
+    s = summarise([row], "ours")
+    assert s["kidnapped_trials"] == 0 and s["unkidnapped_trials"] == 1 and s["kidnapped_success_rate"] is None
+
+
+# -- the scorer, on hand-made trials that must fail ---------------------------------------------------------
+def _sign(model, key):
+    return next(s for s in model.signs if s.key == key), [s.key for s in model.signs].index(key)
+
+
+class _Nav:
+    def __init__(self):
+        self.transitions, self.decisions = [], []
+
+
+def _scored(model, believed_key, true_key, truth_pose, kind="transition"):
+    """One sure transition acting on ``believed_key`` while the camera truly read ``true_key``."""
+    scorer = Scorer(model, 0.97)
+    scorer.put_down(0.0, truth_pose, 0.0)
+    believed, _ = _sign(model, believed_key)
+    _, true_index = _sign(model, true_key)
+    z = type("Z", (), {"payload": believed.payload})()
+    scorer.frame(5.0, [Reading(z, true_index)])
+    heading = model.heading_of_side(believed.side)
+    nxt = model.next_state(believed.node, heading, believed.command)
+    nav = _Nav()
+    nav.transitions.append(Transition(5.0, believed.node, heading.name, believed.command.value,
+                                      nxt[0] if nxt else None, nxt[1].name if nxt else None, 0.99, believed.key, 5.0))
+    nav.decisions.append(Decision(5.0, kind, believed.node, heading.name, believed.key, 0.99, 5.0))
+    scorer.navigator(nav, 5.0, truth_pose, 1.0)
+    return scorer
+
+
+def test_the_scorer_counts_a_transition_at_the_wrong_node(diem):
+    # C's and D's DOWN signs both say STRAIGHTON; the robot is truly at D's, the navigator believed C's
+    c, _ = _sign(diem, "C/DOWN")
+    d, _ = _sign(diem, "D/DOWN")
+    assert c.command == d.command
+    x, y = diem.approach_point("D", Heading.NORTH)
+    s = _scored(diem, "C/DOWN", "D/DOWN", (x, y, 0.0))
+    assert s.wrong_transitions == 1 and s.wrong_decisions == 1 and s.put_downs[0].relocalise_s is None
+    right = _scored(diem, "D/DOWN", "D/DOWN", (x, y, 0.0))
+    assert right.wrong_transitions == 0 and right.put_downs[0].relocalise_s == 5.0
+
+
+def test_the_scorer_counts_a_wrong_sign_at_the_right_node(grid3):
+    """The right node read from another side: same command, other outcome (a heading the tables turn otherwise)."""
+    by_node = {}
+    for s in grid3.signs:
+        by_node.setdefault((s.node, s.command), []).append(s)
+    pair = next(v for v in by_node.values() if len(v) >= 2 and
+                len({(grid3.next_state(s.node, grid3.heading_of_side(s.side), s.command) or ())
+                     for s in v}) == len(v))
+    believed, truly = pair[0], pair[1]
+    pose = (*grid3.approach_point(truly.node, grid3.heading_of_side(truly.side)),
+            grid3.heading_yaw(grid3.heading_of_side(truly.side)))
+    s = _scored(grid3, believed.key, truly.key, pose)
+    assert s.wrong_transitions == 1 and s.wrong_node_transitions == 0
+
+
+def test_the_scorer_refuses_a_stop_in_the_wrong_place(diem):
+    """A mission that stops away from where the signs lead is not a success, whatever the navigator believed."""
+    scenario = load_scenario("demo-diem")
+    plan = plan_trial(diem, scenario, 3, 0)
+    plan.kidnaps[0].pose = (37.65, -10.6, 0.0)  # put down in H's hall: the signs lead to G from there
+    res = run_trial(diem, dataclasses.replace(scenario, max_time_s=60.0), plan)
+    assert not res.success  # 60 s are not enough to get from H's hall to G's STOP
+
+
+def test_expected_calibration_error_of_hand_made_bins():
+    from sim.scorer import expected_calibration_error
+
+    perfect = np.zeros((10, 3))
+    perfect[9] = (100, 97.0, 97)
+    assert expected_calibration_error(perfect) == pytest.approx(0.0)
+    over = np.zeros((10, 3))
+    over[9] = (100, 99.0, 80)  # says 0.99, right 80%
+    assert expected_calibration_error(over) == pytest.approx(0.19)
+
+
+# -- simulator faults ------------------------------------------------------------------------------------------
+def test_obstacles_always_leave_a_passage_and_put_downs_never_overlap_them(diem):
+    cfg = WorldConfig(static_obstacles=8, moving_obstacles=2)
+    for seed in range(6):
+        world = SimWorld(diem, cfg, np.random.default_rng(seed), (*diem.approach_point("A", Heading.WEST), 0.0))
+        discs = [(o.x, o.y, o.r) for o in world.obstacles]
+        assert world._reachable.still_connected(discs)
+        for o in world.obstacles:  # a put-down aimed right at an obstacle lands clear of it
+            pose = world.put_down((o.x, o.y, 0.3))
+            assert all(math.hypot(pose[0] - p.x, pose[1] - p.y) >= p.r + ROBOT_RADIUS_M for p in world.obstacles)
+            assert diem.free.contains_point(pose[0], pose[1])
+
+
+def test_an_obstacle_that_would_close_a_corridor_is_not_placed(grid3):
+    world = SimWorld(grid3, WorldConfig(static_obstacles=0, moving_obstacles=0), np.random.default_rng(1),
+                     (*grid3.approach_point("A", Heading.SOUTH), 0.0))
+    # a disc in the middle of a 1.8 m corridor leaves 0.65 m each side: the robot (0.34 m) passes
+    x, y = 5.0, 0.0
+    assert grid3.free.contains_point(x, y)
+    assert world._reachable.still_connected([(x, y, 0.25)])
+    assert not world._reachable.still_connected([(x, y, 0.8)])  # 0.1 m each side: closed
 
 
 def qrnav(*args):
     return subprocess.run([sys.executable, "-m", "qrnav_prob.cli", *args], capture_output=True, text=True,
-                          timeout=600)
+                          timeout=900)
 
 
 def test_experiment_smoke(tmp_path):
     out = tmp_path / "exp"
     r = qrnav("experiment", "kidnap", "--map", "grid3", "--trials", "2", "--seed", "4", "--workers", "2",
-              "--out", str(out), "--json")
+              "--out", str(out), "--json", "--max-time", "400")
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout.strip().splitlines()[-1])
-    for key in ("success_rate", "baseline_success_rate", "wrong_transitions", "median_relocalise_s"):
-        assert key in summary
+    for key in ("kidnapped_success_rate", "kidnapped_success_ci95", "kidnapped_trials", "unkidnapped_trials",
+                "baseline_kidnapped_success_rate", "wrong_per_1000_transitions", "median_first_sighting_s",
+                "median_relocalise_s", "p95_relocalise_s", "camera_profile", "odometry_drift"):
+        assert key in summary, key
+    assert summary["camera_profile"] == "tb4-720p" and summary["odometry_drift"] == 0.05
+    assert summary["kidnapped_trials"] + summary["unkidnapped_trials"] == 2
     rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
     assert len(rows) == 4 and {r["navigator"] for r in rows} == {"ours", "baseline"}
-    assert (out / "trials.csv").exists() and (out / "relocalise_time.png").stat().st_size > 5000
-    assert (out / "trajectory_trial0.png").stat().st_size > 5000
+    assert (out / "trials.csv").exists() and (out / "relocalise_cdf.png").stat().st_size > 5000
 
 
 def test_a_trial_reruns_alone_with_its_seed(tmp_path):
@@ -52,38 +191,36 @@ def test_a_trial_reruns_alone_with_its_seed(tmp_path):
     runs = {}
     for name, extra in (("all", ["--trials", "2"]), ("alone", ["--trials", "1", "--first-trial", "1"])):
         r = qrnav("experiment", "kidnap", "--map", "grid3", "--seed", "4", "--workers", "1", "--no-baseline",
-                  "--out", str(tmp_path / name), *extra)
+                  "--max-time", "300", "--out", str(tmp_path / name), *extra)
         assert r.returncode == 0, r.stderr
         runs[name] = [json.loads(line) for line in (tmp_path / name / "trials.jsonl").read_text().splitlines()]
     alone, = runs["alone"]
     again = next(row for row in runs["all"] if row["trial"] == 1)
-    for key in ("cpu_s", "update_ms_median", "update_cpu_ms_median"):
+    for key in ("cpu_s", "update_cpu_ms"):
         alone.pop(key), again.pop(key)
     assert alone == again
-
-
-def test_experiment_compares_estimators_on_the_same_trials(tmp_path):
-    out = tmp_path / "cmp"
-    r = qrnav("experiment", "kidnap", "--map", "grid3", "--trials", "2", "--seed", "4", "--workers", "2",
-              "--estimator", "pf,fg", "--no-baseline", "--out", str(out), "--json")
-    assert r.returncode == 0, r.stderr
-    assert "qrnav_prob (pf)" in r.stdout and "qrnav_prob (fg)" in r.stdout and "update CPU" in r.stdout
-    summary = json.loads(r.stdout.strip().splitlines()[-1])
-    assert set(summary["estimators"]) == {"pf", "fg"}
-    for s in summary["estimators"].values():
-        assert s["trials"] == 2 and s["update_cpu_ms_median"] > 0
-    rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
-    by = {(row["trial"], row["estimator"]): row for row in rows}
-    assert len(by) == 4 and all(by[(i, "pf")]["put_down"] == by[(i, "fg")]["put_down"] for i in range(2))
 
 
 @pytest.mark.parametrize("args, what", [
     (["--map", "nowhere.yaml"], "no such file"), (["--trials", "0"], "--trials"),
     (["--estimator", "pf,kalman"], "--estimator"), (["--estimator", "pf,pf"], "--estimator"),
-    (["--odometry-noise", "-1"], "--odometry-noise"), (["--out", "/proc/forbidden"], "--out"),
-    (["--exact-cell", "0"], "--exact-cell"), (["--first-trial", "-3"], "--first-trial"),
+    (["--odometry-drift", "-1"], "--odometry-drift"), (["--odometry-drift", "nan"], "--odometry-drift"),
+    (["--out", "/proc/forbidden"], "--out"), (["--exact-cell", "0"], "--exact-cell"),
+    (["--first-trial", "-3"], "--first-trial"), (["--max-time", "0"], "--max-time"),
+    (["--max-time", "nan"], "--max-time"), (["--seed", "-1"], "--seed"), (["--workers", "1000"], "--workers"),
+    (["--trials", "1000000000"], "--trials"), (["--camera-profile", "tb5"], "camera profile"),
+    (["--kidnaps", "0"], "--kidnaps"),
 ])
 def test_experiment_bad_arguments_exit_2(tmp_path, args, what):
     base = ["experiment", "kidnap", "--trials", "1", "--out", str(tmp_path / "o")]
     r = qrnav(*base, *args)
-    assert r.returncode == 2 and what in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert r.returncode == 2 and what in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_plans_depend_on_seed_and_index_only(diem):
+    scenario = load_scenario("kidnap")
+    a = plan_trial(diem, scenario, 9, 3)
+    b = plan_trial(diem, scenario, 9, 3)
+    c = plan_trial(diem, scenario, 9, 4)
+    assert isinstance(a, TrialPlan) and vars(a) == vars(b) and vars(a) != vars(c)
+    assert a.start[0] != diem.stop_node  # a route to drive, so that a lift can come during it

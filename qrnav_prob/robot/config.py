@@ -1,0 +1,107 @@
+"""The robot's configuration tree: one typed source for the ROS parameters, the params YAML and the simulator.
+
+``RobotConfig`` holds the camera (profile, sign size, decode rate, debounce),
+the odometry profile, the estimator (which one, and each one's settings), the
+navigator and the executor. The ROS nodes declare one parameter per leaf
+(dotted names: ``estimator.pf.n_particles``); ``qrnav ros params`` prints the
+params YAML generated from the defaults (the shipped file is tested equal to
+it); scenario files of the simulator override leaves the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from ..errors import ConfigError
+from ..estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorConfig, make_estimator
+from ..estimation.fg_config import FactorGraphConfig
+from ..estimation.grid_filter import GridFilterConfig
+from ..estimation.likelihood import SightingModelConfig
+from ..estimation.motion import motion_config_for
+from ..estimation.particle_filter import ParticleFilterConfig
+from ..navigation.executor import ExecutorConfig
+from ..navigation.navigator import NavigatorConfig
+from ..perception.debounce import DebounceConfig
+from ..perception.render import code_modules
+from ..profiles.camera import DEFAULT_CAMERA_PROFILE, CameraProfile, load_camera_profile
+from ..profiles.detection import DetectionModel
+from ..profiles.odometry import load_odometry_profile
+from ..settings import Settings, param, section
+
+DEFAULT_ODOMETRY_PROFILE = "drift-5pct"
+SIGN_SIZE_M = 0.20
+VIEW_EDGE_MARGIN_DEG = 1.5  # the estimators' field of view stops short of the frame's edge (a code must fit in it)
+READABLE_RANGE_P = 0.05  # the estimators' range gate: where the reader still decodes 1 frame in 20 head-on
+
+
+@dataclass(frozen=True)
+class EstimatorSettings(Settings):
+    kind: str = param(DEFAULT_ESTIMATOR, "pf (particle filter), fg (factor graph, gtsam) or exact (grid, slow)",
+                      choices=ESTIMATOR_NAMES)
+    seed: int = param(0, "random seed: the same inputs give the same belief", lo=0, hi=2**31 - 1)
+    from_profiles: bool = param(True, "motion noise from the odometry profile, view gates from the camera profile "
+                                      "(false: common.motion and common.sighting as given)")
+    common: EstimatorConfig = section(EstimatorConfig, "what every estimator shares")
+    pf: ParticleFilterConfig = section(ParticleFilterConfig, "the particle filter")
+    fg: FactorGraphConfig = section(FactorGraphConfig, "the factor graph")
+    exact: GridFilterConfig = section(GridFilterConfig, "the exact grid filter")
+
+
+@dataclass(frozen=True)
+class CameraConfig(Settings):
+    profile: str = param(DEFAULT_CAMERA_PROFILE, "camera profile: a shipped name (tb4-720p, tb4-preview, vga) or "
+                                                 "a YAML file")
+    sign_size_m: float = param(SIGN_SIZE_M, "printed side of the codes", unit="m", lo=0.02, hi=2.0, live=True)
+    process_hz: float = param(0.0, "frames decoded per second, the rest dropped (0: the profile's)", unit="Hz",
+                              lo=0.0, hi=240.0, live=True)
+    max_pixels: int = param(4096 * 4096, "frames larger than this are refused before decoding", lo=1024,
+                            hi=2**28)
+    debounce: DebounceConfig = section(DebounceConfig, "what `command` publishes: consensus and repeats")
+
+
+@dataclass(frozen=True)
+class RobotConfig(Settings):
+    camera: CameraConfig = section(CameraConfig, "the camera and its reader")
+    odometry_profile: str = param(DEFAULT_ODOMETRY_PROFILE, "odometry drift the estimators plan for: a shipped "
+                                                            "name (drift-2pct, drift-5pct, drift-10pct) or a file")
+    estimator: EstimatorSettings = section(EstimatorSettings, "the localiser")
+    navigator: NavigatorConfig = section(NavigatorConfig, "the mission navigator")
+    executor: ExecutorConfig = section(ExecutorConfig, "turning actions into motion")
+
+    def camera_profile(self) -> CameraProfile:
+        return load_camera_profile(self.camera.profile)
+
+    def estimator_config(self) -> EstimatorConfig:
+        """The estimators' shared config, with the profiles applied (unless ``estimator.from_profiles`` is off)."""
+        common = self.estimator.common
+        if not self.estimator.from_profiles:
+            return common
+        motion = motion_config_for(load_odometry_profile(self.odometry_profile), common.motion)
+        sighting = sighting_config_for(self.camera_profile(), self.camera.sign_size_m, common.sighting)
+        return dataclasses.replace(common, motion=motion, sighting=sighting)
+
+    def make_estimator(self, model, rng):
+        kind = self.estimator.kind
+        return make_estimator(kind, model, rng, self.estimator_config(), getattr(self.estimator, kind))
+
+
+def sighting_config_for(profile: CameraProfile, sign_size_m: float,
+                        base: SightingModelConfig | None = None) -> SightingModelConfig:
+    """The estimators' view gates for a camera profile: its field of view, and the range its reader reaches.
+
+    The range is where the profile's fitted detection model still decodes a
+    sign head-on in one frame of twenty; the field of view stops
+    VIEW_EDGE_MARGIN_DEG short of the frame's edges. Only the gates come from
+    the profile: the estimators keep their own (0/1) model of the view.
+    """
+    base = base or SightingModelConfig()
+    half_fov = profile.hfov_deg / 2 - VIEW_EDGE_MARGIN_DEG
+    try:
+        detection = DetectionModel.load(profile.name)
+        reach = detection.range_for(READABLE_RANGE_P, sign_size_m, code_modules("STRAIGHTON"))
+    except ConfigError:  # a profile without a fitted model keeps the base range
+        reach = base.max_range_m
+    reach = min(max(reach, 0.5), 20.0) if math.isfinite(reach) else base.max_range_m
+    return dataclasses.replace(base, half_fov_deg=half_fov, max_range_m=round(reach, 2))

@@ -1,0 +1,197 @@
+"""The simulated camera: what the robot's reader would read in a frame, with the world's own view of the signs.
+
+Two kinds, the same interface (``read`` -> readings, each a Sighting with the
+map sign it truly came from, for the scorer):
+
+- ``AnalyticCamera``: no pixels. A sign is in view when its printed sheet
+  (quiet zone included) projects inside the frame (both fields of view, the
+  camera's and the sign's heights), its face is turned to the camera, and the
+  line from the camera to it passes walls and obstacles; it is read with the
+  probability the profile's fitted detection model gives (pixels per module,
+  incidence, turn rate), with the measured noise. None of this is the
+  estimators' model of the camera, which has gates of its own.
+- ``RenderedCamera``: real frames through the project's reader (the camera
+  node's pipeline), rendered only when some sign could be in view (a frame
+  with no code reads nothing).
+
+Sightings report the noise the camera node reports (``NoiseModel``), not the
+world's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from qrnav_prob.angles import wrap
+from qrnav_prob.errors import ConfigError
+from qrnav_prob.mapmodel import MapModel
+from qrnav_prob.perception.geometry import NoiseModel
+from qrnav_prob.perception.pipeline import FrameReader
+from qrnav_prob.perception.render import (
+    QUIET_MODULES,
+    SIGN_CENTRE_HEIGHT_M,
+    CameraRenderer,
+    code_modules,
+    degradation_for,
+)
+from qrnav_prob.profiles.camera import CameraProfile
+from qrnav_prob.profiles.detection import DetectionModel
+from qrnav_prob.records import Sighting
+
+MIN_PROBABILITY = 1e-3  # signs the detection model reads less often than this are not drawn at all
+MAX_INCIDENCE_RAD = math.radians(85.0)  # beyond this the printed face is edge-on
+
+
+@dataclass(frozen=True)
+class Reading:
+    sighting: Sighting
+    sign: int  # index of the map sign truly read
+
+
+class SignView:
+    """The world's geometry of the map's signs for one camera profile (vectorised over signs)."""
+
+    def __init__(self, model: MapModel, profile: CameraProfile):
+        self.map = model
+        self.profile = profile
+        k = profile.intrinsics
+        self.fx, self.w, self.h = k.fx, k.width, k.height
+        self.xy = np.array([[s.x, s.y] for s in model.signs]).reshape(-1, 2)
+        self.yaw = np.array([s.yaw for s in model.signs])
+        self.size = np.array([s.size_m for s in model.signs])
+        self.modules = np.array([code_modules(s.payload) for s in model.signs])
+        self.half_sheet = self.size / 2 * (self.modules + 2 * QUIET_MODULES) / self.modules
+        self.cam_h = profile.mount_height_m
+
+    def in_view(self, pose: np.ndarray, discs, reach_m: float):
+        """(sign indices, range, bearing, relative yaw, incidence) of the signs the camera sees whole."""
+        x, y, yaw = pose
+        d = self.xy - [x, y]
+        r = np.hypot(d[:, 0], d[:, 1])
+        cand = np.nonzero((r <= reach_m) & (r > 0.05))[0]
+        if len(cand) == 0:
+            return cand, *(np.zeros(0),) * 4
+        los = np.arctan2(d[cand, 1], d[cand, 0])
+        bearing = wrap(los - yaw)
+        rel_yaw = wrap(self.yaw[cand] - yaw - math.pi)
+        incidence = np.abs(wrap(self.yaw[cand] - (los + math.pi)))
+        # the sheet's corners in the camera: forward z, right x, down y
+        c, s = math.cos(yaw), math.sin(yaw)
+        right = np.stack([-np.sin(self.yaw[cand]), np.cos(self.yaw[cand])], 1)  # along the sheet, left to right
+        ok = incidence < MAX_INCIDENCE_RAD
+        for side in (-1.0, 1.0):
+            edge = self.xy[cand] + side * self.half_sheet[cand, None] * right - [x, y]
+            zc = edge[:, 0] * c + edge[:, 1] * s
+            xc = -(edge[:, 1] * c - edge[:, 0] * s)
+            for height in (SIGN_CENTRE_HEIGHT_M + self.half_sheet[cand], SIGN_CENTRE_HEIGHT_M - self.half_sheet[cand]):
+                yc = -(height - self.cam_h)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    u = self.w / 2 + self.fx * xc / zc
+                    v = self.h / 2 + self.fx * yc / zc
+                ok &= (zc > 0.05) & (u >= 0) & (u <= self.w) & (v >= 0) & (v <= self.h)
+        keep = np.nonzero(ok)[0]
+        keep = keep[[self._line_of_sight(pose, int(cand[j]), discs) for j in keep]] if len(keep) else keep
+        return cand[keep], r[cand][keep], bearing[keep], rel_yaw[keep], incidence[keep]
+
+    def _line_of_sight(self, pose, sign: int, discs) -> bool:
+        """The segment camera -> sign centre stays in free space (short of the sign) and misses every disc."""
+        sx, sy = self.xy[sign]
+        to_cam = np.array([pose[0] - sx, pose[1] - sy])
+        dist = float(np.hypot(*to_cam))
+        end = np.array([sx, sy]) + 0.05 * to_cam / max(dist, 1e-9)
+        if not self.map.free.segment_clear(np.array(pose[:2])[None], end[None], step_m=0.05)[0]:
+            return False
+        for ox, oy, orad in discs:
+            # distance from the disc centre to the segment
+            ax, ay = pose[0], pose[1]
+            bx, by = sx, sy
+            t = ((ox - ax) * (bx - ax) + (oy - ay) * (by - ay)) / max(dist * dist, 1e-12)
+            t = min(max(t, 0.0), 1.0)
+            if math.hypot(ax + t * (bx - ax) - ox, ay + t * (by - ay) - oy) < orad:
+                return False
+        return True
+
+
+class AnalyticCamera:
+    def __init__(self, model: MapModel, profile: CameraProfile, detection: DetectionModel | None = None,
+                 reported_noise: NoiseModel | None = None, certain: bool = False):
+        self.view = SignView(model, profile)
+        self.map = model
+        self.detection = detection or DetectionModel.load(profile.name)
+        self.noise = reported_noise or NoiseModel()
+        self.certain = certain  # read every sign in view (scripted tests that want no chance in detection)
+        sizes = self.view.size
+        self.reach_m = float(max(self.detection.range_for(MIN_PROBABILITY, float(sz), int(m))
+                                 for sz, m in zip(sizes, self.view.modules, strict=True))) if len(sizes) else 0.0
+
+    def read(self, pose, angular_speed: float, discs, rng: np.random.Generator, t: float) -> list[Reading]:
+        idx, r, bearing, rel_yaw, incidence = self.view.in_view(np.asarray(pose, float), discs, self.reach_m)
+        if len(idx) == 0:
+            return []
+        m = self.detection
+        if self.certain:
+            read = np.ones(len(idx), bool)
+        else:
+            ppm = m.px_per_module(r, self.view.size[idx], self.view.modules[idx])
+            read = rng.random(len(idx)) < m.probability(ppm, incidence, angular_speed)
+        out = []
+        for j in np.nonzero(read)[0]:
+            i = int(idx[j])
+            measured_r = abs(r[j] * (1 + m.range_fraction * rng.standard_normal()))
+            measured_b = wrap(bearing[j] + m.bearing_rad * rng.standard_normal())
+            yaw = wrap(rel_yaw[j] + m.sign_yaw_rad * rng.standard_normal())
+            ambiguous = bool(rng.random() < m.ambiguous_share)
+            if ambiguous:  # the reader reports one of the two planar solutions, either one
+                yaw = yaw if rng.random() < 0.5 else -yaw
+            elif rng.random() < m.wrong_flip_share:
+                yaw = -yaw
+            noise = self.noise
+            out.append(Reading(Sighting(self.map.signs[i].payload, float(max(measured_r, 0.05)), float(measured_b),
+                                        max(noise.range_fraction * measured_r, 1e-3), noise.bearing_rad,
+                                        float(yaw), noise.sign_yaw_rad, ambiguous, t), i))
+        return out
+
+
+class RenderedCamera:
+    def __init__(self, model: MapModel, profile: CameraProfile, sign_size_m: float = 0.20,
+                 detection: DetectionModel | None = None):
+        self.map = model
+        self.profile = profile
+        self.view = SignView(model, profile)
+        self.renderer = CameraRenderer.for_profile(model, profile)
+        self.reader = FrameReader(profile.hfov_deg, sign_size_m)
+        detection = detection or _maybe(profile.name)
+        self.reach_m = 12.0 if detection is None else float(
+            max(detection.range_for(MIN_PROBABILITY, float(sz), int(m))
+                for sz, m in zip(self.view.size, self.view.modules, strict=True)))
+        self.frames_rendered = 0
+
+    def read(self, pose, angular_speed: float, discs, rng: np.random.Generator, t: float) -> list[Reading]:
+        pose = np.asarray(pose, float)
+        idx, _, bearing, _, _ = self.view.in_view(pose, discs, self.reach_m)
+        if len(idx) == 0:  # nothing a frame could show: the reader would read nothing
+            return []
+        frame = self.renderer.render(pose, rng, degradation_for(self.profile, angular_speed), obstacles=discs)
+        self.frames_rendered += 1
+        out = []
+        for z in self.reader.read(frame, t).sightings:
+            same = [j for j, i in enumerate(idx) if self.map.signs[int(i)].payload == z.payload]
+            if not same:
+                continue  # a code the world did not show (never seen: the reader makes no such misread)
+            j = min(same, key=lambda j: abs(wrap(bearing[j] - z.bearing_rad)))
+            out.append(Reading(z, int(idx[j])))
+        return out
+
+
+def _maybe(profile: str) -> DetectionModel | None:
+    try:
+        return DetectionModel.load(profile)
+    except ConfigError:
+        return None
+
+
+def make_camera(kind: str, model: MapModel, profile: CameraProfile, sign_size_m: float = 0.20):
+    return AnalyticCamera(model, profile) if kind == "analytic" else RenderedCamera(model, profile, sign_size_m)

@@ -1,0 +1,250 @@
+"""The experiment engine: trials in batches on Dask distributed, rows on disk as batches finish, resumable.
+
+- Backends: in-process (``--workers 1``), a ``LocalCluster`` of worker
+  processes with one thread each (``--workers N``, the default 2), or any
+  running cluster (``--scheduler tcp://HOST:8786``: dask-jobqueue on Slurm or
+  PBS, dask-kubernetes, or ``dask scheduler`` and ``dask worker`` by hand).
+- Deterministic: a trial's rows are a function of (seed, cell, trial index)
+  only, never of the backend, the worker count or the order of completion.
+- Tasks are batches of trials; each worker process builds a map and its
+  rasters once. The share of the run spent outside trials (scheduling,
+  transfer, waiting for the client) is reported as ``scheduler_overhead_pct``.
+- Loss-free and resumable: each finished batch is one file under
+  ``DIR/parts`` (written to a temporary name, then renamed), so Ctrl-C, a
+  SIGTERM or a killed worker loses at most the batches in flight (Dask reruns
+  a lost worker's batches elsewhere, with identical rows); rerunning the same
+  command skips what is on disk and says how many rows it resumed. A different
+  experiment into a folder holding another one is refused unless ``--force``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from qrnav_prob.errors import QrnavError
+from qrnav_prob.settings import to_dict
+
+from .trials import Cell, trial_rows
+
+SPEC_FILE = "experiment.json"
+PARTS = "parts"
+TARGET_TASKS_PER_WORKER = 6  # batches per worker over a run: small enough to balance, large enough to amortise
+
+
+@dataclass
+class RunStats:
+    rows_resumed: int = 0
+    rows_run: int = 0
+    batches: int = 0
+    compute_s: float = 0.0  # inside the trials, summed over workers
+    overhead_s: float = 0.0  # submit-to-result time outside the trials
+    failures: int = 0
+    dashboard: str | None = None
+    interrupted: bool = False
+    backend: str = "in-process"
+    errors: list = field(default_factory=list)
+
+    @property
+    def scheduler_overhead_pct(self) -> float:
+        return round(100.0 * self.overhead_s / self.compute_s, 3) if self.compute_s > 0 else 0.0
+
+
+def fingerprint(cells: dict[str, Cell], seed: int) -> dict:
+    """What defines an experiment's rows: its cells' configurations and the seed (not the trial count)."""
+    return {"seed": seed, "cells": {name: {"scenario": to_dict(c.scenario), "estimators": list(c.estimators),
+                                           "baseline": c.baseline, "exact_every": c.exact_every,
+                                           "exact_cell_m": c.exact_cell_m} for name, c in cells.items()}}
+
+
+def _digest(spec: dict) -> str:
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def prepare_out(out: Path, spec: dict, force: bool) -> None:
+    """Refuse to mix experiments in one folder (unless force, which clears it); record this one's spec."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / SPEC_FILE
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except ValueError:
+            old = {}
+        if old.get("digest") != _digest(spec):
+            if not force:
+                raise QrnavError("--out", f"{out} holds another experiment (spec {old.get('digest', '?')}, this one "
+                                          f"{_digest(spec)}): choose another folder, or --force to replace it")
+            shutil.rmtree(out / PARTS, ignore_errors=True)
+    path.write_text(json.dumps({"digest": _digest(spec), "spec": spec}, indent=1))
+
+
+def read_parts(out: Path) -> dict[tuple[str, int], list[dict]]:
+    """Rows already on disk, by (cell, trial)."""
+    done: dict[tuple[str, int], list[dict]] = {}
+    folder = out / PARTS
+    if not folder.is_dir():
+        return done
+    for f in sorted(folder.glob("*.jsonl")):
+        for line in f.read_text().splitlines():
+            row = json.loads(line)
+            done.setdefault((row["cell"], row["trial"]), []).append(row)
+    return done
+
+
+def run_batch(name: str, cell: Cell, seed: int, indices: list[int], record: set) -> tuple[list[dict], float]:
+    """One task: the rows of some trials of one cell, and the seconds spent in them."""
+    t0 = time.perf_counter()
+    rows = []
+    for i in indices:
+        for row in trial_rows(cell, seed, i, record=i in record):
+            row["cell"] = name
+            rows.append(row)
+    return rows, time.perf_counter() - t0
+
+
+def _write_part(out: Path, name: str, indices: list[int], rows: list[dict]) -> None:
+    folder = out / PARTS
+    folder.mkdir(parents=True, exist_ok=True)
+    final = folder / f"{name}-{indices[0]:07d}-{indices[-1]:07d}.jsonl"
+    tmp = final.with_suffix(".tmp")
+    with open(tmp, "w") as f:
+        for r in rows:
+            f.write(json.dumps({k: v for k, v in r.items() if not k.startswith("_")}) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    tmp.replace(final)
+    extra = [r for r in rows if any(k.startswith("_") for k in r)]
+    if extra:  # trajectories of recorded trials, for pictures and replays
+        (folder / f"{final.stem}.record.json").write_text(json.dumps(extra))
+
+
+def _batches(todo: list[tuple[str, int]], workers: int) -> list[tuple[str, list[int]]]:
+    size = max(1, min(16, math.ceil(len(todo) / max(1, workers * TARGET_TASKS_PER_WORKER))))
+    out, current = [], []
+    for name, i in todo:
+        if current and (current[0][0] != name or len(current) == size):
+            out.append((current[0][0], [j for _, j in current]))
+            current = []
+        current.append((name, i))
+    if current:
+        out.append((current[0][0], [j for _, j in current]))
+    return out
+
+
+class _Terminate(Exception):
+    """A SIGTERM, turned into an orderly stop (workers closed, finished rows kept)."""
+
+
+def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, out: Path, workers: int,
+              scheduler: str | None = None, record_first: bool = False, force: bool = False,
+              stats: RunStats | None = None, progress: bool = True) -> list[dict]:
+    """Run every trial of every cell (resuming what is on disk); returns all rows, in (cell, trial) order."""
+    stats = stats if stats is not None else RunStats()
+    prepare_out(out, fingerprint(cells, seed), force)
+    done = read_parts(out)
+    wanted = [(name, i) for name in cells for i in range(first_trial, first_trial + trials)]
+    todo = [key for key in wanted if key not in done]
+    stats.rows_resumed = sum(len(done[k]) for k in wanted if k in done)
+    if stats.rows_resumed and progress:
+        print(f"  resuming: {len(wanted) - len(todo)} of {len(wanted)} trials ({stats.rows_resumed} rows) already in "
+              f"{out / PARTS}", file=sys.stderr, flush=True)
+    record = {first_trial} if record_first else set()
+    batches = _batches(todo, workers if scheduler is None else max(workers, 2))
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        if scheduler is None and workers == 1:
+            _run_here(cells, seed, batches, record, out, stats, len(wanted), len(wanted) - len(todo), progress)
+        else:
+            _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, len(wanted),
+                      len(wanted) - len(todo), progress)
+    except (KeyboardInterrupt, _Terminate):
+        stats.interrupted = True
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if progress:
+            print(file=sys.stderr, flush=True)
+    done = read_parts(out)
+    return [r for key in wanted for r in done.get(key, [])]
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminate()
+
+
+def _record_done(out, name, indices, rows, compute, overhead, stats, total, finished, t0, progress) -> int:
+    _write_part(out, name, indices, rows)
+    stats.batches += 1
+    stats.rows_run += len(rows)
+    stats.compute_s += compute
+    stats.overhead_s += max(0.0, overhead)
+    stats.failures += sum(1 for r in rows if str(r.get("outcome", "")).startswith("error") or not r.get("success"))
+    finished += len(indices)
+    if progress:
+        _progress(finished, total, t0, stats)
+    return finished
+
+
+def _run_here(cells, seed, batches, record, out, stats, total, finished, progress) -> None:
+    t0 = time.time()
+    for name, indices in batches:
+        rows, compute = run_batch(name, cells[name], seed, indices, record)
+        finished = _record_done(out, name, indices, rows, compute, 0.0, stats, total, finished, t0, progress)
+
+
+def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, total, finished, progress) -> None:
+    from dask.distributed import Client, LocalCluster, as_completed  # distributed: only runs on a cluster need it
+
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout="20s")
+        stats.backend = f"scheduler {scheduler}"
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=40, env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+        client = Client(cluster)
+        stats.backend = f"LocalCluster of {workers} worker processes"
+    stats.dashboard = client.dashboard_link
+    if progress:
+        print(f"  {stats.backend}; dashboard {stats.dashboard}", file=sys.stderr, flush=True)
+    t0 = time.time()
+    try:
+        slots = max(1, len(client.scheduler_info().get("workers", {})) or workers)
+        queue = list(batches)
+        started = {}
+        pending = as_completed()
+        for _ in range(min(slots, len(queue))):
+            name, indices = queue.pop(0)
+            fut = client.submit(run_batch, name, cells[name], seed, indices, record, pure=False)
+            started[fut.key] = (name, indices, time.perf_counter())
+            pending.add(fut)
+        for fut in pending:
+            name, indices, sent = started.pop(fut.key)
+            rows, compute = fut.result()
+            finished = _record_done(out, name, indices, rows, compute, time.perf_counter() - sent - compute, stats,
+                                    total, finished, t0, progress)
+            if queue:
+                name, indices = queue.pop(0)
+                nxt = client.submit(run_batch, name, cells[name], seed, indices, record, pure=False)
+                started[nxt.key] = (name, indices, time.perf_counter())
+                pending.add(nxt)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _progress(done: int, total: int, t0: float, stats: RunStats) -> None:
+    width = 30
+    filled = int(width * done / max(total, 1))
+    rate = done / max(time.time() - t0, 1e-9)
+    eta = (total - done) / rate if rate else 0.0
+    print(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} trials, {rate:.2f}/s, eta {eta:.0f} s, "
+          f"{stats.failures} rows not a success", end="", file=sys.stderr, flush=True)

@@ -1,0 +1,229 @@
+"""Scoring a trial against the truth: transitions, decisions, relocalisation, calibration.
+
+- A transition (a sign's command executed, STOP included) is right when its
+  outcome (the next node and heading, or STOP at a node) is the outcome of
+  the sign the camera truly read: which map sign the deciding sighting came
+  from (the simulated camera knows). Reading the right command at the wrong
+  node, or the right node from the wrong side, is wrong.
+- A decision taken because the belief was sure (a transition, "at node X",
+  "drive on from X/H", "approach sign S") is right when what it was sure of is
+  the truth. A put-down is relocalised at its first right decision; a wrong
+  first decision leaves it unrelocalised.
+- Calibration: at each tick after a put-down, the belief's probability of its
+  top (node, heading) and whether that was the truth; at each sighting, the
+  probability of the outcome the association names most, and whether it was
+  the true sign's. Ten bins each.
+- Success: the navigator stopped on a STOP sign, truly within the radius of
+  the node the signs lead to from the last put-down, with no wrong transition.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qrnav_prob.headings import Command, Heading
+from qrnav_prob.mapmodel import MapModel
+
+BINS = 10
+
+
+def true_state(model: MapModel, pose) -> tuple[str, Heading] | None:
+    s = int(model.state_index(*np.asarray(pose, float)[:, None])[0])
+    return model.state_name(s) if s >= 0 else None
+
+
+def sign_outcome(model: MapModel, sign) -> tuple:
+    """What obeying a sign does: ("STOP", node), the next (node, heading), or a dead end."""
+    if sign.command == Command.STOP:
+        return ("STOP", sign.node)
+    heading = model.heading_of_side(sign.side)
+    nxt = model.next_state(sign.node, heading, sign.command)
+    return (nxt[0], nxt[1].name) if nxt else ("dead end", sign.node, sign.side)
+
+
+def oracle_route(model: MapModel, pose) -> tuple[str, float]:
+    """Where following the signs correctly from this true pose ends, and the route's length [m] (approach to
+    approach through node centres, from the pose itself)."""
+    state = true_state(model, pose)
+    if state is None:
+        return model.stop_node, 0.0
+    node, heading = state
+    here = (float(pose[0]), float(pose[1]))
+    length = 0.0
+    if model.has_approach(node, heading):
+        length += math.dist(here, model.approach_point(node, heading))
+        here = model.approach_point(node, heading)
+    for _ in range(4 * len(model.nodes)):
+        sign = next((g for g in model.signs if g.node == node and g.side == model.arrival_sides[heading]), None)
+        if sign is None or sign.command == Command.STOP:
+            return node, length
+        nxt = model.next_state(node, heading, sign.command)
+        if nxt is None:
+            return node, length
+        centre = model.nodes[node].centre
+        goal = model.approach_point(*nxt) if model.has_approach(*nxt) else model.nodes[nxt[0]].centre
+        length += math.dist(here, centre) + math.dist(centre, goal)
+        node, heading, here = nxt[0], nxt[1], goal
+    return node, length
+
+
+@dataclass
+class PutDownRecord:
+    t: float
+    pose: list
+    oracle_node: str
+    route_m: float
+    distance0: float
+    first_sighting_s: float | None = None
+    relocalise_s: float | None = None
+    relocalise_m: float | None = None
+    first_decision_right: bool | None = None
+
+
+@dataclass
+class Scorer:
+    model: MapModel
+    threshold: float
+    put_downs: list[PutDownRecord] = field(default_factory=list)
+    readings: dict = field(default_factory=dict)  # stamp -> [(payload, true sign index)]
+    transitions: int = 0
+    wrong_transitions: int = 0
+    wrong_node_transitions: int = 0
+    decisions: int = 0
+    wrong_decisions: int = 0
+    sure_decisions: int = 0  # taken at p >= threshold
+    sure_right: int = 0
+    state_bins: np.ndarray = field(default_factory=lambda: np.zeros((BINS, 3)))  # n, sum p, sum right
+    sign_bins: np.ndarray = field(default_factory=lambda: np.zeros((BINS, 3)))
+    _seen_transitions: int = 0
+    _seen_decisions: int = 0
+
+    # -- events -------------------------------------------------------------------------------------
+    def put_down(self, t: float, pose, distance: float) -> PutDownRecord:
+        node, length = oracle_route(self.model, pose)
+        rec = PutDownRecord(t, [round(float(v), 3) for v in pose], node, round(length, 2), distance)
+        self.put_downs.append(rec)
+        return rec
+
+    def frame(self, t: float, readings) -> None:
+        if readings:
+            self.readings[t] = [(r.sighting.payload, r.sign) for r in readings]
+            if len(self.readings) > 4000:  # keep the recent ones: decisions refer to the last seconds
+                for key in list(self.readings)[:2000]:
+                    del self.readings[key]
+            if self.put_downs and self.put_downs[-1].first_sighting_s is None:
+                self.put_downs[-1].first_sighting_s = round(t - self.put_downs[-1].t, 2)
+
+    def association(self, signs, true_sign: int, outcome_of) -> None:
+        """One sighting's sign association against the sign truly read (calibration of what it acts on)."""
+        mass: dict = {}
+        for k, p in signs.probability.items():
+            key = outcome_of(self.model.signs[k])
+            mass[key] = mass.get(key, 0.0) + p
+        if not mass:
+            return
+        key = max(mass, key=mass.get)
+        _add(self.sign_bins, mass[key], key == outcome_of(self.model.signs[true_sign]))
+
+    def tick(self, belief, pose, lifted: bool) -> None:
+        if not self.put_downs or lifted:
+            return
+        truth = true_state(self.model, pose)
+        right = truth is not None and (belief.node, belief.heading) == (truth[0], truth[1].name)
+        _add(self.state_bins, belief.probability, right)
+
+    def navigator(self, nav, t: float, pose, distance: float) -> None:
+        """Score the transitions and decisions the navigator made since the last call."""
+        for tr in nav.transitions[self._seen_transitions:]:
+            self.transitions += 1
+            right, right_node = self._transition_right(tr, pose)
+            self.wrong_transitions += not right
+            self.wrong_node_transitions += not right_node
+        self._seen_transitions = len(nav.transitions)
+        for d in getattr(nav, "decisions", [])[self._seen_decisions:]:
+            right = self._decision_right(d, pose)
+            self.decisions += 1
+            self.wrong_decisions += not right
+            if d.probability >= self.threshold:
+                self.sure_decisions += 1
+                self.sure_right += right
+            rec = self.put_downs[-1] if self.put_downs else None
+            if rec is not None and rec.first_decision_right is None and d.t >= rec.t:
+                rec.first_decision_right = right
+                if right:
+                    rec.relocalise_s = round(d.t - rec.t, 2)
+                    rec.relocalise_m = round(distance - rec.distance0, 2)
+        self._seen_decisions = len(getattr(nav, "decisions", []))
+
+    # -- truth ----------------------------------------------------------------------------------------
+    def _true_sign(self, sign_key: str | None, read_at: float | None, command: str) -> int | None:
+        """The map sign truly read by the sighting that decided (its stamp), or the latest with that command."""
+        payloads = [s.payload for s in self.model.signs]
+        if read_at is not None and read_at in self.readings:
+            for _, sign in self.readings[read_at]:
+                if self.model.signs[sign].command.value == command:
+                    return sign
+        for stamp in sorted(self.readings, reverse=True):
+            if read_at is not None and stamp > read_at:
+                continue
+            for payload, sign in self.readings[stamp]:
+                if payload in payloads and self.model.signs[sign].command.value == command:
+                    return sign
+        return None
+
+    def _transition_right(self, tr, pose) -> tuple[bool, bool]:
+        truth = true_state(self.model, pose)
+        right_node = truth is not None and truth[0] == tr.node
+        believed = next((s for s in self.model.signs if s.key == tr.sign), None)
+        true_sign = self._true_sign(tr.sign, tr.reading_t, tr.command)
+        if believed is None or true_sign is None:  # nothing to compare the sign with: the node decides
+            return right_node, right_node
+        return sign_outcome(self.model, believed) == sign_outcome(self.model, self.model.signs[true_sign]), right_node
+
+    def _decision_right(self, d, pose) -> bool:
+        truth = true_state(self.model, pose)
+        if d.kind in ("transition", "approach"):
+            believed = next((s for s in self.model.signs if s.key == d.sign), None)
+            command = believed.command.value if believed is not None else ""
+            true_sign = self._true_sign(d.sign, d.reading_t, command)
+            if believed is not None and true_sign is not None:
+                return sign_outcome(self.model, believed) == sign_outcome(self.model, self.model.signs[true_sign])
+            return truth is not None and truth[0] == d.node
+        if d.kind == "at_node":
+            cx, cy = self.model.nodes[d.node].centre
+            return math.hypot(pose[0] - cx, pose[1] - cy) <= self.model.node_radius_m
+        return truth is not None and (truth[0], truth[1].name) == (d.node, d.heading)
+
+    # -- the row ----------------------------------------------------------------------------------------
+    def row(self) -> dict:
+        first = self.put_downs[0] if self.put_downs else None
+        return {
+            "transitions": self.transitions, "wrong_transitions": self.wrong_transitions,
+            "wrong_node_transitions": self.wrong_node_transitions,
+            "decisions": self.decisions, "wrong_decisions": self.wrong_decisions,
+            "sure_decisions": self.sure_decisions, "sure_decisions_right": self.sure_right,
+            "first_sighting_s": first.first_sighting_s if first else None,
+            "relocalise_s": first.relocalise_s if first else None,
+            "relocalise_m": first.relocalise_m if first else None,
+            "put_downs": [vars(p) | {"distance0": round(p.distance0, 2)} for p in self.put_downs],
+            "calibration_state_bins": self.state_bins.round(4).tolist(),
+            "calibration_sign_bins": self.sign_bins.round(4).tolist(),
+        }
+
+
+def _add(bins: np.ndarray, p: float, right: bool) -> None:
+    b = min(int(p * BINS), BINS - 1)
+    bins[b] += (1.0, p, float(right))
+
+
+def expected_calibration_error(bins: np.ndarray) -> float | None:
+    """ECE of summed (n, sum p, sum right) bins: sum over bins of n/N |mean p - accuracy|."""
+    bins = np.asarray(bins, float)
+    n = bins[:, 0].sum()
+    if n == 0:
+        return None
+    ok = bins[:, 0] > 0
+    return float((np.abs(bins[ok, 1] - bins[ok, 2])).sum() / n)
