@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from importlib.metadata import entry_points
 
-from . import mapcli
 from .bench.cli import add_bench_parser
 from .errors import QrnavError
 from .perception.cli import add_decode_parser
@@ -55,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     rn = rsub.add_parser("navigator", help="localiser + mission navigator node")
     rn.add_argument("ros_args", nargs="*", help="passed to rclpy (e.g. --ros-args -p map:=grid3)")
     rn.set_defaults(func=lambda a: _ros_main("navigator_node", a))
+    rp = rsub.add_parser("params", help="print the nodes' params YAML, every parameter at its default")
+    rp.set_defaults(func=_print_params)
 
     bsub = add_bench_parser(sub)
     add_decode_parser(sub)
@@ -77,7 +79,27 @@ def _register_plugins(groups: dict) -> None:
         register(groups, _Parser)
 
 
+def _stop(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The command line. SIGINT and SIGTERM are an orderly stop from here on (a node exits 0, another command
+    130); bad input is one line and exit 2."""
+    previous = signal.signal(signal.SIGTERM, _stop)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        argv = list(sys.argv[1:] if argv is None else argv)
+        if argv[:1] == ["ros"]:
+            return 0
+        print("qrnav: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_tail = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []  # rclpy's own arguments
@@ -99,7 +121,16 @@ def _ros_main(module: str, args) -> int:
     return 0
 
 
+def _print_params(args) -> int:
+    from .ros.node_config import params_yaml  # (no rclpy needed: the config dataclasses only)
+
+    print(params_yaml(), end="")
+    return 0
+
+
 def _dispatch_map(args) -> int:
+    from . import mapcli  # (numpy and OpenCV: slow imports the ros commands do not wait for)
+
     return {"check": mapcli.check, "show": mapcli.show, "next": mapcli.next_entry,
             "layout": mapcli.layout}[args.map_command](args)
 

@@ -31,10 +31,10 @@ _SCALARS = (bool, int, float, str)
 
 def param(default, doc: str, *, unit: str = "", lo: float | None = None, hi: float | None = None,
           lo_open: bool = False, hi_open: bool = False, choices: tuple[str, ...] | None = None,
-          live: bool = False):
+          live: bool = False, empty_ok: bool = False):
     """A configuration leaf: its default, what it is for (one line), unit, bounds and whether it may change live."""
     meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open,
-            "choices": choices, "live": live}
+            "choices": choices, "live": live, "empty_ok": empty_ok}
     if isinstance(default, list | dict | set):
         raise TypeError("settings defaults must be immutable (use a tuple)")
     return field(default=default, metadata=meta)
@@ -111,7 +111,8 @@ def _coerce(owner: str, name: str, value, hint, meta: dict):
     elif kind is bool:
         require(owner, name, value, isinstance(value, bool), "must be true or false")
     elif kind is str:
-        require(owner, name, value, isinstance(value, str) and value != "", "must be a non-empty string")
+        require(owner, name, value, isinstance(value, str) and (value != "" or meta.get("empty_ok")),
+                "must be a non-empty string")
     elif kind is tuple:
         require(owner, name, value, isinstance(value, tuple | list), "must be a list")
         value = tuple(value)

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import importlib
 
-from qrnav_prob.estimation import DEFAULT_ESTIMATOR
-from qrnav_prob.profiles.camera import DEFAULT_CAMERA_PROFILE, camera_profile_names
+from qrnav_prob.defaults import DEFAULT_CAMERA_PROFILE, DEFAULT_ESTIMATOR, camera_profile_names
 
 
 def _run(module: str, function: str = "run"):

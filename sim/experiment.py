@@ -26,11 +26,12 @@ import numpy as np
 import yaml
 
 from qrnav_prob.config import require
+from qrnav_prob.defaults import odometry_profile_names
 from qrnav_prob.errors import QrnavError
 from qrnav_prob.estimation import ESTIMATOR_NAMES
 from qrnav_prob.mapfile import load_map
 from qrnav_prob.profiles.camera import load_camera_profile
-from qrnav_prob.profiles.odometry import load_odometry_profile, odometry_profile_names
+from qrnav_prob.profiles.odometry import load_odometry_profile
 from qrnav_prob.settings import to_dict
 
 from .engine import RunStats, run_cells

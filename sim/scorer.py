@@ -13,8 +13,10 @@
   top (node, heading) and whether that was the truth; at each sighting, the
   probability of the outcome the association names most, and whether it was
   the true sign's. Ten bins each.
-- Success: the navigator stopped on a STOP sign, truly within the radius of
-  the node the signs lead to from the last put-down, with no wrong transition.
+- Success: the navigator stopped on a STOP sign it truly read (the scorer's
+  check of that transition), truly within the radius of that sign's node,
+  with no wrong transition. (Where the signs lead from a pose, ``oracle_route``,
+  is reported beside it; with several STOP nodes it depends on what is read.)
 """
 
 from __future__ import annotations
@@ -46,28 +48,44 @@ def sign_outcome(model: MapModel, sign) -> tuple:
 
 def oracle_route(model: MapModel, pose) -> tuple[str, float]:
     """Where following the signs correctly from this true pose ends, and the route's length [m] (approach to
-    approach through node centres, from the pose itself)."""
+    approach through node centres, from the pose itself).
+
+    From a state whose arrival side has no sign (put down facing across a corridor, say), the robot will read
+    another sign of that node: the route of the first of its signs that ends on a STOP counts.
+    """
     state = true_state(model, pose)
     if state is None:
         return model.stop_node, 0.0
     node, heading = state
-    here = (float(pose[0]), float(pose[1]))
+    starts = [heading] + [h for h in Heading if h != heading]
+    for h in starts:
+        if not any(g.node == node and g.side == model.arrival_sides[h] for g in model.signs):
+            continue
+        end, length, stopped = _follow(model, node, h, (float(pose[0]), float(pose[1])))
+        if stopped:
+            return end, length
+    return model.stop_node, 0.0
+
+
+def _follow(model: MapModel, node: str, heading: Heading, here) -> tuple[str, float, bool]:
     length = 0.0
     if model.has_approach(node, heading):
         length += math.dist(here, model.approach_point(node, heading))
         here = model.approach_point(node, heading)
     for _ in range(4 * len(model.nodes)):
         sign = next((g for g in model.signs if g.node == node and g.side == model.arrival_sides[heading]), None)
-        if sign is None or sign.command == Command.STOP:
-            return node, length
+        if sign is None:
+            return node, length, False
+        if sign.command == Command.STOP:
+            return node, length, True
         nxt = model.next_state(node, heading, sign.command)
         if nxt is None:
-            return node, length
+            return node, length, False
         centre = model.nodes[node].centre
         goal = model.approach_point(*nxt) if model.has_approach(*nxt) else model.nodes[nxt[0]].centre
         length += math.dist(here, centre) + math.dist(centre, goal)
         node, heading, here = nxt[0], nxt[1], goal
-    return node, length
+    return node, length, False
 
 
 @dataclass
@@ -98,6 +116,7 @@ class Scorer:
     sure_right: int = 0
     state_bins: np.ndarray = field(default_factory=lambda: np.zeros((BINS, 3)))  # n, sum p, sum right
     sign_bins: np.ndarray = field(default_factory=lambda: np.zeros((BINS, 3)))
+    stop: tuple[str, bool] | None = None  # the STOP executed: its node, and whether the sign truly read was it
     _seen_transitions: int = 0
     _seen_decisions: int = 0
 
@@ -142,6 +161,8 @@ class Scorer:
             right, right_node = self._transition_right(tr, pose)
             self.wrong_transitions += not right
             self.wrong_node_transitions += not right_node
+            if tr.command == "STOP":
+                self.stop = (tr.node, right)
         self._seen_transitions = len(nav.transitions)
         for d in getattr(nav, "decisions", [])[self._seen_decisions:]:
             right = self._decision_right(d, pose)

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from qrnav_prob.defaults import DEFAULT_CAMERA_PROFILE
 from qrnav_prob.mapmodel import MapModel
-from qrnav_prob.profiles.camera import DEFAULT_CAMERA_PROFILE
 from qrnav_prob.profiles.odometry import load_odometry_profile
 from qrnav_prob.records import OdometryIncrement, Scan
 from qrnav_prob.settings import Settings, param

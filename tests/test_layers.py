@@ -12,7 +12,7 @@ PACKAGE = REPO / "qrnav_prob"
 # bottom to top; a module may import from its own layer or lower ones. Within the sensing layer, perception and
 # estimation are siblings: neither imports the other (both take records and the payload grammar from below).
 LAYERS = [
-    {"__init__", "errors", "config", "settings", "angles", "headings", "payload", "records"},
+    {"__init__", "errors", "config", "settings", "defaults", "angles", "headings", "payload", "records"},
     {"freespace", "mapindex", "mapmodel", "mapfile", "layout", "profiles"},
     {"perception", "estimation"},
     {"navigation"},
@@ -24,7 +24,8 @@ SIBLINGS = {"perception", "estimation"}
 # only some commands need
 LOCAL_OK = {"sim", "rclpy", "rcl_interfaces", "irobot_create_msgs", "nav2_msgs", "action_msgs", "tf2_ros", "cv_bridge",
             "visualization_msgs", "std_srvs", "gtsam", "scipy", "matplotlib", "filterpy", "pyzbar", "dask",
-            "distributed", "mcap", "mcap_ros2", "numba", "pyarrow", "psutil", "launch", "launch_ros", "qrnav_prob"}
+            "distributed", "mcap", "mcap_ros2", "numba", "pyarrow", "psutil", "launch", "launch_ros", "cv2",
+            "qrnav_prob"}
 
 
 def _unit(module: str) -> str:

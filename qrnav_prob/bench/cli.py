@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 
-from ..profiles.camera import DEFAULT_CAMERA_PROFILE, camera_profile_names
+from ..defaults import DEFAULT_CAMERA_PROFILE, camera_profile_names
 
 
 def add_bench_parser(sub):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
 from ..errors import ConfigError
 from ..mapmodel import MapModel
 from ..records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation
@@ -11,12 +12,6 @@ from ..settings import override
 from .base import Estimator, EstimatorConfig, SightingOutcome
 from .grid_filter import GridBayesFilter, GridFilterConfig
 from .particle_filter import ParticleFilter, ParticleFilterConfig
-
-ESTIMATOR_NAMES = ("pf", "fg", "exact")
-# what the navigator runs on unless told otherwise: the particle filter, measured best for missions on DIEM
-# (docs/results: on the same kidnap trials, more successes and fewer wrong transitions than fg, at 0.6x the
-# CPU); the factor graph tracks better and is one parameter away
-DEFAULT_ESTIMATOR = "pf"
 
 
 def estimator_config_class(name: str):

@@ -56,6 +56,12 @@ class EstimatorConfig(Settings):
     kidnap_prior_mass: float = param(0.0, "after a put-down: mass kept near the lift point (0: fully global)",
                                      lo=0.0, hi=1.0, hi_open=True)
     kidnap_prior_sigma_m: float = param(2.0, "spread of that mass", unit="m", lo=0.0, lo_open=True)
+    operator_pose_doubt: float = param(0.05, "share of the belief an operator's pose leaves to anywhere else, so "
+                                             "that the sightings can overrule a wrong pose", lo=0.0, hi=0.5)
+    contradiction_ratio: float = param(3.0, "a sighting the belief explains no better than this many times the "
+                                            "misread floor contradicts it", lo=1.0, hi=1e6)
+    contradiction_sightings: int = param(2, "contradicting sightings in a row before the belief goes global",
+                                         lo=1, hi=50)
 
 
 class Estimator(ABC):
@@ -77,6 +83,10 @@ class Estimator(ABC):
         self.stats = {"predicts": 0, "updates": 0, "refused": 0, "unknown_payloads": 0}
         self.version = 0  # bumped whenever the belief may have changed (callers cache on it)
         self._associations: dict[tuple, tuple[int, SignAssociation]] = {}
+        self._evidence: float | None = None  # p(z | belief before z) of the last sighting, where measured
+        self._contradicting = 0  # sightings in a row the belief could not explain
+        self.contradictions = 0  # times the belief went global because the signs read contradicted it
+        self.last_contradiction = ""
 
     # -- public interface ------------------------------------------------------------
     def predict(self, odom: OdometryIncrement) -> None:
@@ -116,10 +126,39 @@ class Estimator(ABC):
             return SightingOutcome.REPEATED
         self._fused_here.add(parsed.text)
         self._flush_motion()
+        was_global = self.is_global
+        self._evidence = None
         self._apply_sighting(z, idx)
+        if not was_global:
+            self._check_contradiction(z, idx)
         self.version += 1
         self.stats["updates"] += 1
         return SightingOutcome.USED
+
+    def _check_contradiction(self, z: Sighting, idx: np.ndarray) -> None:
+        """A sign that cannot be where the belief says (its evidence no better than a misread's), twice in a row:
+        the belief was wrong (a wrong operator pose, an unannounced move). It goes global and takes this
+        sighting as its first."""
+        if self._evidence is None:
+            return
+        if self._evidence > self.config.contradiction_ratio * self.sensor.floor(z):
+            self._contradicting = 0
+            return
+        self._contradicting += 1
+        if self._contradicting < self.config.contradiction_sightings:
+            return
+        self._contradicting = 0
+        self.contradictions += 1
+        self.last_contradiction = (f"'{z.payload}' at {z.range_m:.1f} m contradicts the belief "
+                                   f"({self.config.contradiction_sightings} sightings it cannot explain): relocalising "
+                                   "from the signs")
+        self._go_global(None)
+        self._apply_sighting(z, idx)
+
+    @property
+    def is_global(self) -> bool:
+        """Whether the belief is uniform (after a put-down, before evidence)."""
+        return bool(self.belief().global_uncertainty)
 
     def kidnapped(self) -> None:
         """The robot is lifted: stop trusting odometry until it is put down."""
@@ -145,12 +184,24 @@ class Estimator(ABC):
         self.version += 1
 
     def set_pose(self, pose: Pose2D, covariance: np.ndarray) -> None:
-        """An operator's initial pose (initialpose), as a Gaussian prior."""
+        """An operator's initial pose (initialpose), as evidence: a Gaussian prior with a share of doubt.
+
+        ``operator_pose_doubt`` of the belief stays anywhere in free space, and
+        sightings that contradict the pose send the belief global: a wrong
+        pose is overruled by what the camera reads.
+        """
+        if not isinstance(pose, Pose2D):
+            raise InputError("initial pose", f"expected a Pose2D, got {type(pose).__name__}")
+        if not self.map.free.contains_point(pose.x, pose.y):
+            raise InputError("initial pose", f"({pose.x:.2f}, {pose.y:.2f}) is not in the map's free space")
         cov = np.asarray(covariance, float)
         if cov.shape != (3, 3) or not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) < -1e-12):
             raise InputError("initial pose", "covariance must be a finite, positive semi-definite 3x3 matrix")
+        if np.max(np.diag(cov)) > 1e6:
+            raise InputError("initial pose", "covariance too wide to be a pose (variance over 1e6)")
         self._pending = (0.0, 0.0, 0.0)
         self._fused_here.clear()  # a new prior: what was seen may be fused into it
+        self._contradicting = 0
         self._set_gaussian(pose.as_array(), cov)
         self.version += 1
 

@@ -21,6 +21,8 @@ class DeadReckoning(Estimator):
         super().__init__(model, rng, config)
         self.pose = (start or Pose2D(*model.nodes[model.node_names[0]].centre, 0.0)).as_array()
 
+    is_global = False  # the original never doubted its pose
+
     def put_back(self, pose: np.ndarray) -> None:
         """The original's kidnap rule: the robot is assumed to be where its last leg started."""
         self.pose = np.asarray(pose, float).copy()

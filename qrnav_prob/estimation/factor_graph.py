@@ -213,7 +213,8 @@ class FactorGraphEstimator(Estimator):
         lik = predictive_likelihood(self.sensor, poses, covs, self._normals, z, idx, self.fg.region_credit)
         floor = self.sensor.floor(z)
         evidence = floor + lik.sum(1)  # (H,) predictive likelihood of the sighting under each hypothesis
-        surprised = float(np.exp(self._log_weights()) @ evidence) < self.fg.surprise_ratio * floor
+        self._evidence = float(np.exp(self._log_weights()) @ evidence)
+        surprised = self._evidence < self.fg.surprise_ratio * floor
         children: list[Hypothesis] = []
         for i, h in enumerate(self.hypotheses):
             best = float(lik[i].max())
@@ -286,6 +287,10 @@ class FactorGraphEstimator(Estimator):
         self._reset_increment()
         self._normalise()
         self._prune_and_merge()
+
+    @property
+    def is_global(self) -> bool:
+        return self._global
 
     # -- bank upkeep ---------------------------------------------------------------------------
     def _log_weights(self) -> np.ndarray:

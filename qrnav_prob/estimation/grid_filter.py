@@ -113,6 +113,10 @@ class GridBayesFilter(Estimator):
         m = np.einsum("ni,ij,nj->n", d, np.linalg.inv(cov), d)
         self.P[:] = 0.0
         self.P[:, self.free_flat] = np.exp(-0.5 * m).reshape(self.K, -1)
+        self._normalise()
+        doubt = self.config.operator_pose_doubt  # the operator's pose is evidence: a share stays anywhere
+        if doubt > 0:
+            self.P[:, self.free_flat] = (1 - doubt) * self.P[:, self.free_flat] + doubt / self.P[:, self.free_flat].size
         self._global_prior = False
         self._normalise()
 
@@ -166,10 +170,15 @@ class GridBayesFilter(Estimator):
             rows, _, lik = self.sensor.pair_likelihoods(poses, z, np.array([sign_i]), inflate, (c, d))
             l_s = np.bincount(rows, lik, len(poses)).reshape(self.K, -1)
             extra[:, np.searchsorted(union, cells)] += l_s
+        self._evidence = floor + float((self.P[:, union] * extra).sum())  # P sums to 1
         self.P *= floor
         self.P[:, union] += self.P[:, union] * (extra / floor)
         self._global_prior = False
         self._normalise()
+
+    @property
+    def is_global(self) -> bool:
+        return self._global_prior
 
     # -- belief --------------------------------------------------------------------------------------
     def state_distribution(self) -> np.ndarray:

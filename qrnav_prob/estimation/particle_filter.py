@@ -154,9 +154,17 @@ class ParticleFilter(Estimator):
         self.scales = self._scale_population(self.n)
         self.w_slow = self.w_fast = 0.0
 
+    @property
+    def is_global(self) -> bool:
+        return self.phase == Phase.GLOBAL
+
     def _set_gaussian(self, mean, cov):
         self._enter(Phase.TRACKING)
-        self.poses = self.rng.multivariate_normal(mean, cov, size=self.pf.n_particles, method="eigh")
+        poses = self.rng.multivariate_normal(mean, cov, size=self.pf.n_particles, method="eigh")
+        doubt = int(round(self.config.operator_pose_doubt * self.pf.n_particles))
+        if doubt:  # the operator's pose is evidence, not truth: a share stays anywhere
+            poses[:doubt] = self._sample_prior(doubt, None)
+        self.poses = poses
         self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
         free = self.map.free.contains(self.poses[:, 0], self.poses[:, 1])
         self.weights = np.where(free, 1.0, 0.0) if free.any() else np.ones(self.n)
@@ -199,6 +207,7 @@ class ParticleFilter(Estimator):
             return
         w = self._weights_after(z, idx)
         total = float(w.sum())  # = weights @ likelihood: the weights sum to 1
+        self._evidence = total
         w_avg = total / self.sensor.peak_density(z) if self.pf.recovery_enabled else 0.0  # scale-free
         ess = total * total / float(w @ w)
         settling = self.phase == Phase.SETTLING

@@ -12,7 +12,9 @@ same timeouts and the same recovery.
   scan; then ahead along the corridor's centre up to the distance, stopping
   short of anything ahead.
 - DriveTo: the waypoints followed on the belief's pose by a gap-seeking local
-  planner (velocity mode), or the last one sent to Nav2 (nav2 mode).
+  planner (velocity mode), or the last one sent to Nav2 (goal_pose and nav2
+  modes); with nav2, rotations, forward drives and back-offs go to Nav2's
+  behaviours too.
 - Recovery: a drive that makes no progress with something ahead (or that
   Nav2 aborts) backs off, then tries again from there, with the gap-seeking
   preferring the other side; after ``max_replans`` tries the goal fails and
@@ -32,7 +34,7 @@ from ..records import Pose2D, Scan
 from ..settings import Settings, param
 from .actions import Action, Cancel, DriveForward, DriveTo, Rotate, Wait, explore_direction
 
-MOTION_MODES = ("velocity", "nav2")
+MOTION_MODES = ("velocity", "goal_pose", "nav2")
 EXPLORE_FAN = np.linspace(-math.pi, math.pi, 16, endpoint=False)  # directions DriveForward may explore along
 GAP_FAN = np.linspace(-1.5, 1.5, 21)  # the local planner's candidate directions, relative to the heading
 SIDE_BEAMS = np.array([math.pi / 3, -math.pi / 3])  # left, right: centring in a corridor
@@ -41,7 +43,8 @@ AVOID_BEAMS = np.array([0.6, -0.6])
 
 @dataclass(frozen=True)
 class ExecutorConfig(Settings):
-    motion: str = param("velocity", "velocity: the built-in local planner drives cmd_vel; nav2: drive goals to "
+    motion: str = param("velocity", "velocity: the built-in local planner drives cmd_vel; goal_pose: drive goals "
+                                    "to Nav2's goal_pose topic, looks by cmd_vel; nav2: drive goals to "
                                     "NavigateToPose, looks and drives to Nav2's behaviours", choices=MOTION_MODES)
     cruise_speed_m_s: float = param(0.3, "cruise speed (the Create 3 drives 0.306 m/s in safe mode)", unit="m/s",
                                     lo=0.05, hi=0.46)
@@ -238,7 +241,7 @@ class Executor:
         p = self._p
         if "backoff" in p:
             return self._backing_off(t, a, odom)
-        if self.cfg.motion == "nav2":
+        if self.cfg.motion in ("nav2", "goal_pose"):
             return self._drive_to_nav2(t, a, pose)
         length = sum(math.dist(u, v) for u, v in zip(a.waypoints, a.waypoints[1:], strict=False))
         length += math.dist(pose[:2], a.waypoints[0]) if len(pose) >= 2 else 0.0
@@ -293,7 +296,7 @@ class Executor:
         p["backoff"] = (odom, t)
         p["side"] = -p.get("side", 1.0)  # the gap-seeking prefers the other side next time
         p.pop("best", None)
-        if self.cfg.motion == "nav2":
+        if self.cfg.motion in ("nav2", "goal_pose"):
             self._remote = False
             return Command(cancel=True)
         return STOP

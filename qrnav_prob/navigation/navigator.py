@@ -234,6 +234,18 @@ class Navigator:
         self._gave_up_at = None
         return self._localise(t, belief, look=True)
 
+    def resume(self, t: float, belief: Belief) -> list[Action]:
+        """After a pause: go on with what was under way (the leg again, the wait for a sign), else look around."""
+        if self.state == NavState.DRIVING and self._leg is not None:
+            self._say(t, "resumed: the leg again")
+            return [self._leg]
+        if self.state == NavState.READING_SIGN:
+            return [Wait(self.config.sign_wait_s)]
+        if self.finished or self.state == NavState.KIDNAPPED:
+            return []
+        self._say(t, "resumed: looking around")
+        return self._localise(t, belief, look=True)
+
     @property
     def finished(self) -> bool:
         return self.state in (NavState.STOPPED, NavState.FAILED)

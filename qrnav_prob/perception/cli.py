@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import cv2
-
-from .decode import SignReader
-
 
 def add_decode_parser(sub) -> None:
     d = sub.add_parser("decode", help="print every QR payload found in image files")
@@ -14,6 +10,10 @@ def add_decode_parser(sub) -> None:
 
 
 def _decode(args) -> int:
+    import cv2  # cv2: a slow import only this command needs
+
+    from .decode import SignReader  # (and zxing-cpp)
+
     reader = SignReader()
     for path in args.images:
         frame = cv2.imread(path, cv2.IMREAD_COLOR)

@@ -15,10 +15,9 @@ from importlib import resources
 import numpy as np
 
 from ..config import Node, parse_yaml, read_text_file, require, suggest
+from ..defaults import camera_profile_names
 from ..errors import ConfigError
 from ..settings import Settings, param, read_settings
-
-DEFAULT_CAMERA_PROFILE = "tb4-720p"  # the stream to run on the robot (README: camera profiles)
 
 
 @dataclass(frozen=True)
@@ -81,12 +80,6 @@ class CameraProfile(Settings):
     @property
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics(self.width, self.height, self.hfov_deg)
-
-
-def camera_profile_names() -> list[str]:
-    """The profiles shipped with the package."""
-    folder = resources.files("qrnav_prob.profiles").joinpath("data", "camera")
-    return sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
 def load_camera_profile(name_or_path: str) -> CameraProfile:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from importlib import resources
 
 from ..config import Node, parse_yaml, read_text_file, suggest
+from ..defaults import odometry_profile_names
 from ..errors import ConfigError
 from ..settings import Settings, param, read_settings
 
@@ -71,11 +72,6 @@ class OdometryProfile(Settings):
     def heading_walk(self) -> float:
         """1-sigma random heading drift after 1 m driven [rad / sqrt(m)]."""
         return self.heading_per_m_ratio * self.drift
-
-
-def odometry_profile_names() -> list[str]:
-    folder = resources.files("qrnav_prob.profiles").joinpath("data", "odometry")
-    return sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
 def load_odometry_profile(name_path_or_drift: str | float) -> OdometryProfile:

@@ -14,6 +14,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from ..defaults import DEFAULT_CAMERA_PROFILE, DEFAULT_ODOMETRY_PROFILE
 from ..errors import ConfigError
 from ..estimation import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, EstimatorConfig, make_estimator
 from ..estimation.fg_config import FactorGraphConfig
@@ -25,12 +26,11 @@ from ..navigation.executor import ExecutorConfig
 from ..navigation.navigator import NavigatorConfig
 from ..perception.debounce import DebounceConfig
 from ..perception.render import code_modules
-from ..profiles.camera import DEFAULT_CAMERA_PROFILE, CameraProfile, load_camera_profile
+from ..profiles.camera import CameraProfile, load_camera_profile
 from ..profiles.detection import DetectionModel
 from ..profiles.odometry import load_odometry_profile
 from ..settings import Settings, param, section
 
-DEFAULT_ODOMETRY_PROFILE = "drift-5pct"
 SIGN_SIZE_M = 0.20
 VIEW_EDGE_MARGIN_DEG = 1.5  # the estimators' field of view stops short of the frame's edge (a code must fit in it)
 READABLE_RANGE_P = 0.05  # the estimators' range gate: where the reader still decodes 1 frame in 20 head-on

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..estimation.base import Estimator
+from ..navigation.discovery import discovery_sequence
 from ..navigation.executor import STOP, Command, Executor, ExecutorConfig
 from ..records import Belief, OdometryIncrement, Pose2D, Scan, Sighting, SignAssociation
 
@@ -49,6 +50,7 @@ class RobotStack:
         self._recent: tuple[float, list[Sighting]] = (-math.inf, [])
         self._belief: tuple[int, Belief] | None = None
         self.started = False
+        self.discoveries = 0  # discovery routines started (the ROS node announces each on `discovery`)
         self.cpu_s = dict.fromkeys(STAGES, 0.0)
         self.calls = dict.fromkeys(STAGES, 0)
 
@@ -169,4 +171,7 @@ class RobotStack:
         return self._timed("executor", self.executor.step, t, self.odom, b.mean, self.scan_)
 
     def _set_plan(self, t: float, plan) -> None:
-        self.executor.set_plan(list(plan or []), t)
+        plan = list(plan or [])
+        if plan and plan == discovery_sequence():
+            self.discoveries += 1
+        self.executor.set_plan(plan, t)

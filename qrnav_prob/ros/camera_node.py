@@ -1,21 +1,25 @@
 """camera_node: frames in, sign commands out (`command`, debounced as the original) and sightings.
 
-Thin: it turns Image / CompressedImage messages into arrays, hands them to the
-core (SignReader, geometry, CommandDebouncer) and publishes what the core
-says. Frames are decoded in a timer, latest frame wins: a burst never grows a
-queue. Bad frames are dropped with a warning naming the topic and the problem.
+Thin: it turns Image / CompressedImage messages into arrays and hands them to the core's frame pipeline
+(reader, geometry) and debouncer, with the camera profile's field of view. A frame budget: at most
+``camera.process_hz`` frames a second are decoded (the profile's rate by default), the latest frame wins, and
+frames that arrive faster are dropped, not queued; `qrnav/camera_status` reports them. Bad frames (wrong
+encoding, truncated, under 32 px, over ``camera.max_pixels``) are dropped with a warning naming the topic.
 Published:
 - `command` (std_msgs/String): a canonical payload or NOSIGNAL, debounced.
-- `sightings` (std_msgs/String, JSON): every sign read in a frame, with range, bearing, sign yaw and noise,
-  for the localiser: {"stamp": s, "sightings": [{"payload", "range_m", "bearing_rad", "sign_yaw_rad",
-  "yaw_ambiguous", "range_sigma_m", "bearing_sigma_rad", "sign_yaw_sigma_rad"}]}.
+- `sightings` (std_msgs/String, JSON): every sign read in a frame, with range, bearing, sign yaw and noise, for the
+  localiser, an empty list for a frame with none: {"stamp": s, "sightings": [{"payload", "range_m", "bearing_rad",
+  "sign_yaw_rad", "yaw_ambiguous", "range_sigma_m", "bearing_sigma_rad", "sign_yaw_sigma_rad"}]}.
+- `qrnav/camera_status` (std_msgs/String, JSON): frames in, decoded, dropped, bad, decode time, at status_hz.
 """
 
 from __future__ import annotations
 
 import json
-import math
+import sys
+import time
 
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -24,11 +28,14 @@ from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
 from ..errors import InputError
-from ..perception.debounce import CommandDebouncer, DebounceConfig
-from ..perception.decode import SignReader
-from ..perception.geometry import sighting_from_corners
-from ..profiles.camera import CameraIntrinsics
+from ..perception.debounce import CommandDebouncer
+from ..perception.pipeline import FrameReader
+from ..profiles.camera import load_camera_profile
+from ..robot.config import CameraConfig
+from . import params
+from .conversions import sightings_json
 from .images import compressed_to_bgr, image_to_bgr
+from .node_config import CameraNodeConfig
 from .runner import run_node
 
 
@@ -36,86 +43,113 @@ class CameraNode(Node):
     def __init__(self, context=None, **overrides):
         super().__init__("qrnav_camera", context=context,
                          parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-        self.declare_parameter("image_topic", "/oakd/rgb/preview/image_raw")
-        self.declare_parameter("compressed", False)
-        self.declare_parameter("sign_size_m", 0.20)
-        self.declare_parameter("hfov_deg", 69.0)
-        self.declare_parameter("repeat_window_s", 15.0)
-        self.declare_parameter("nosignal_hold_s", 3.0)
-        self.declare_parameter("consensus_frames", 2)
-        self.declare_parameter("process_hz", 15.0)
-        p = self.get_parameter
-        self.sign_size = float(p("sign_size_m").value)
-        if not (self.sign_size > 0 and math.isfinite(self.sign_size)):
-            raise InputError("parameter sign_size_m", f"must be > 0, got {self.sign_size}")
-        self.hfov = float(p("hfov_deg").value)
-        self.debouncer = CommandDebouncer(DebounceConfig(float(p("repeat_window_s").value),
-                                                         float(p("nosignal_hold_s").value),
-                                                         int(p("consensus_frames").value)))
-        self.reader = SignReader()
-        self.topic = str(p("image_topic").value)
+        self._declared_node = params.declare(self, CameraNodeConfig())
+        self._declared_camera = params.declare(self, CameraConfig(), prefix="camera.")
+        self.cfg = params.read(self, CameraNodeConfig(), self._declared_node)
+        self.camera_cfg = params.read(self, CameraConfig(), self._declared_camera, prefix="camera.")
+        self.profile = load_camera_profile(self.camera_cfg.profile)
+        self.reader = FrameReader(self.profile.hfov_deg, self.camera_cfg.sign_size_m)
+        self.debouncer = CommandDebouncer(self.camera_cfg.debounce)
+        self.topic = self.cfg.image_topic or self.profile.image_topic
         self._latest = None
-        self.frames_in = 0
-        self.frames_decoded = 0
-        if bool(p("compressed").value):
-            self.create_subscription(CompressedImage, self.topic + "/compressed" if not self.topic.endswith(
-                "compressed") else self.topic, self._on_compressed, qos_profile_sensor_data)
+        self.frames_in = self.frames_decoded = self.frames_dropped = self.frames_bad = 0
+        self._decode_ms: list[float] = []
+        self._size_warned = False
+        if self.cfg.compressed:
+            topic = self.topic if self.topic.endswith("compressed") else self.topic + "/compressed"
+            self.create_subscription(CompressedImage, topic, self._on_compressed, qos_profile_sensor_data)
         else:
             self.create_subscription(Image, self.topic, self._on_image, qos_profile_sensor_data)
         self.command_pub = self.create_publisher(String, "command", QoSProfile(depth=10))
         self.sightings_pub = self.create_publisher(String, "sightings", QoSProfile(depth=10))
-        self.create_timer(1.0 / float(p("process_hz").value), self._process)
-        self.add_on_set_parameters_callback(self._validate)
+        self.status_pub = self.create_publisher(String, "qrnav/camera_status", QoSProfile(depth=5))
+        self._timer = self.create_timer(1.0 / self.process_hz, self._process)
+        self.create_timer(1.0 / self.cfg.status_hz, self._publish_status)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
-    def _validate(self, params):
-        for prm in params:
-            if prm.name in ("sign_size_m", "hfov_deg", "process_hz") and not (
-                    isinstance(prm.value, int | float) and math.isfinite(prm.value) and prm.value > 0):
-                return SetParametersResult(successful=False, reason=f"{prm.name} must be a positive number")
-            if prm.name == "consensus_frames" and (not isinstance(prm.value, int) or prm.value < 1):
-                return SetParametersResult(successful=False, reason="consensus_frames must be an integer >= 1")
+    @property
+    def process_hz(self) -> float:
+        return self.camera_cfg.process_hz or self.profile.process_hz
+
+    def _on_set_parameters(self, changes):
+        leaves = {leaf.path: leaf for leaf in self._declared_camera}
+        node_leaves = {leaf.path: leaf for leaf in self._declared_node}
+        for prm in changes:
+            if prm.name in node_leaves:
+                return SetParametersResult(successful=False, reason=f"{prm.name} is read at start: restart the node")
+        cfg, why = params.check_change(self.camera_cfg, leaves, changes, prefix="camera.")
+        if cfg is None:
+            return SetParametersResult(successful=False, reason=why)
+        old_hz = self.process_hz
+        self.camera_cfg = cfg
+        self.reader.sign_size_m = cfg.sign_size_m  # applied at once: the next frame's ranges use it
+        if cfg.debounce != self.debouncer.cfg:
+            self.debouncer = CommandDebouncer(cfg.debounce)
+        if self.process_hz != old_hz:
+            self._timer.cancel()
+            self._timer = self.create_timer(1.0 / self.process_hz, self._process)
         return SetParametersResult(successful=True)
 
     def _on_image(self, msg: Image) -> None:
-        self.frames_in += 1
-        self._latest = ("raw", msg)  # latest frame wins
+        self._arrived(("raw", msg))
 
     def _on_compressed(self, msg: CompressedImage) -> None:
+        self._arrived(("compressed", msg))
+
+    def _arrived(self, item) -> None:
         self.frames_in += 1
-        self._latest = ("compressed", msg)
+        if self._latest is not None:
+            self.frames_dropped += 1  # the budget: the previous one was never decoded
+        self._latest = item  # latest frame wins
 
     def _process(self) -> None:
         if self._latest is None:
             return
         kind, msg = self._latest
         self._latest = None
+        limit = self.camera_cfg.max_pixels
         try:
             if kind == "raw":
-                frame = image_to_bgr(msg.encoding, msg.height, msg.width, msg.step, msg.data, self.topic)
+                frame = image_to_bgr(msg.encoding, msg.height, msg.width, msg.step, msg.data, self.topic, limit)
             else:
-                frame = compressed_to_bgr(msg.format, msg.data, self.topic)
+                frame = compressed_to_bgr(msg.format, msg.data, self.topic, limit)
         except InputError as exc:
+            self.frames_bad += 1
             self.get_logger().warning(f"dropped a frame: {exc}")
             return
-        self.frames_decoded += 1
-        found = self.reader.decode(frame)
-        h, w = frame.shape[:2]
-        k = CameraIntrinsics(w, h, self.hfov)
+        self._check_size(frame)
         t = self.get_clock().now().nanoseconds * 1e-9  # sim time under use_sim_time
-        out = []
-        for det in found:
-            z = sighting_from_corners(det.text, det.corners, k, self.sign_size, stamp=t)
-            if z is not None:
-                out.append({"payload": z.payload, "range_m": z.range_m, "bearing_rad": z.bearing_rad,
-                            "sign_yaw_rad": z.sign_yaw_rad, "yaw_ambiguous": z.yaw_ambiguous,
-                            "range_sigma_m": z.range_sigma_m, "bearing_sigma_rad": z.bearing_sigma_rad,
-                            "sign_yaw_sigma_rad": z.sign_yaw_sigma_rad})
+        t0 = time.perf_counter()
+        try:
+            reading = self.reader.read(frame, t)
+        except Exception as exc:  # noqa: BLE001 (one frame must not stop the camera)
+            self.frames_bad += 1
+            self.get_logger().warning(f"{self.topic}: could not read a frame ({type(exc).__name__}: {exc}); dropped")
+            return
+        self._decode_ms = (self._decode_ms + [(time.perf_counter() - t0) * 1e3])[-200:]
+        self.frames_decoded += 1
         # every frame read is reported, an empty list included: the navigator watches this for a silent camera
-        self.sightings_pub.publish(String(data=json.dumps({"stamp": t, "sightings": out})))
-        text = self.debouncer.step(t, [d.text for d in found])
+        self.sightings_pub.publish(String(data=sightings_json(t, reading.sightings)))
+        text = self.debouncer.step(t, reading.payloads)
         if text is not None:
             self.command_pub.publish(String(data=text))
 
+    def _check_size(self, frame: np.ndarray) -> None:
+        h, w = frame.shape[:2]
+        if (w, h) != (self.profile.width, self.profile.height) and not self._size_warned:
+            self._size_warned = True
+            self.get_logger().warning(f"{self.topic}: frames are {w}x{h}, camera profile '{self.profile.name}' "
+                                      f"says {self.profile.width}x{self.profile.height}: ranges assume its "
+                                      f"{self.profile.hfov_deg} deg field of view")
+
+    def _publish_status(self) -> None:
+        ms = np.array(self._decode_ms) if self._decode_ms else np.zeros(1)
+        self.status_pub.publish(String(data=json.dumps({
+            "profile": self.profile.name, "process_hz": self.process_hz, "frames_in": self.frames_in,
+            "decoded": self.frames_decoded, "dropped": self.frames_dropped, "bad": self.frames_bad,
+            "decode_ms_median": round(float(np.median(ms)), 2),
+            "decode_ms_p95": round(float(np.percentile(ms, 95)), 2)})))
+
 
 def main(args=None) -> None:
-    run_node(CameraNode, args)
+    sys.exit(run_node(CameraNode, args))

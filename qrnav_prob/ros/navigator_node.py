@@ -1,440 +1,416 @@
-"""navigator_node: the localiser and the mission navigator on the robot (rclpy).
+"""navigator_node: the localiser and the mission navigator on the robot (rclpy), a thin adapter of RobotStack.
 
-Thin: odometry, sightings (from camera_node), kidnap status and initial poses
-become the core's records; the core's belief and actions become messages.
-Subscribed: `odom` (nav_msgs/Odometry), `sightings` (std_msgs/String JSON, see
-camera_node), `kidnap_status` (irobot_create_msgs/KidnapStatus, best effort,
-keep last 1; std_msgs/Bool on the same topic when irobot_create_msgs is not
-importable), `initialpose` (PoseWithCovarianceStamped).
-Published: `qrnav/pose` (PoseWithCovarianceStamped), `qrnav/particles`
-(PoseArray), `qrnav/belief` (String JSON: node, heading, probability,
-converged, ess, mean, std, top states), `qrnav/status` (String: state and
-decisions), `goal_pose` (PoseStamped, Nav2's bt_navigator listens there),
-`cmd_vel` (Twist: discovery rotations, evidence drives), `discovery`
-(String START_DISCOVERY), `initialpose` once relocalised, so Nav2's AMCL follows.
+Subscribed (sensor data QoS, as the Create 3 and the lidar publish): `odom`
+(nav_msgs/Odometry), `scan` (LaserScan, turned into base_link by its frame),
+`kidnap_status` (irobot_create_msgs/KidnapStatus; std_msgs/Bool where that
+package is absent); reliable: `sightings` (the camera node's JSON),
+`initialpose` (PoseWithCovarianceStamped: a prior the signs can overrule).
+Published: `qrnav/pose` (the whole belief's mean and covariance, reliable and
+transient local, depth 1, as AMCL's `amcl_pose`), `qrnav/localisation`
+(LOST / LOCALISING / LOCALISED with the probability, the top hypotheses and the
+reason, at a fixed rate, transient local), `qrnav/belief`, `qrnav/status`,
+`qrnav/particles` (a weighted resample), `qrnav/markers` (signs and top
+hypotheses, where visualization_msgs is installed), `cmd_vel`, `goal_pose` or
+Nav2's actions (see ``motion``), `discovery`, and `initialpose` for Nav2's AMCL
+once localised and not contradicted since. Services (std_srvs/Trigger):
+`qrnav/start`, `qrnav/pause`, `qrnav/resume`, `qrnav/restart`; and
+`qrnav/reinitialize_global_localization` (std_srvs/Empty, as AMCL's).
+Parameters: one per leaf of the configuration tree (``qrnav ros params``).
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
 import math
-import time
+import sys
 
 import numpy as np
-from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Twist
+from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool, String
+from std_srvs.srv import Empty, Trigger
 
-from ..errors import ConfigError, InputError, QrnavError
-from ..estimation import DEFAULT_ESTIMATOR, OdometryIncrement, Pose2D, Sighting, SignAssociation, make_estimator
-from ..estimation.particle_filter import ParticleFilterConfig
+from ..errors import InputError
 from ..mapfile import load_map
-from ..navigation.actions import DriveForward, DriveTo, Rotate, Wait, explore_direction
-from ..navigation.discovery import discovery_sequence
-from ..navigation.navigator import Navigator, NavigatorConfig
+from ..navigation.executor import Executor
+from ..navigation.navigator import Navigator
+from ..records import Pose2D
+from ..robot.config import RobotConfig
+from ..robot.stack import RobotStack
+from . import params
+from .conversions import (
+    belief_covariance,
+    compose_odometry,
+    covariance_3x3,
+    covariance_6x6,
+    parse_sightings,
+    scan_to_robot,
+    set_yaw,
+    stamp_seconds,
+    top_hypotheses,
+    weighted_resample,
+    yaw_of,
+)
+from .motion import Motion, nav2_available
+from .node_config import ROBOT_SKIP, NavigatorNodeConfig
 from .runner import run_node
 
 KIDNAP_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
-
-
-def yaw_of(q) -> float:
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-
-
-def set_yaw(q, yaw: float) -> None:
-    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
-
-
-LIVE_PARAMETERS = ("confidence_threshold", "goal_tolerance_m", "camera_timeout_s")  # may change while running
-RECENT_SIGHTING_S = 1.0  # a reading this fresh (ROS time) is read again under an operator's initial pose
-
-
-def _parameter_problem(name: str, value) -> str | None:
-    """Why a live parameter's value is refused (None: fine)."""
-    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
-        return f"must be a finite number, got {value!r}"
-    if name == "confidence_threshold":
-        try:
-            NavigatorConfig(confidence_threshold=float(value))
-        except QrnavError as exc:
-            return str(exc)
-    elif value <= 0:
-        return f"must be > 0, got {value!r}"
-    return None
+LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     history=HistoryPolicy.KEEP_LAST, depth=1)
+STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                        history=HistoryPolicy.KEEP_LAST, depth=20)
+RELIABLE = QoSProfile(depth=10)
 
 
 class NavigatorNode(Node):
     def __init__(self, context=None, **overrides):
         super().__init__("qrnav_navigator", context=context,
                          parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-        # defaults mirror the core's config dataclasses
-        defaults = {"map": "diem", "estimator": DEFAULT_ESTIMATOR, "n_particles": ParticleFilterConfig().n_particles,
-                    "random_seed": 0, "confidence_threshold": NavigatorConfig().confidence_threshold,
-                    "frame_id": "map", "tick_hz": 10.0, "particles_hz": 2.0,
-                    "goal_tolerance_m": 0.3, "start_mission": True, "camera_timeout_s": 3.0}
-        for name, value in defaults.items():
-            self.declare_parameter(name, value)
-        p = {name: self.get_parameter(name).value for name in defaults}
-        for name in LIVE_PARAMETERS:
-            problem = _parameter_problem(name, p[name])
-            if problem:
-                raise ConfigError(f"parameter {name}", problem)
-        self.model = load_map(p["map"])
-        self.frame_id = p["frame_id"]
-        self.estimator = make_estimator(p["estimator"], self.model, np.random.default_rng(int(p["random_seed"])),
-                                        **({"n_particles": int(p["n_particles"])} if p["estimator"] == "pf" else {}))
-        self.navigator = Navigator(self.model, NavigatorConfig(confidence_threshold=float(p["confidence_threshold"])))
-        self.goal_tolerance = float(p["goal_tolerance_m"])
-        self._last_odom: tuple[Pose2D, float] | None = None
-        self._plan: list = []
-        self._action = None
-        self._action_start: dict = {}
-        self._published_relocalised = False
-        self._recent: tuple[float, list[Sighting]] = (-math.inf, [])  # the last sightings message, for initialpose
-        self._own_initialposes: set[tuple[int, int]] = set()  # stamps we published: never fed back to us
-        self.camera_timeout = float(p["camera_timeout_s"])
-        self._last_camera = time.monotonic()  # the camera node sends `sightings` for every frame it reads
-        self.camera_silent = False
-        self._log_seen = 0
+        self._declared_node = params.declare(self, NavigatorNodeConfig())
+        self._declared_robot = params.declare(self, RobotConfig(), skip=ROBOT_SKIP)
+        self.cfg = params.read(self, NavigatorNodeConfig(), self._declared_node)
+        self.robot_cfg = params.read(self, RobotConfig(), self._declared_robot)
+        self.model = load_map(self.cfg.map)
+        rng = np.random.default_rng(self.robot_cfg.estimator.seed)
+        self._rng = np.random.default_rng(self.robot_cfg.estimator.seed + 1)
+        executor_cfg = self.robot_cfg.executor
+        if executor_cfg.motion == "nav2" and not nav2_available():
+            self.get_logger().warning("executor.motion nav2: nav2_msgs is not importable here; drive goals go to "
+                                      "goal_pose (bt_navigator) instead")
+            executor_cfg = _replace(executor_cfg, motion="goal_pose")
+        self.stack = RobotStack(self.model, self.robot_cfg.make_estimator(self.model, rng),
+                                Navigator(self.model, self.robot_cfg.navigator), Executor(executor_cfg))
+        self.paused = False
         self.warnings = 0
+        self._log_seen = self._events_seen = 0
+        self._contradictions_seen = 0
+        self._odom_history: collections.deque = collections.deque(maxlen=400)  # (t, odom pose): ~20 s at 20 Hz
+        self._own_initialposes: set[tuple[int, int]] = set()
+        self._forwarded = False
+        self._camera_silent = False
+        self._discoveries_seen = 0
+        self._tf = _tf_buffer(self)
+        self._setup_io()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_subscription(Odometry, "odom", self._on_odom, 20)
-        self.create_subscription(String, "sightings", self._on_sightings, 20)
-        self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_initialpose, 5)
-        self.create_subscription(LaserScan, "scan", self._on_scan, qos_profile_sensor_data)
-        self._scan: LaserScan | None = None
+        if self.cfg.mission_start == "immediately":
+            self._start("the mission starts on launch")
+
+    def _setup_io(self) -> None:
+        self.create_subscription(Odometry, "odom", self._guard("odom", self._on_odom), qos_profile_sensor_data)
+        self.create_subscription(LaserScan, "scan", self._guard("scan", self._on_scan), qos_profile_sensor_data)
+        self.create_subscription(String, "sightings", self._guard("sightings", self._on_sightings), RELIABLE)
+        self.create_subscription(PoseWithCovarianceStamped, "initialpose",
+                                 self._guard("initialpose", self._on_initialpose), RELIABLE)
         try:
             from irobot_create_msgs.msg import KidnapStatus  # irobot_create_msgs: on the robot, not on PyPI
 
-            self.create_subscription(KidnapStatus, "kidnap_status", lambda m: self._on_kidnap(m.is_kidnapped),
-                                     KIDNAP_QOS)
+            self.create_subscription(KidnapStatus, "kidnap_status",
+                                     self._guard("kidnap_status", lambda m: self._on_kidnap(m.is_kidnapped)),
+                                     qos_profile_sensor_data)
         except ImportError:  # PyPI wheels: a std_msgs/Bool stand-in on the same topic
-            self.create_subscription(Bool, "kidnap_status", lambda m: self._on_kidnap(m.data), KIDNAP_QOS)
-        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, "qrnav/pose", 5)
-        self.particles_pub = self.create_publisher(PoseArray, "qrnav/particles", 2)
-        self.belief_pub = self.create_publisher(String, "qrnav/belief", 5)
-        self.status_pub = self.create_publisher(String, "qrnav/status", 20)
-        self.goal_pub = self.create_publisher(PoseStamped, "goal_pose", 5)
-        self.cmd_pub = self.create_publisher(Twist, "cmd_vel", 5)
-        self.discovery_pub = self.create_publisher(String, "discovery", 5)
-        self.initialpose_pub = self.create_publisher(PoseWithCovarianceStamped, "initialpose", 5)
-        self._nav2 = self._navigate_to_pose_client()
-        self._goal_handle = None
-        self._goal_outcome: str | None = None  # Nav2's verdict on the current goal: "succeeded" or "failed"
-        self.create_timer(1.0 / float(p["tick_hz"]), self._tick)
-        self.create_timer(1.0 / float(p["particles_hz"]), self._publish_particles)
-        if p["start_mission"]:
-            self._set_plan(self.navigator.start(self._now(), self.estimator.belief()))
+            self.create_subscription(Bool, "kidnap_status", self._guard("kidnap_status", lambda m: self._on_kidnap(
+                m.data)), qos_profile_sensor_data)
+        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, "qrnav/pose", LATCHED)
+        self.localisation_pub = self.create_publisher(String, "qrnav/localisation", LATCHED)
+        self.belief_pub = self.create_publisher(String, "qrnav/belief", RELIABLE)
+        self.status_pub = self.create_publisher(String, "qrnav/status", STATUS_QOS)
+        self.particles_pub = self.create_publisher(PoseArray, "qrnav/particles", RELIABLE)
+        self.discovery_pub = self.create_publisher(String, "discovery", RELIABLE)
+        self.initialpose_pub = self.create_publisher(PoseWithCovarianceStamped, "initialpose", RELIABLE)
+        self.motion = Motion(self, self.stack.executor.cfg.motion, self.cfg.frame_id, self.cfg.cmd_vel_topic,
+                             RELIABLE, self._on_remote_result)
+        self.markers = _markers(self)
+        services = (("qrnav/start", Trigger, self._srv_start), ("qrnav/pause", Trigger, self._srv_pause),
+                    ("qrnav/resume", Trigger, self._srv_resume), ("qrnav/restart", Trigger, self._srv_restart),
+                    ("qrnav/reinitialize_global_localization", Empty, self._srv_global))
+        for name, srv, fn in services:
+            self.create_service(srv, name, fn)
+        self.create_timer(1.0 / self.cfg.tick_hz, self._guard("tick", self._tick))
+        self.create_timer(1.0 / self.cfg.particles_hz, self._guard("particles", self._publish_particles))
+        self.create_timer(1.0 / self.cfg.localisation_hz, self._guard("localisation", self._publish_localisation))
+        self._last_frame_clock = self._now()
 
-    # -- inputs ------------------------------------------------------------------------------------
+    # -- helpers ---------------------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _guard(self, topic: str, fn):
+        """A callback that never takes the node down: any error on one message is one warning."""
+        def wrapped(*args):
+            try:
+                return fn(*args)
+            except InputError as exc:
+                self._warn(f"{exc}; dropped")
+            except Exception as exc:  # noqa: BLE001 (one bad message must not stop the robot)
+                self._warn(f"{topic}: {type(exc).__name__}: {str(exc)[:200]}; dropped")
+            return None
+        return wrapped
+
     def _warn(self, text: str) -> None:
         self.warnings += 1
         self.get_logger().warning(text)
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def _on_odom(self, msg: Odometry) -> None:
-        p = msg.pose.pose
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        try:
-            pose = Pose2D(p.position.x, p.position.y, yaw_of(p.orientation))
-            if self._last_odom is not None:
-                self.estimator.predict(OdometryIncrement(self._last_odom[0], pose, self._last_odom[1], t))
-        except InputError as exc:
-            self._warn(f"odom: {exc.what}; message dropped")
-            if "backwards" in exc.what or "absurd" in exc.what:
-                self._last_odom = None  # restart the increments from the next good message
-            return
-        self._last_odom = (pose, t)
-
-    def _on_scan(self, msg: LaserScan) -> None:
-        self._scan = msg
-
-    def _clearance(self, rel_angle: float, width: float = 0.25) -> float:
-        """Smallest lidar range within +-width of rel_angle (inf without a scan)."""
-        s = self._scan
-        if s is None or not s.ranges:
-            return math.inf
-        r = np.asarray(s.ranges, float)
-        a = s.angle_min + np.arange(len(r)) * s.angle_increment
-        d = np.abs((a - rel_angle + np.pi) % (2 * np.pi) - np.pi)
-        sel = r[(d <= width) & np.isfinite(r)]
-        return float(sel.min()) if len(sel) else math.inf
-
-    def _on_set_parameters(self, params):
-        """Live parameters are validated and applied; the rest are read at start and refused here."""
-        for prm in params:
-            if prm.name not in LIVE_PARAMETERS:
-                return SetParametersResult(successful=False, reason=f"{prm.name} is read at start: restart the node")
-            problem = _parameter_problem(prm.name, prm.value)
-            if problem:
-                return SetParametersResult(successful=False, reason=f"{prm.name}: {problem}")
-        for prm in params:
-            if prm.name == "confidence_threshold":
-                self.navigator.config = dataclasses.replace(self.navigator.config,
-                                                            confidence_threshold=float(prm.value))
-            elif prm.name == "goal_tolerance_m":
-                self.goal_tolerance = float(prm.value)
-            elif prm.name == "camera_timeout_s":
-                self.camera_timeout = float(prm.value)
-        return SetParametersResult(successful=True)
-
-    def _on_sightings(self, msg: String) -> None:
-        self._last_camera = time.monotonic()
-        if self.camera_silent:
-            self.camera_silent = False
-            self._report("camera: frames are read again")
-        try:
-            data = json.loads(msg.data)
-            items = data["sightings"]
-            records = [Sighting(payload=s["payload"], range_m=float(s["range_m"]),
-                                bearing_rad=float(s["bearing_rad"]), range_sigma_m=float(s["range_sigma_m"]),
-                                bearing_sigma_rad=float(s["bearing_sigma_rad"]),
-                                sign_yaw_rad=None if s.get("sign_yaw_rad") is None else float(s["sign_yaw_rad"]),
-                                sign_yaw_sigma_rad=float(s.get("sign_yaw_sigma_rad", 0.2)),
-                                yaw_ambiguous=bool(s.get("yaw_ambiguous", True)), stamp=self._now())
-                       for s in items]
-        except (ValueError, KeyError, TypeError) as exc:
-            self._warn(f"sightings: unreadable message ({type(exc).__name__}: {exc}); dropped")
-            return
-        except QrnavError as exc:
-            self._warn(f"sightings: {exc}; dropped")
-            return
-        if records:
-            self._recent = (self._now(), records)
-        for z in records:
-            self._fuse(z)
-
-    def _fuse(self, z: Sighting) -> None:
-        self.estimator.update(z)
-        belief = self.estimator.belief()
-        signs = self.estimator.sign_probabilities(z)
-        self._publish_belief(belief, signs)  # what the navigator acts on goes out before it acts
-        plan = self.navigator.on_sighting(self._now(), z, belief, signs)
-        if plan is not None:
-            self._set_plan(plan)
-
-    def _on_kidnap(self, lifted: bool) -> None:
-        if lifted and not self.estimator.lifted:
-            self.estimator.kidnapped()
-            self._set_plan(self.navigator.on_kidnapped(self._now()))
-            self.cmd_pub.publish(Twist())
-        elif not lifted and self.estimator.lifted:
-            self.estimator.released()
-            self._last_odom = None
-            self._published_relocalised = False
-            self._set_plan(self.navigator.on_released(self._now(), self.estimator.belief()))
-
-    def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
-        if (msg.header.stamp.sec, msg.header.stamp.nanosec) in self._own_initialposes:
-            return  # our own relocalisation, published for Nav2's AMCL
-        p = msg.pose.pose
-        cov6 = np.array(msg.pose.covariance, float).reshape(6, 6)
-        cov = cov6[np.ix_([0, 1, 5], [0, 1, 5])]
-        try:
-            self.estimator.set_pose(Pose2D(p.position.x, p.position.y, yaw_of(p.orientation)), cov)
-        except InputError as exc:
-            self._warn(f"initialpose: {exc.what}; ignored")
-            return
-        # The camera reads a sign once and does not repeat it for 15 s; when the operator's pose arrives just
-        # after that reading (DDS discovery order at start-up), read it again under the new prior.
-        stamp, records = self._recent
-        if self._now() - stamp <= RECENT_SIGHTING_S:
-            for z in records:
-                self._fuse(z)
-
-    # -- actions --------------------------------------------------------------------------------------
-    def _set_plan(self, plan) -> None:
-        self._cancel_goal()  # a new plan replaces the current Nav2 goal (a kidnap cancels it)
-        self._plan = list(plan or [])
-        self._action = None
-        self.cmd_pub.publish(Twist())
-        if self._plan and self._plan == discovery_sequence():
-            self.discovery_pub.publish(String(data="START_DISCOVERY"))  # once per routine, as the original
-
-    def _tick(self) -> None:
-        b = self.estimator.belief()
-        self._publish_belief(b)
-        plan = self.navigator.on_tick(self._now(), b)
-        if plan is not None:
-            self._set_plan(plan)
-        self._run_action(b)
-        for _t, text in self.navigator.log[self._log_seen:]:
-            self._report(text)
-        self._log_seen = len(self.navigator.log)
-        silent_s = time.monotonic() - self._last_camera
-        if silent_s > self.camera_timeout and not self.camera_silent:
-            self.camera_silent = True  # said once per silence; the navigator goes on with odometry alone
-            self.warnings += 1
-            self._report(f"camera: no frame read for {silent_s:.1f} s (topic 'sightings' silent; is the camera "
-                         "node running and its image topic publishing?)", warn=True)
-
     def _report(self, text: str, warn: bool = False) -> None:
-        self.status_pub.publish(String(data=f"{self.navigator.state.value}: {text}"))
-        if warn:
+        self.status_pub.publish(String(data=f"{self.stack.navigator.state.value}: {text}"))
+        if warn:  # (rclpy wants one severity per call site)
             self.get_logger().warning(text)
         else:
             self.get_logger().info(text)
 
-    def _run_action(self, b) -> None:
-        if self._action is None:
-            if not self._plan:
-                return
-            self._action = self._plan.pop(0)
-            self._action_start = {"t": self._now(), "odom": self._last_odom}
-            if isinstance(self._action, DriveTo):
-                self._send_goal(self._action)
-        a, now = self._action, self._now()
-        done = False
-        if isinstance(a, Wait):
-            done = now - self._action_start["t"] >= a.seconds
-        elif isinstance(a, Rotate):
-            duration = abs(a.angle_rad) / a.speed_rad_s
-            elapsed = now - self._action_start["t"]
-            twist = Twist()
-            if elapsed < duration:
-                twist.angular.z = math.copysign(a.speed_rad_s, a.angle_rad)
-            self.cmd_pub.publish(twist)
-            done = elapsed >= duration + a.pause_s
-        elif isinstance(a, DriveForward):
-            done = self._drive_forward(a, now)
-        elif isinstance(a, DriveTo):
-            gx, gy = a.waypoints[-1]
-            if self._goal_outcome == "failed":  # Nav2 aborted or refused the goal
-                self._action, self._plan, self._goal_outcome = None, [], None
-                self._set_plan(self.navigator.on_goal_failed(now, self.estimator.belief()))
-                return
-            done = math.hypot(b.mean[0] - gx, b.mean[1] - gy) <= self.goal_tolerance or \
-                self._goal_outcome == "succeeded"
-        if done:
-            self._action = None
-            if not self._plan:
-                plan = self.navigator.on_done(now, self.estimator.belief())
-                self._set_plan(plan or [])
-
-    def _drive_forward(self, a: DriveForward, now: float) -> bool:
-        """Gathering evidence without a map goal: turn to ``explore_direction`` of the lidar fan, then follow it."""
-        st = self._action_start
-        odom = self._last_odom[0] if self._last_odom else None
-        if odom is None:
-            return now - st["t"] > 5.0
-        if "open" not in st:
-            st["open"] = 0.0
-            if self._scan is not None and a.explore:
-                fan = np.linspace(-math.pi, math.pi, 16, endpoint=False)
-                clear = np.array([self._clearance(x, 0.15) for x in fan])
-                st["open"] = explore_direction(fan, np.where(np.isfinite(clear), clear, 12.0))
-            st["yaw0"], st["xy0"] = odom.yaw, (odom.x, odom.y)
-        twist = Twist()
-        turned = (odom.yaw - st["yaw0"] + math.pi) % (2 * math.pi) - math.pi
-        if not st.get("turned") and abs(st["open"] - turned) > 0.05:
-            twist.angular.z = float(np.clip(2.0 * (st["open"] - turned), -1.5, 1.5))
-            self.cmd_pub.publish(twist)
-            return now - st["t"] > 30.0
-        if not st.get("turned"):
-            st["turned"], st["xy0"] = True, (odom.x, odom.y)
-        travelled = math.hypot(odom.x - st["xy0"][0], odom.y - st["xy0"][1])
-        ahead = self._clearance(0.0)
-        if travelled >= a.distance_m or ahead < 0.45 or now - st["t"] > 4 * a.distance_m / 0.2 + 30:
-            self.cmd_pub.publish(Twist())
-            return True
-        twist.linear.x = float(min(0.3, 0.5 * ahead))
-        left, right = self._clearance(math.pi / 3), self._clearance(-math.pi / 3)
-        if a.explore and math.isfinite(left) and math.isfinite(right):
-            twist.angular.z = float(np.clip(0.8 * (min(left, 2.0) - min(right, 2.0)), -0.6, 0.6))
-        self.cmd_pub.publish(twist)
-        return False
-
-    def _navigate_to_pose_client(self):
-        """Nav2's NavigateToPose action when nav2_msgs is importable (the robot); else None: goals go to goal_pose."""
-        try:
-            from nav2_msgs.action import NavigateToPose  # nav2_msgs: on the robot, not on PyPI
-            from rclpy.action import ActionClient  # rclpy.action: only with nav2_msgs
-        except ImportError:
-            return None
-        return ActionClient(self, NavigateToPose, "navigate_to_pose")
-
-    def _send_goal(self, a: DriveTo) -> None:
-        msg = PoseStamped()
-        msg.header.frame_id = self.frame_id
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.pose.position.x, msg.pose.position.y = a.waypoints[-1]
-        set_yaw(msg.pose.orientation, a.yaw)
-        self._goal_outcome = None
-        if self._nav2 is None or not self._nav2.server_is_ready():
-            self.goal_pub.publish(msg)  # bt_navigator listens here; arrival is read from our estimate
+    # -- inputs --------------------------------------------------------------------------------------
+    def _on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose
+        t = stamp_seconds(msg.header.stamp) or self._now()
+        pose = Pose2D(p.position.x, p.position.y, yaw_of(p.orientation))
+        problem = self.stack.odometry(t, pose)
+        if problem:
+            self._warn(problem)
             return
-        from nav2_msgs.action import NavigateToPose  # nav2_msgs: on the robot only
+        self._odom_history.append((t, pose))
 
-        goal = NavigateToPose.Goal()
-        goal.pose = msg
-        self._nav2.send_goal_async(goal).add_done_callback(self._on_goal_response)
+    def _on_scan(self, msg: LaserScan) -> None:
+        frame = msg.header.frame_id
+        yaw = 0.0 if frame in ("", self.cfg.base_frame_id) else self._frame_yaw(frame)
+        self.stack.scan(scan_to_robot(msg, yaw))
 
-    def _on_goal_response(self, future) -> None:
-        handle = future.result()
-        if handle is None or not handle.accepted:
-            self._goal_outcome = "failed"
+    def _frame_yaw(self, frame: str) -> float:
+        """The scan frame's yaw in base_link: from TF where tf2 runs, else the scan_frame_yaw_deg parameter."""
+        if self._tf is not None:
+            try:
+                t = self._tf.lookup_transform(self.cfg.base_frame_id, frame, rclpy_time_zero())
+                return yaw_of(t.transform.rotation)
+            except Exception:  # noqa: BLE001 (no transform yet: the parameter stands in)
+                pass
+        return math.radians(self.cfg.scan_frame_yaw_deg)
+
+    def _on_sightings(self, msg: String) -> None:
+        now = self._now()
+        self._last_frame_clock = now
+        if self._camera_silent:
+            self._camera_silent = False
+            self._report("camera: frames are read again")
+        records = parse_sightings(msg.data, now)
+        result = self.stack.frame(now, records)
+        for w in result.warnings:
+            self._warn(w)
+        if records:
+            self._publish_belief(result.associations[-1] if result.associations else None)
+        self._check_contradiction()
+
+    def _on_kidnap(self, lifted: bool) -> None:
+        if lifted == self.stack.estimator.lifted:
             return
-        self._goal_handle = handle
-        handle.get_result_async().add_done_callback(self._on_goal_result)
+        self.stack.kidnap(self._now(), bool(lifted))
+        self.motion.stop(self.stack.belief().mean)  # stops within this callback, before the next tick
+        if not lifted:
+            self._forwarded = False
 
-    def _on_goal_result(self, future) -> None:
-        from action_msgs.msg import GoalStatus  # action_msgs: only with nav2_msgs
+    def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
+        if (msg.header.stamp.sec, msg.header.stamp.nanosec) in self._own_initialposes:
+            return  # our own, published for Nav2's AMCL
+        if msg.header.frame_id != self.cfg.frame_id:
+            self._warn(f"initialpose: frame '{msg.header.frame_id}' is not the map frame '{self.cfg.frame_id}'; "
+                       "ignored (give the pose in the map frame)")
+            return
+        now = self._now()
+        stamp = stamp_seconds(msg.header.stamp)
+        if stamp and now - stamp > self.cfg.initialpose_max_age_s:
+            self._warn(f"initialpose: {now - stamp:.1f} s old (at most {self.cfg.initialpose_max_age_s} s); ignored")
+            return
+        p = msg.pose.pose
+        pose = Pose2D(p.position.x, p.position.y, yaw_of(p.orientation))
+        pose = self._moved_since(pose, stamp) if stamp else pose
+        problem = self.stack.initial_pose(now, pose, covariance_3x3(msg.pose.covariance))
+        if problem:
+            self._warn(problem)
+            return
+        self._report(f"operator's pose ({pose.x:.2f}, {pose.y:.2f}) taken as a prior")
+        if not self.stack.started and self.cfg.mission_start in ("on_pose", "on_pose_or_request"):
+            self._start("an operator's pose arrived")
 
-        result = future.result()
-        if result is not None and self._goal_handle is not None:
-            self._goal_outcome = "succeeded" if result.status == GoalStatus.STATUS_SUCCEEDED else "failed"
-        self._goal_handle = None
+    def _moved_since(self, pose: Pose2D, stamp: float) -> Pose2D:
+        """The pose clicked at ``stamp``, moved by the odometry since then."""
+        then = [h for h in self._odom_history if h[0] <= stamp]
+        if not then or not self._odom_history:
+            return pose
+        return compose_odometry(pose, then[-1][1], self._odom_history[-1][1])
 
-    def _cancel_goal(self) -> None:
-        if self._goal_handle is not None:
-            self._goal_handle.cancel_goal_async()
-            self._goal_handle = None
-        self._goal_outcome = None
+    def _on_remote_result(self, succeeded: bool) -> None:
+        self.stack.remote_result(succeeded)
 
-    # -- outputs --------------------------------------------------------------------------------------
-    def _pose_msg(self, b) -> PoseWithCovarianceStamped:
+    # -- the tick ------------------------------------------------------------------------------------------
+    def _tick(self) -> None:
+        now = self._now()
+        b = self.stack.belief()
+        self.motion.arrived(b.mean, self.stack.executor.cfg.goal_tolerance_m)
+        if self.paused or not self.stack.started:
+            if self.paused:
+                self.motion.twist(0.0, 0.0)  # paused: hold still
+            self._check_camera(now)
+            return
+        cmd = self.stack.tick(now)
+        self._announce_discoveries()
+        self.motion.apply(cmd, b.mean)
+        for _, text in self.stack.navigator.log[self._log_seen:]:
+            self._report(text)
+        self._log_seen = len(self.stack.navigator.log)
+        for _, text in self.stack.executor.events[self._events_seen:]:
+            self._report(text)
+        self._events_seen = len(self.stack.executor.events)
+        self._check_camera(now)
+
+    def _announce_discoveries(self) -> None:
+        if self.stack.discoveries != self._discoveries_seen:
+            self._discoveries_seen = self.stack.discoveries
+            self.discovery_pub.publish(String(data="START_DISCOVERY"))  # once per routine, as the original
+
+    def _check_camera(self, now: float) -> None:
+        silent = now - self._last_frame_clock
+        if silent > self.cfg.camera_timeout_s and not self._camera_silent:
+            self._camera_silent = True  # said once per silence; the navigator goes on with odometry alone
+            self._report(f"camera: no frame read for {silent:.1f} s (topic 'sightings' silent; is the camera node "
+                         "running and its image topic publishing?)", warn=True)
+
+    def _check_contradiction(self) -> None:
+        est = self.stack.estimator
+        if est.contradictions != self._contradictions_seen:
+            self._contradictions_seen = est.contradictions
+            self._forwarded = False
+            self._report(f"localisation: {est.last_contradiction}", warn=True)
+
+    # -- lifecycle -------------------------------------------------------------------------------------------
+    def _start(self, why: str) -> None:
+        self.stack.start(self._now())
+        self._report(f"mission started ({why})")
+
+    def _srv_start(self, request, response):
+        if self.stack.started and not self.stack.navigator.finished:
+            response.success, response.message = False, "the mission is already running"
+        else:
+            self._restart_navigator() if self.stack.navigator.finished else self._start("start requested")
+            response.success, response.message = True, "mission started"
+        return response
+
+    def _srv_pause(self, request, response):
+        if not self.stack.started or self.paused:
+            response.success, response.message = False, "nothing to pause"
+            return response
+        self.paused = True
+        self.stack.executor.cancel()
+        self.motion.stop(self.stack.belief().mean)
+        self._report("paused")
+        response.success, response.message = True, "paused"
+        return response
+
+    def _srv_resume(self, request, response):
+        if not self.paused:
+            response.success, response.message = False, "not paused"
+            return response
+        self.paused = False
+        self.stack.executor.set_plan(self.stack.navigator.resume(self._now(), self.stack.belief()))
+        self._report("resumed")
+        response.success, response.message = True, "resumed"
+        return response
+
+    def _srv_restart(self, request, response):
+        self._restart_navigator()
+        response.success, response.message = True, "mission restarted"
+        return response
+
+    def _restart_navigator(self) -> None:
+        self.stack.executor.cancel()
+        self.motion.stop(self.stack.belief().mean)
+        self.stack.navigator = Navigator(self.model, self.robot_cfg.navigator)
+        self._log_seen = 0
+        self.paused = False
+        self._start("restart requested")
+
+    def _srv_global(self, request, response):
+        self.stack.estimator.reset_global()
+        self._forwarded = False
+        self._report("global relocalisation requested: the belief is uniform again")
+        return response
+
+    # -- parameters -----------------------------------------------------------------------------------------
+    def _on_set_parameters(self, changes):
+        node_leaves = {leaf.path: leaf for leaf in self._declared_node}
+        robot_leaves = {leaf.path: leaf for leaf in self._declared_robot}
+        ours = [p for p in changes if p.name in node_leaves]
+        robots = [p for p in changes if p.name in robot_leaves]
+        cfg, why = params.check_change(self.cfg, node_leaves, ours)
+        robot_cfg, why2 = params.check_change(self.robot_cfg, robot_leaves, robots) if cfg else (None, "")
+        if cfg is None or robot_cfg is None:
+            return SetParametersResult(successful=False, reason=why or why2)
+        self.cfg, self.robot_cfg = cfg, robot_cfg
+        self.stack.navigator.config = robot_cfg.navigator
+        self.stack.executor.cfg = _replace(self.stack.executor.cfg,
+                                           goal_tolerance_m=robot_cfg.executor.goal_tolerance_m)
+        return SetParametersResult(successful=True)
+
+    # -- outputs ----------------------------------------------------------------------------------------------
+    def _pose_msg(self, mean, cov) -> PoseWithCovarianceStamped:
         msg = PoseWithCovarianceStamped()
-        msg.header.frame_id = self.frame_id
+        msg.header.frame_id = self.cfg.frame_id
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.pose.pose.position.x, msg.pose.pose.position.y = float(b.mean[0]), float(b.mean[1])
-        set_yaw(msg.pose.pose.orientation, float(b.mean[2]))
-        cov = np.zeros((6, 6))
-        cov[np.ix_([0, 1, 5], [0, 1, 5])] = b.covariance
-        msg.pose.covariance = [float(v) for v in cov.ravel()]
+        msg.pose.pose.position.x, msg.pose.pose.position.y = float(mean[0]), float(mean[1])
+        set_yaw(msg.pose.pose.orientation, float(mean[2]))
+        msg.pose.covariance = covariance_6x6(cov)
         return msg
 
-    def _publish_belief(self, b, signs: SignAssociation | None = None) -> None:
-        self.pose_pub.publish(self._pose_msg(b))
+    def _localisation(self):
+        b = self.stack.belief()
+        threshold = self.robot_cfg.navigator.confidence_threshold
+        if self.stack.estimator.lifted:
+            return b, "LOST", "lifted: odometry is not trusted until put down"
+        if b.global_uncertainty:
+            return b, "LOST", "no sign read since the belief went global"
+        if b.probability >= threshold and b.converged:
+            return b, "LOCALISED", f"{b.node}/{b.heading} at p {b.probability:.3f} >= {threshold}"
+        return b, "LOCALISING", f"best {b.node}/{b.heading} at p {b.probability:.3f} < {threshold}"
+
+    def _publish_localisation(self) -> None:
+        b, state, reason = self._localisation()
+        poses, weights = self.stack.estimator.weighted_poses()
+        mean, cov = belief_covariance(poses, weights)
+        self.pose_pub.publish(self._pose_msg(mean, cov))
+        self.localisation_pub.publish(String(data=json.dumps({
+            "state": state, "probability": round(float(b.probability), 4), "node": b.node, "heading": b.heading,
+            "node_probability": round(b.node_probability(), 4),
+            "top": top_hypotheses(b), "reason": reason, "contradictions": self.stack.estimator.contradictions,
+            "mission": self.stack.navigator.state.value, "paused": self.paused})))
+        if state == "LOCALISED" and self.cfg.forward_to_amcl and not self._forwarded:
+            msg = self._pose_msg(b.mean, b.covariance)
+            self._own_initialposes.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
+            self.initialpose_pub.publish(msg)  # sure, and not contradicted since: Nav2's AMCL may follow
+            self._forwarded = True
+        if self.markers is not None:
+            self.markers.publish(b)
+
+    def _publish_belief(self, signs) -> None:
+        b = self.stack.belief()
         d = b.as_dict()
-        d["state"] = self.navigator.state.value
+        d["state"] = self.stack.navigator.state.value
         d["node_probability"] = round(b.node_probability(), 4)
         if signs is not None:  # after a sighting: which sign it is (what the navigator acts on)
-            key = [s.key for s in self.navigator.map.signs]
-            d["signs"] = {key[k]: round(p, 4) for k, p in signs.probability.items() if p >= 1e-3}
-            d["signs_at_node"] = {key[k]: round(p, 4) for k, p in signs.at_node.items() if p >= 1e-3}
+            keys = [s.key for s in self.model.signs]
+            d["signs"] = {keys[k]: round(p, 4) for k, p in signs.probability.items() if p >= 1e-3}
+            d["signs_at_node"] = {keys[k]: round(p, 4) for k, p in signs.at_node.items() if p >= 1e-3}
         self.belief_pub.publish(String(data=json.dumps(d)))
-        if b.converged and not self._published_relocalised:
-            msg = self._pose_msg(b)
-            self._own_initialposes.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
-            self.initialpose_pub.publish(msg)  # so that Nav2's AMCL follows
-            self._published_relocalised = True
 
     def _publish_particles(self) -> None:
-        poses = getattr(self.estimator, "poses", None)
-        if poses is None:
-            return
+        poses, weights = self.stack.estimator.weighted_poses()
         msg = PoseArray()
-        msg.header.frame_id = self.frame_id
+        msg.header.frame_id = self.cfg.frame_id
         msg.header.stamp = self.get_clock().now().to_msg()
-        for x, y, yaw in poses[:: max(1, len(poses) // 500)]:
+        for x, y, yaw in weighted_resample(poses, weights, min(500, len(poses)), self._rng):
             pose = Pose()
             pose.position.x, pose.position.y = float(x), float(y)
             set_yaw(pose.orientation, float(yaw))
@@ -442,12 +418,35 @@ class NavigatorNode(Node):
         self.particles_pub.publish(msg)
 
 
-def main(args=None) -> None:
-    """Runs until the mission ends (STOP, or given up); the process then exits cleanly."""
-    def finished(node: NavigatorNode) -> bool:
-        if node.navigator.finished:
-            node.get_logger().info(f"mission ended: {node.navigator.stop_reason or node.navigator.state.value}")
-            return True
-        return False
+def _replace(cfg, **changes):
+    return dataclasses.replace(cfg, **changes)
 
-    run_node(NavigatorNode, args, finished)
+
+def _tf_buffer(node):
+    """A TF buffer where tf2_ros is importable (an apt ROS install); None here, where scans fall back on the
+    scan_frame_yaw_deg parameter."""
+    try:
+        from tf2_ros import Buffer, TransformListener  # tf2_ros: on the robot, not on PyPI
+    except ImportError:
+        return None
+    buffer = Buffer()
+    node._tf_listener = TransformListener(buffer, node)
+    return buffer
+
+
+def rclpy_time_zero():
+    from rclpy.time import Time  # rclpy: (only with tf2)
+
+    return Time()
+
+
+def _markers(node):
+    try:
+        from .markers import Markers  # visualization_msgs: optional (ros-visualization-msgs)
+    except ImportError:
+        return None
+    return Markers(node)
+
+
+def main(args=None) -> None:
+    sys.exit(run_node(NavigatorNode, args))

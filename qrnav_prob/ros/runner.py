@@ -1,26 +1,54 @@
-"""One way to run a node: init, spin until done or Ctrl-C, destroy, shut down (never from a callback)."""
+"""One way to run a node: init, spin until Ctrl-C or SIGTERM, destroy, shut down; exit 0, or 2 for bad start input.
+
+Never a traceback: a bad parameter or map at start is one line on stderr (exit 2); a signal at any moment
+(while the node builds its model, or inside a callback) ends it cleanly (exit 0). Callbacks that publish while
+the context goes down are guarded by the nodes themselves.
+"""
 
 from __future__ import annotations
 
-import time
+import signal
+import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-LINGER_S = 1.0  # after done: keep spinning this long, so that the last messages (the final status) go out
+from ..errors import QrnavError
+
+EXIT_BAD_INPUT = 2
 
 
-def run_node(make_node, args=None, done=lambda node: False) -> None:
-    rclpy.init(args=args)
-    node = make_node()
+class _Stop(Exception):
+    pass
+
+
+def _raise_stop(signum, frame):
+    raise _Stop()
+
+
+def run_node(make_node, args=None) -> int:
+    # until rclpy installs its own handlers a signal is an orderly stop; then rclpy's shut the context down
+    # (while the node is still being built, too), which ends spin with ExternalShutdownException
+    signal.signal(signal.SIGTERM, _raise_stop)
+    node = None
     try:
-        while rclpy.ok() and not done(node):
-            rclpy.spin_once(node, timeout_sec=0.1)
-        end = time.monotonic() + LINGER_S
-        while rclpy.ok() and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C, or SIGTERM via rclpy's handler
+        rclpy.init(args=args)
+        node = make_node()
+        rclpy.spin(node)
+    except QrnavError as exc:
+        print(f"qrnav: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (KeyboardInterrupt, ExternalShutdownException, _Stop):  # Ctrl-C, SIGTERM
         pass
+    except Exception as exc:  # noqa: BLE001 (the context went down under a callback: that is a stop too)
+        if rclpy.ok():
+            raise
+        del exc
     finally:
-        node.destroy_node()
+        if node is not None:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 (already gone with the context)
+                pass
         rclpy.try_shutdown()
+    return 0

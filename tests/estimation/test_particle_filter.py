@@ -139,24 +139,29 @@ def test_weights_stay_finite_and_normalised(grid3, steps, seed):
         assert b.distribution.sum() == pytest.approx(1.0) and np.all(np.isfinite(b.covariance))
 
 
-def test_unannounced_kidnap_is_caught_by_augmented_mcl(diem):
-    results = {}
-    for recovery in (True, False):
-        pf = pf_for(diem, seed=7, recovery_enabled=recovery)
-        x, y = diem.approach_point("C", Heading.NORTH)
-        robot = robot_at_approach(diem, pf.sensor, "C", Heading.NORTH, seed=77)
-        pf.set_pose(Pose2D(x, y, 0.0), np.diag([0.01, 0.01, 0.001]))
-        run([pf], robot.look(3))
-        # silently carried to G's hall, facing WEST (nobody calls kidnapped()/released())
-        gx, gy = diem.approach_point("G", Heading.WEST)
-        robot.pose = np.array([gx, gy, diem.heading_yaw(Heading.WEST)])
-        for _ in range(15):  # w_fast must fall below recovery_ratio * w_slow before it injects
-            run([pf], robot.turn_to(robot.pose[2] + 0.3))
-            run([pf], robot.turn_to(robot.pose[2] - 0.3))
-        run([pf], robot.drive_to(*diem.nodes["G"].centre))
-        results[recovery] = pf.belief().node
-    assert results[True] == "G"
-    assert results[False] != "G"
+@pytest.mark.parametrize("recovery, contradiction, caught", [
+    (True, False, True),  # augmented MCL alone catches it
+    (False, True, True),  # the contradiction check alone (two sightings the belief cannot explain) catches it
+    (False, False, False),  # neither: the belief stays where it was
+])
+def test_an_unannounced_kidnap_is_caught(diem, recovery, contradiction, caught):
+    from qrnav_prob.estimation.base import EstimatorConfig
+
+    config = EstimatorConfig(contradiction_sightings=2 if contradiction else 50)
+    pf = make_estimator("pf", diem, np.random.default_rng(7), config, recovery_enabled=recovery)
+    x, y = diem.approach_point("C", Heading.NORTH)
+    robot = robot_at_approach(diem, pf.sensor, "C", Heading.NORTH, seed=77)
+    pf.set_pose(Pose2D(x, y, 0.0), np.diag([0.01, 0.01, 0.001]))
+    run([pf], robot.look(3))
+    # silently carried to G's hall, facing WEST (nobody calls kidnapped()/released())
+    gx, gy = diem.approach_point("G", Heading.WEST)
+    robot.pose = np.array([gx, gy, diem.heading_yaw(Heading.WEST)])
+    for _ in range(15):  # w_fast must fall below recovery_ratio * w_slow before it injects
+        run([pf], robot.turn_to(robot.pose[2] + 0.3))
+        run([pf], robot.turn_to(robot.pose[2] - 0.3))
+    run([pf], robot.drive_to(*diem.nodes["G"].centre))
+    assert (pf.belief().node == "G") == caught
+    assert (pf.contradictions > 0) == contradiction
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -37,7 +37,8 @@ def test_time_backwards_and_absurd_jump_refused():
     ("bearing_rad", 4.0, "outside"), ("range_sigma_m", 0.0, "outside"), ("sign_yaw_rad", float("inf"), "finite"),
     # what the models can take (hostile input: sigmas of 1e300 overflowed every estimator, 1e-300 broke gtsam)
     ("range_sigma_m", 1e300, "outside"), ("bearing_sigma_rad", 1e-300, "outside"), ("range_m", 1e-300, "outside"),
-    ("sign_yaw_sigma_rad", 50.0, "outside"), ("sign_yaw_rad", 7.0, "outside"), ("yaw_ambiguous", "yes", "true or false"),
+    ("sign_yaw_sigma_rad", 50.0, "outside"), ("sign_yaw_rad", 7.0, "outside"),
+    ("yaw_ambiguous", "yes", "true or false"),
 ])
 def test_bad_sightings_refused(field, value, msg):
     kw = dict(payload="LEFT", range_m=1.0, bearing_rad=0.0, range_sigma_m=0.02, bearing_sigma_rad=0.01)

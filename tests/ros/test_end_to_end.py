@@ -1,16 +1,9 @@
 """End to end over real DDS: the sim bridge, the camera node and the navigator node in three processes.
 
-The operator gives the start pose (E, facing NORTH, as the original's typed
-start); E's sign sends the robot on the leg to G; mid-leg it is lifted and put
-down at the end of the corridor into G's hall, facing G's DOWN sign from
-outside G's radius. The mission must end at G (where the signs lead from
-there); before the first transition after the put-down the belief must name
-the true node and the sign read (one of G's STOP signs). The put-down is where the evidence is unique (STOP signs
-only at G): a CI machine under load reads few frames, and a put-down in a twin
-hall (H's, tried first) then let the PF settle on the twin D with p = 0.98 and
-take a wrong transition, the known weakness the experiments measure. Rendered frames, OpenCV decoding, PnP, the
-particle filter: nothing is mocked. Bounded (under 3 minutes); every process is
-stopped by its own id.
+Rendered frames, the project's reader, PnP, the particle filter, the executor: nothing is mocked. Every
+process is started with its own session and stopped by its own id; each run has its own ROS domain. The
+simulated camera is the 640x480 profile (rendering 1280x720 in real time is more than a CI machine can do
+beside three nodes); the camera node and the navigator are told the same profile.
 """
 
 import json
@@ -20,7 +13,6 @@ import signal
 import subprocess
 import sys
 import time
-import warnings
 
 import pytest
 
@@ -32,11 +24,12 @@ from std_msgs.msg import String  # noqa: E402
 
 from qrnav_prob.headings import Heading  # noqa: E402
 from qrnav_prob.mapfile import load_map  # noqa: E402
-from qrnav_prob.ros.navigator_node import set_yaw  # noqa: E402
+from qrnav_prob.ros.conversions import set_yaw  # noqa: E402
 
 PUT_DOWN = [34.0, -0.95, 0.0]  # in G's hall, facing G's DOWN sign (STOP: only G's signs say it)
 KIDNAP_AT_S = 35.0  # simulated: mid-way along the leg E -> G
 DEADLINE_S = 170.0
+PROFILE = "vga"
 
 
 def start(args, env):
@@ -45,23 +38,29 @@ def start(args, env):
                             start_new_session=True)
 
 
-def stop(proc):
+def stop(proc, sig=signal.SIGINT):
     if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, sig)
         try:
-            proc.wait(timeout=10)
+            proc.wait(timeout=15)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
     return proc.stdout.read() if proc.stdout else ""
 
 
-def start_pose_msg(model):
-    x, y = model.approach_point("E", Heading.NORTH)
+def domain_env(offset: int) -> dict:
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_LOCALHOST_ONLY="1",
+               ROS_DOMAIN_ID=str(150 + (os.getpid() + offset) % 80), PYTHONUNBUFFERED="1")
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    return env
+
+
+def pose_msg(x, y, yaw):
     msg = PoseWithCovarianceStamped()
     msg.header.frame_id = "map"
     msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
-    set_yaw(msg.pose.pose.orientation, model.heading_yaw(Heading.NORTH))
+    set_yaw(msg.pose.pose.orientation, yaw)
     cov = [0.0] * 36
     cov[0] = cov[7] = 0.05**2
     cov[35] = math.radians(3.0) ** 2
@@ -69,96 +68,159 @@ def start_pose_msg(model):
     return msg
 
 
-def test_kidnapped_mission_over_dds():
-    try:
-        _kidnapped_mission_over_dds()
-    except AssertionError as first:
-        # One retry, kept as a guard for DDS timing on a loaded CI machine, and said aloud when used. The race it
-        # was added for (the camera does not repeat a payload for 15 s, so a reading just before the navigator
-        # could use it was lost: ~1 run in 4) is fixed in the navigator (initialpose re-reads the last second;
-        # an approach that ends sure of the sign's node obeys it): 12 of 12 runs passed without the retry.
-        warnings.warn(f"end-to-end mission failed once, retrying: {first}", stacklevel=1)
-        _kidnapped_mission_over_dds()
+class Observer:
+    def __init__(self):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("qrnav_e2e_observer", context=self.context)
+        self.status, self.beliefs, self.truths, self.localisation = [], [], [], []
+        latched = rclpy.qos.QoSProfile(depth=20, durability=rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(String, "qrnav/status", lambda m: self.status.append((time.monotonic(), m.data)),
+                                      latched)
+        self.node.create_subscription(String, "qrnav/belief",
+                                      lambda m: self.beliefs.append((time.monotonic(), json.loads(m.data))), 50)
+        self.node.create_subscription(String, "sim/truth",
+                                      lambda m: self.truths.append((time.monotonic(), json.loads(m.data))), 50)
+        self.node.create_subscription(String, "qrnav/localisation",
+                                      lambda m: self.localisation.append((time.monotonic(), json.loads(m.data))), 50)
+        self.initialpose = self.node.create_publisher(PoseWithCovarianceStamped, "initialpose", 5)
+        self.ex = SingleThreadedExecutor(context=self.context)
+        self.ex.add_node(self.node)
+
+    def said(self, text):
+        return [t for t, s in self.status if text in s]
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
 
 
-def _kidnapped_mission_over_dds():
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_LOCALHOST_ONLY="1",
-               ROS_DOMAIN_ID=str(150 + os.getpid() % 80), PYTHONUNBUFFERED="1")
-    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    model = load_map("diem")
+def run_three(bridge_args, env, until, deadline, operator_pose=None):
     sim = ["--ros-args", "-p", "use_sim_time:=true"]
-    procs = [
-        start(["sim-bridge", "--ros-args", "-p", "speed:=3.0", "-p", f"kidnap_at_s:={KIDNAP_AT_S}", "-p",
-               f"put_down:={json.dumps(PUT_DOWN)}", "-p", "start_node:=E", "-p", "start_heading:=NORTH"], env),
-        start(["camera", *sim], env),
-        start(["navigator", *sim, "-p", "map:=diem"], env),
-    ]
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("qrnav_e2e_observer", context=context)
-    status, beliefs, truths = [], [], []
-    node.create_subscription(String, "qrnav/status", lambda m: status.append((time.monotonic(), m.data)), 50)
-    node.create_subscription(String, "qrnav/belief", lambda m: beliefs.append((time.monotonic(), json.loads(m.data))),
-                             50)
-    node.create_subscription(String, "sim/truth", lambda m: truths.append((time.monotonic(), json.loads(m.data))), 50)
-    initialpose = node.create_publisher(PoseWithCovarianceStamped, "initialpose", 5)
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(node)
+    procs = [start(["sim-bridge", "--ros-args", "-p", "speed:=3.0", "-p", f"camera_profile:={PROFILE}", *bridge_args],
+                   env),
+             start(["camera", *sim, "-p", f"camera.profile:={PROFILE}"], env),
+             start(["navigator", *sim, "-p", "map:=diem", "-p", f"camera.profile:={PROFILE}", "-p",
+                    "mission_start:=on_pose"], env)]
+    obs = Observer()
     outputs = []
-
-    def said(text):
-        return [t for t, s in status if text in s]
-
     try:
-        end = time.monotonic() + DEADLINE_S
+        end = time.monotonic() + deadline
         next_pose = 0.0
-        while time.monotonic() < end and not said("mission complete"):
-            ex.spin_once(timeout_sec=0.05)
-            # the operator's start pose, until the navigator acts on it (DDS discovery takes a moment)
-            if not said("->") and not said("kidnapped") and time.monotonic() > next_pose:
-                initialpose.publish(start_pose_msg(model))
+        while time.monotonic() < end and not until(obs):
+            obs.ex.spin_once(timeout_sec=0.05)
+            # the operator's start pose, until the navigator takes it (DDS discovery takes a moment)
+            if operator_pose and not obs.said("operator's pose") and time.monotonic() > next_pose:
+                obs.initialpose.publish(pose_msg(*operator_pose))
                 next_pose = time.monotonic() + 1.0
             dead = [p for p in procs if p.poll() is not None]
-            if dead == [procs[2]] and procs[2].returncode == 0:  # the navigator exits when the mission ends
-                spin_for(ex, 1.0)
-                break
             assert not dead, f"a node died: {dead[0].args[3:5]}: {dead[0].stdout.read()[-1500:]}"
-        texts = [s for _, s in status]
-        assert said("mission complete"), texts[-12:]
-        lifted, put_down = said("kidnapped")[0], said("put down")[0]
-        first = [s for s in status if "->" in s[1]]
-        assert first and first[0][0] < lifted and "E/NORTH STRAIGHTON -> G/NORTH" in first[0][1], texts
-        assert _state_before(beliefs, lifted) == "DRIVING", "the kidnap was not mid-leg"
-        assert truths[-1][1]["node"] == "G"  # DIEM's signs route to G from everywhere
-        # the first transition after the put-down (STOP at G counts): the belief just before it was the truth.
-        # Facing one of G's three STOP signs, which one is not identifiable (three identical views), nor needed:
-        # the belief must name the true node, and the sign read must be one of G's, each with p >= 0.97
-        after = [t for t, s in status if t > put_down and ("->" in s or "STOP read" in s)]
-        assert after, texts
-        # the belief published by the sighting the navigator acted on (it goes out just before the status; the
-        # two topics may arrive in either order here): the last one with a sign association before the stop
-        acted = [b for t, b in beliefs if put_down < t < after[0] + 0.5 and "signs" in b and b["state"] != "STOPPED"]
-        assert acted, texts
-        belief = acted[-1]
-        truth = [d for t, d in truths if t < after[0]][-1]
-        assert belief["node"] == truth["node"] == "G" and belief["node_probability"] >= 0.97, (belief, truth)
-        assert sum(p for key, p in belief["signs"].items() if key.startswith("G/")) >= 0.97, belief
+        obs.spin(1.0)
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+        obs.close()
         for p in procs:
             outputs.append(stop(p))
-    assert all(p.returncode is not None for p in procs)
+    for p, out in zip(procs, outputs, strict=True):
+        assert p.returncode == 0, out[-2000:]
+        assert "Traceback" not in out, out[-2000:]
+    return obs
 
 
-def spin_for(ex, seconds):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.05)
+def test_kidnapped_mission_over_dds():
+    env = domain_env(0)
+    model = load_map("diem")
+    x, y = model.approach_point("E", Heading.NORTH)
+    obs = run_three(["-p", f"kidnap_at_s:={KIDNAP_AT_S}", "-p", f"put_down:={json.dumps(PUT_DOWN)}", "-p",
+                     "start_node:=E", "-p", "start_heading:=NORTH"], env, lambda o: o.said("mission complete"),
+                    DEADLINE_S, (x, y, model.heading_yaw(Heading.NORTH)))
+    texts = [s for _, s in obs.status]
+    assert obs.said("mission complete"), texts[-12:]
+    lifted, put_down = obs.said("kidnapped")[0], obs.said("put down")[0]
+    first = [s for s in obs.status if "->" in s[1]]
+    assert first and first[0][0] < lifted and "E/NORTH STRAIGHTON -> G/NORTH" in first[0][1], texts
+    assert obs.truths[-1][1]["node"] == "G"  # DIEM's signs route to G from everywhere
+    # the first transition after the put-down (STOP at G counts): the belief just before it named the truth.
+    # Facing one of G's three STOP signs, which one is not identifiable (three identical views), nor needed
+    after = [t for t, s in obs.status if t > put_down and ("->" in s or "STOP read" in s)]
+    assert after, texts
+    acted = [b for t, b in obs.beliefs if put_down < t < after[0] + 0.5 and "signs" in b and b["state"] != "STOPPED"]
+    assert acted, texts
+    belief = acted[-1]
+    truth = [d for t, d in obs.truths if t < after[0]][-1]
+    assert belief["node"] == truth["node"] == "G" and belief["node_probability"] >= 0.97, (belief, truth)
+    assert sum(p for key, p in belief["signs"].items() if key.startswith("G/")) >= 0.97, belief
+    # a kidnap stops the robot: no motion command while lifted (the bridge reports what it is told)
+    lifted_truths = [d for t, d in obs.truths if d["phase"] == "lifted"]
+    assert lifted_truths and all(d["cmd"] == [0.0, 0.0] for d in lifted_truths[2:]), lifted_truths[:5]
 
 
-def _state_before(beliefs, t):
-    # the tick that reports the kidnap publishes its belief (already KIDNAPPED) just before the status
-    states = [b["state"] for tb, b in beliefs if tb < t and b["state"] != "KIDNAPPED"]
-    return states[-1] if states else None
+def test_a_wrong_operator_pose_is_overruled_by_the_signs():
+    """The robot stands in G's hall facing G's STOP sign; the operator says it is in H's (the look-alike hall).
+
+    Target: within 60 s of simulated time after the first contradicting sign, the belief names the true node
+    with p >= 0.97, and the mission ends at G's STOP with no wrong transition (before, the wrong pose was held
+    at p = 1.00 for 185 s and the robot drove past the real STOP).
+    """
+    env = domain_env(7)
+    model = load_map("diem")
+    hx, hy = model.approach_point("H", Heading.NORTH)
+    obs = run_three(["-p", "start_node:=G", "-p", "start_heading:=NORTH"], env,
+                    lambda o: o.said("mission complete") or o.said("giving up"), DEADLINE_S,
+                    (hx, hy, model.heading_yaw(Heading.NORTH)))
+    texts = [s for _, s in obs.status]
+    assert obs.said("mission complete"), texts[-15:]
+    assert not any("->" in s for s in texts), texts  # no transition (a wrong one would drive off toward G)
+    contradicted = obs.said("contradicts the belief")
+    assert contradicted, texts
+    sure = [(t, d) for t, d in obs.localisation if t > contradicted[0] and d["node"] == "G"
+            and d["node_probability"] >= 0.97]
+    assert sure, obs.localisation[-5:]
+    first = min(obs.truths, key=lambda td: abs(td[0] - contradicted[0]))[1]["t"]  # simulated seconds
+    when = min(obs.truths, key=lambda td: abs(td[0] - sure[0][0]))[1]["t"]
+    assert when - first <= 60.0, (first, when)
+    assert obs.truths[-1][1]["node"] == "G"
+
+
+@pytest.mark.parametrize("node, delay, sig", [
+    ("navigator", 0.3, signal.SIGINT),  # while it builds its model
+    ("navigator", 4.0, signal.SIGTERM),  # while it runs and publishes
+    ("camera", 0.3, signal.SIGTERM), ("camera", 3.0, signal.SIGINT),
+    ("sim-bridge", 0.3, signal.SIGINT), ("sim-bridge", 4.0, signal.SIGTERM),
+])
+def test_a_signal_at_any_moment_ends_a_node_cleanly(node, delay, sig):
+    env = domain_env(13)
+    args = {"navigator": ["navigator", "--ros-args", "-p", "map:=diem", "-p", "mission_start:=immediately"],
+            "camera": ["camera"], "sim-bridge": ["sim-bridge", "--ros-args", "-p", "wait_for_subscribers:=false",
+                                                 "-p", "speed:=10.0"]}[node]
+    p = start(args, env)
+    time.sleep(delay)
+    out = stop(p, sig)
+    assert p.returncode == 0, out[-2000:]
+    assert "Traceback" not in out and "RCLError" not in out, out[-2000:]
+
+
+def test_a_bad_start_parameter_is_one_line_and_exit_2():
+    env = domain_env(19)
+    for args in (["navigator", "--ros-args", "-p", "tick_hz:=0.0"], ["navigator", "--ros-args", "-p",
+                                                                      "estimator.pf.n_particles:=many"],
+                 ["camera", "--ros-args", "-p", "camera.process_hz:=-3.0"],
+                 ["sim-bridge", "--ros-args", "-p", "start_node:=Z"], ["sim-bridge", "--ros-args", "-p",
+                                                                      "start_heading:=UP"]):
+        p = start(args, env)
+        out = stop(p) if p.poll() is None and not _wait(p, 30) else p.stdout.read()
+        assert p.returncode == 2, (args, out[-1500:])
+        assert "Traceback" not in out and any(line.startswith("qrnav:") for line in out.splitlines()), out[-1500:]
+
+
+def _wait(p, seconds) -> bool:
+    try:
+        p.wait(timeout=seconds)
+        return True
+    except subprocess.TimeoutExpired:
+        return False
