@@ -136,7 +136,7 @@ class NavigatorNode(Node):
         self.create_timer(1.0 / self.cfg.tick_hz, self._guard("tick", self._tick))
         self.create_timer(1.0 / self.cfg.particles_hz, self._guard("particles", self._publish_particles))
         self.create_timer(1.0 / self.cfg.localisation_hz, self._guard("localisation", self._publish_localisation))
-        self._last_frame_clock = self._now()
+        self._last_frame_clock: float | None = None  # set at the first tick (under sim time: the first /clock)
 
     # -- helpers ---------------------------------------------------------------------------------------
     def _now(self) -> float:
@@ -273,6 +273,8 @@ class NavigatorNode(Node):
             self.discovery_pub.publish(String(data="START_DISCOVERY"))  # once per routine, as the original
 
     def _check_camera(self, now: float) -> None:
+        if self._last_frame_clock is None or now < self._last_frame_clock:  # the first tick, or the clock reset
+            self._last_frame_clock = now
         silent = now - self._last_frame_clock
         if silent > self.cfg.camera_timeout_s and not self._camera_silent:
             self._camera_silent = True  # said once per silence; the navigator goes on with odometry alone

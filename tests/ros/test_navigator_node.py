@@ -273,7 +273,7 @@ def test_a_hostile_sightings_message_is_one_warning_and_the_node_carries_on(grap
         assert np.all(np.isfinite(nav.stack.estimator.weights))
         good = json.dumps({"stamp": 0.0, "sightings": []})
         pub.publish(String(data=good))
-        assert spin(ex, 5, lambda: nav._last_frame_clock > 0)
+        assert spin(ex, 5, lambda: nav._last_frame_clock is not None and nav._last_frame_clock > 0)
 
 
 def test_parameters_have_descriptors_and_live_ones_are_applied(graph):
