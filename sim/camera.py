@@ -121,7 +121,8 @@ class AnalyticCamera:
         self.view = SignView(model, profile)
         self.map = model
         self.detection = detection or DetectionModel.load(profile.name)
-        self.noise = reported_noise or NoiseModel()
+        m = self.detection
+        self.noise = reported_noise or NoiseModel.measured(m.range_fraction, m.bearing_rad, m.sign_yaw_rad)
         self.certain = certain  # read every sign in view (scripted tests that want no chance in detection)
         sizes = self.view.size
         self.reach_m = float(max(self.detection.range_for(MIN_PROBABILITY, float(sz), int(m))
@@ -162,8 +163,10 @@ class RenderedCamera:
         self.profile = profile
         self.view = SignView(model, profile)
         self.renderer = CameraRenderer.for_profile(model, profile)
-        self.reader = FrameReader(profile.hfov_deg, sign_size_m)
         detection = detection or _maybe(profile.name)
+        noise = NoiseModel.measured(detection.range_fraction, detection.bearing_rad, detection.sign_yaw_rad) \
+            if detection else NoiseModel()
+        self.reader = FrameReader(profile.hfov_deg, sign_size_m, noise)
         self.reach_m = 12.0 if detection is None else float(
             max(detection.range_for(MIN_PROBABILITY, float(sz), int(m))
                 for sz, m in zip(self.view.size, self.view.modules, strict=True)))

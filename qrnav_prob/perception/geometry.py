@@ -22,11 +22,19 @@ AMBIGUITY_RATIO = 2.0  # second-best / best reprojection error below this: the y
 
 @dataclass(frozen=True)
 class NoiseModel:
-    """1-sigma measurement noise, as measured by `qrnav bench perception` (see perception/data)."""
+    """1-sigma noise a sighting reports: by default a little wider than `qrnav bench perception --fit` measures
+    on the shipped profiles (range 0.8-0.9%, bearing 0.03-0.07 deg, sign yaw 1.6-1.9 deg, 68th percentiles);
+    ``for_profile`` takes a profile's own measurement."""
 
     range_fraction: float = 0.01
     bearing_rad: float = math.radians(0.3)
-    sign_yaw_rad: float = math.radians(8.0)
+    sign_yaw_rad: float = math.radians(3.0)
+
+    @classmethod
+    def measured(cls, range_fraction: float, bearing_rad: float, sign_yaw_rad: float) -> NoiseModel:
+        """A fit's 68th percentiles, with floors (a fit on rendered frames is a little kinder than the world)."""
+        return cls(max(range_fraction, 0.005), max(bearing_rad, math.radians(0.1)), max(sign_yaw_rad,
+                                                                                         math.radians(1.5)))
 
 
 @dataclass(frozen=True)

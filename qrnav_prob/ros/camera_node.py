@@ -27,7 +27,9 @@ from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
-from ..errors import InputError
+from ..errors import ConfigError, InputError
+from ..perception.geometry import NoiseModel
+from ..profiles.detection import DetectionModel
 from ..perception.debounce import CommandDebouncer
 from ..perception.pipeline import FrameReader
 from ..profiles.camera import load_camera_profile
@@ -48,7 +50,7 @@ class CameraNode(Node):
         self.cfg = params.read(self, CameraNodeConfig(), self._declared_node)
         self.camera_cfg = params.read(self, CameraConfig(), self._declared_camera, prefix="camera.")
         self.profile = load_camera_profile(self.camera_cfg.profile)
-        self.reader = FrameReader(self.profile.hfov_deg, self.camera_cfg.sign_size_m)
+        self.reader = FrameReader(self.profile.hfov_deg, self.camera_cfg.sign_size_m, _noise_for(self.profile.name))
         self.debouncer = CommandDebouncer(self.camera_cfg.debounce)
         self.topic = self.cfg.image_topic or self.profile.image_topic
         self._latest = None
@@ -149,6 +151,15 @@ class CameraNode(Node):
             "decoded": self.frames_decoded, "dropped": self.frames_dropped, "bad": self.frames_bad,
             "decode_ms_median": round(float(np.median(ms)), 2),
             "decode_ms_p95": round(float(np.percentile(ms, 95)), 2)})))
+
+
+def _noise_for(profile: str) -> NoiseModel:
+    """The noise a sighting reports: the profile's measured spreads where it has a fitted model."""
+    try:
+        m = DetectionModel.load(profile)
+    except ConfigError:
+        return NoiseModel()
+    return NoiseModel.measured(m.range_fraction, m.bearing_rad, m.sign_yaw_rad)
 
 
 def main(args=None) -> None:
