@@ -28,11 +28,11 @@ from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
 from ..errors import ConfigError, InputError
-from ..perception.geometry import NoiseModel
-from ..profiles.detection import DetectionModel
 from ..perception.debounce import CommandDebouncer
+from ..perception.geometry import NoiseModel
 from ..perception.pipeline import FrameReader
 from ..profiles.camera import load_camera_profile
+from ..profiles.detection import DetectionModel
 from ..robot.config import CameraConfig
 from . import params
 from .conversions import sightings_json
