@@ -30,6 +30,7 @@ from ..records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociati
 from ..settings import Settings, param, section
 from .likelihood import SightingModel, SightingModelConfig
 from .motion import MotionModelConfig
+from .unseen import UnseenConfig, UnseenModel, UnseenWindow
 
 
 class SightingOutcome(enum.Enum):
@@ -46,6 +47,7 @@ class EstimatorConfig(Settings):
 
     motion: MotionModelConfig = section(MotionModelConfig, "odometry noise the estimators assume")
     sighting: SightingModelConfig = section(SightingModelConfig, "the estimators' camera and reading model")
+    unseen: UnseenConfig = section(UnseenConfig, "negative information: the signs the camera did not read")
     update_min_d: float = param(0.10, "apply accumulated odometry after this much travel (AMCL: 0.25)", unit="m",
                                 lo=0.0)
     update_min_a: float = param(0.10, "... or this much rotation (AMCL: 0.2)", unit="rad", lo=0.0)
@@ -74,13 +76,18 @@ class Estimator(ABC):
         self.rng = rng
         self.config = config or EstimatorConfig()
         self.sensor = SightingModel(model, self.config.sighting)
+        self.unseen = UnseenModel(model, self.sensor.half_fov, self.config.unseen)
         self.lifted = False
         self.lift_pose: np.ndarray | None = None
         self._pending = (0.0, 0.0, 0.0)  # accumulated (rot1, trans, rot2)-free increment: dx, dy, dyaw in robot frame
         self._pending_moved = (0.0, 0.0)
         self._since_sighting = (0.0, 0.0)  # travel and turn since sightings were last fused
         self._fused_here: set[str] = set()  # payloads fused since the robot last moved enough
-        self.stats = {"predicts": 0, "updates": 0, "refused": 0, "unknown_payloads": 0}
+        self.stats = {"predicts": 0, "updates": 0, "refused": 0, "unknown_payloads": 0, "unseen": 0}
+        self._recent_reads: list[set[int]] = []  # signs matching the payloads of each recent frame
+        self._view_frames = 0  # frames the camera read at the current (last applied) pose
+        self._view_reach = math.inf  # the least reach among them (turn rate)
+        self._since_unseen = (math.inf, math.inf)  # travel and turn since the last negative-information window
         self.version = 0  # bumped whenever the belief may have changed (callers cache on it)
         self._associations: dict[tuple, tuple[int, SignAssociation]] = {}
         self._evidence: float | None = None  # p(z | belief before z) of the last sighting, where measured
@@ -102,6 +109,8 @@ class Estimator(ABC):
         self._pending_moved = (d + abs(trans), a + abs(rot1) + abs(rot2))
         d, a = self._since_sighting
         self._since_sighting = (d + abs(trans), a + abs(rot1) + abs(rot2))
+        d, a = self._since_unseen
+        self._since_unseen = (d + abs(trans), a + abs(rot1) + abs(rot2))
         if self._since_sighting[0] >= self.config.update_min_d or self._since_sighting[1] >= self.config.update_min_a:
             self._fused_here.clear()
             self._since_sighting = (0.0, 0.0)
@@ -134,6 +143,45 @@ class Estimator(ABC):
         self.version += 1
         self.stats["updates"] += 1
         return SightingOutcome.USED
+
+    def camera_frame(self, payloads, turn_rate_rad_s: float) -> bool:
+        """One camera frame was read, with these payloads (none, often): negative information (``unseen``).
+
+        Call it for every frame the reader processed, after ``update`` for
+        its sightings. Returns True when it closed a window and weighed the
+        hypotheses by what they should have read in it.
+        """
+        if not isinstance(turn_rate_rad_s, (int, float)) or not math.isfinite(turn_rate_rad_s):
+            raise InputError("camera frame", f"turn rate {turn_rate_rad_s!r} is not a finite number")
+        if self.lifted:
+            return False
+        read: set[int] = set()
+        for text in payloads:
+            parsed = parse_payload(text) if isinstance(text, str) else None
+            if parsed is not None:
+                read.update(int(k) for k in self.sensor.matching(parsed.command, parsed.sign_id))
+        self._recent_reads.append(read)
+        del self._recent_reads[:-self.config.unseen.read_memory_frames]
+        cfg = self.config.unseen
+        reach = self.unseen.reach(turn_rate_rad_s)
+        if not cfg.enabled or reach <= 0:
+            self._view_frames = 0  # a blurred frame breaks the run of frames at one view
+            return False
+        self._view_frames += 1
+        self._view_reach = min(self._view_reach, reach)
+        d, a = self._since_unseen
+        if self._view_frames < cfg.min_frames or (d < cfg.spacing_m and a < cfg.spacing_rad):
+            return False
+        window = self.unseen.window(set().union(*self._recent_reads), self._view_reach)
+        self._since_unseen = (0.0, 0.0)
+        self._view_frames, self._view_reach = 0, math.inf
+        if window is None:
+            return False
+        self._flush_motion()
+        self._apply_unseen(window)
+        self.version += 1
+        self.stats["unseen"] += 1
+        return True
 
     def _check_contradiction(self, z: Sighting, idx: np.ndarray) -> None:
         """A sign that cannot be where the belief says (its evidence no better than a misread's), twice in a row:
@@ -168,6 +216,7 @@ class Estimator(ABC):
         self.version += 1
         self._pending = (0.0, 0.0, 0.0)
         self._pending_moved = (0.0, 0.0)
+        self._forget_view()
 
     def released(self) -> None:
         """Put down somewhere: the belief becomes global (never a reset to the old node)."""
@@ -176,6 +225,7 @@ class Estimator(ABC):
         self._pending = (0.0, 0.0, 0.0)
         self._pending_moved = (0.0, 0.0)
         self._go_global(self.lift_pose if self.config.kidnap_prior_mass > 0 else None)
+        self._forget_view()
         self.version += 1
 
     def reset_global(self) -> None:
@@ -202,6 +252,7 @@ class Estimator(ABC):
         self._pending = (0.0, 0.0, 0.0)
         self._fused_here.clear()  # a new prior: what was seen may be fused into it
         self._contradicting = 0
+        self._forget_view()
         self._set_gaussian(pose.as_array(), cov)
         self.version += 1
 
@@ -252,12 +303,19 @@ class Estimator(ABC):
         return SignAssociation({int(idx[j]): float(p[j]) for j in keep}, {int(idx[j]): float(p_near[j]) for j in keep})
 
     # -- for subclasses ------------------------------------------------------------------
+    def _forget_view(self) -> None:
+        """A new place or a new prior: frames so far say nothing about the next window."""
+        self._recent_reads.clear()
+        self._view_frames, self._view_reach = 0, math.inf
+        self._since_unseen = (math.inf, math.inf)
+
     def _flush_motion(self) -> None:
         if self._pending_moved == (0.0, 0.0):
             return
         rot1, trans, rot2 = motion_deltas(*self._pending)
         self._pending = (0.0, 0.0, 0.0)
         self._pending_moved = (0.0, 0.0)
+        self._view_frames, self._view_reach = 0, math.inf  # the frames so far were taken elsewhere
         self._apply_motion(rot1, trans, rot2)
         self.version += 1
         self.stats["predicts"] += 1
@@ -267,6 +325,10 @@ class Estimator(ABC):
 
     @abstractmethod
     def _apply_sighting(self, z: Sighting, idx: np.ndarray) -> None: ...
+
+    @abstractmethod
+    def _apply_unseen(self, window: UnseenWindow) -> None:
+        """Weigh the belief by the window's silence (``unseen.log_factor`` at each hypothesis)."""
 
     @abstractmethod
     def _go_global(self, lift_pose: np.ndarray | None) -> None: ...

@@ -35,6 +35,9 @@ class DeadReckoning(Estimator):
     def _apply_sighting(self, z: Sighting, idx: np.ndarray) -> None:
         pass  # the original used signs as commands only, never as landmarks
 
+    def _apply_unseen(self, window) -> None:
+        pass  # nor what it did not see
+
     def _go_global(self, lift_pose):
         pass  # the original never doubted its pose
 

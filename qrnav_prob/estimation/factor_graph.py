@@ -22,7 +22,13 @@ Multi-modality lives in the bank, not in one Gaussian:
 - hypotheses lighter than prune_ratio of the best are dropped, those closer
   than merge_distance_m / merge_angle_deg are merged, at most max_hypotheses;
 - a kidnap nobody announced: when no hypothesis explains a sighting, sign
-  proposals join the bank with the prior mass unannounced_kidnap_prior.
+  proposals join the bank with the prior mass unannounced_kidnap_prior;
+- beside the bank, the mass of "anywhere" (``anywhere``): after a put-down's
+  first sighting, the chance that it was a misread (the floor against the
+  sighting's evidence under the uniform prior: 0.31 for one STOP read at
+  G on DIEM, where the exact filter says 0.30), or an operator pose's doubt;
+  each later sighting weighs it by its likelihood under a uniform pose;
+- negative information: each hypothesis weighed by its Gaussian's mean factor.
 
 Why a bank and not gtsam's hybrid graphs: the hypotheses here differ in which
 landmark a factor refers to (and after a put-down, in where the graph starts),
@@ -82,6 +88,7 @@ class FactorGraphEstimator(Estimator):
         self._normals = rng.standard_normal((self.fg.samples, 3))
         self._huber = gtsam.noiseModel.mEstimator.Huber.Create(self.fg.huber_k)
         self.hypotheses: list[Hypothesis] = []
+        self.anywhere = 0.0  # mass of "anywhere in free space" (every sighting since the put-down a misread)
         self.branches = 0
         self.recoveries = 0
         self._go_global(None)
@@ -143,15 +150,17 @@ class FactorGraphEstimator(Estimator):
     # -- priors ------------------------------------------------------------------------------
     def _go_global(self, lift_pose):
         self.hypotheses = []
+        self.anywhere = 0.0
         self._global = True
         self._global_lift = lift_pose
-        self._history: list[tuple[float, float, float]] = []
+        self._history: list = []  # odometry increments and negative-information windows since the put-down
         self._reset_increment()
 
     def _set_gaussian(self, mean, cov):
         cov = cov + SET_POSE_MIN_VAR * np.eye(3)
         self._reset_increment()
         self.hypotheses = [self._new_hypothesis(np.asarray(mean, float), cov, 0.0)]
+        self.anywhere = self.config.operator_pose_doubt  # the operator's pose is evidence: a share stays anywhere
         self._global = False
 
     def _new_hypothesis(self, pose: np.ndarray, cov: np.ndarray, log_weight: float,
@@ -214,6 +223,7 @@ class FactorGraphEstimator(Estimator):
         floor = self.sensor.floor(z)
         evidence = floor + lik.sum(1)  # (H,) predictive likelihood of the sighting under each hypothesis
         self._evidence = float(np.exp(self._log_weights()) @ evidence)
+        self._weigh_anywhere(self._uniform_evidence(z, idx), self._evidence)
         surprised = self._evidence < self.fg.surprise_ratio * floor
         children: list[Hypothesis] = []
         for i, h in enumerate(self.hypotheses):
@@ -239,6 +249,47 @@ class FactorGraphEstimator(Estimator):
             self._seed_from_sighting(z, idx, None, with_history=False, prior_mass=self.fg.unannounced_kidnap_prior)
         self._normalise()
         self._prune_and_merge()
+
+    def _apply_unseen(self, window) -> None:
+        """Negative information: each hypothesis weighed by its Gaussian's mean factor (through the fixed normals).
+
+        While global the window joins the history that weighs the first sighting's proposals.
+        """
+        if self._global:
+            self._history.append(window)
+            return
+        if not self.hypotheses:
+            return
+        pts = self._samples(*self._predicted())
+        factor = self.unseen.factor(pts.reshape(-1, 3), window).reshape(pts.shape[:2]).mean(1)
+        self._weigh_anywhere(1.0, float(np.exp(self._log_weights()) @ factor))
+        for h, f in zip(self.hypotheses, factor, strict=True):
+            h.log_weight += math.log(max(float(f), 1e-300))
+        self._normalise()
+        self._prune_and_merge()
+
+    def _uniform_evidence(self, z: Sighting, idx: np.ndarray) -> float:
+        """p(z) under "anywhere": the misread floor plus each candidate sign's likelihood averaged over free space.
+
+        A sign's likelihood integrates over poses to its range (the polar
+        Jacobian; times the readable cone when the sign's yaw is not used).
+        """
+        per_sign = z.range_m * (1.0 if self.sensor.uses_yaw(z) else 2.0 * self.sensor.readable)
+        return self.sensor.floor(z) + len(idx) * per_sign / (self.map.free.area_m2 * 2.0 * math.pi)
+
+    def _weigh_anywhere(self, anywhere_evidence: float, bank_evidence: float) -> None:
+        """Bayes on the two parts of the belief: "anywhere" against the bank (whose weights sum to 1)."""
+        a = self.anywhere * anywhere_evidence
+        total = a + (1.0 - self.anywhere) * bank_evidence
+        if self.anywhere > 0 and total > 0:
+            self.anywhere = a / total
+
+    def _associate(self, z: Sighting, parsed):
+        """The bank's association, less the share of "anywhere" (where no sign is likely to be the one read)."""
+        found = super()._associate(z, parsed)
+        keep = 1.0 - self.anywhere
+        return type(found)({k: p * keep for k, p in found.probability.items()},
+                           {k: p * keep for k, p in found.at_node.items()})
 
     def _branch(self, h: Hypothesis, pose: np.ndarray, cov: np.ndarray) -> Hypothesis:
         """A copy of h for another association: a fresh smoother starting from h's Gaussian now."""
@@ -266,12 +317,18 @@ class FactorGraphEstimator(Estimator):
         ok = (visible & self.map.free.contains(flat[:, 0], flat[:, 1])).reshape(n_p, n_s)
         weight = (self.prior_density(flat, lift_pose).reshape(n_p, n_s) * ok).mean(1) * z.range_m
         if with_history and self._history:
-            alive = survives_history(flat, self._history, self.config.motion, self.map.free, self.rng)
+            alive = survives_history(flat, self._history, self.config.motion, self.map.free, self.rng, self.unseen)
             alive = (alive.reshape(n_p, n_s) * ok).sum(1)
             weight = weight * (alive + 0.5) / (ok.sum(1) + 1.0)
         if weight.sum() <= 0:
             return  # nothing consistent with the prior: keep the belief as it is
-        if not self._global:
+        if self._global:  # what the sighting says against a misread (the floor, under the uniform prior)
+            scale = 1.0 if self.sensor.uses_yaw(z) else math.radians(self.fg.cone_step_deg)
+            if self.sensor.uses_yaw(z) and z.yaw_ambiguous and abs(z.sign_yaw_rad) > 1e-3:
+                scale = 0.5  # each planar flip carries half the likelihood
+            floor = self.sensor.floor(z)
+            self.anywhere = floor / (floor + scale * float(weight.sum()))
+        else:
             weight = weight * prior_mass  # joins a bank weighted by its own predictive likelihoods
         self._global = False
         self._history = []
@@ -357,6 +414,8 @@ class FactorGraphEstimator(Estimator):
             if len(s):
                 dist += w[i] * np.bincount(s, minlength=n) / len(s)
         dist = dist / dist.sum() if dist.sum() > 0 else self._uniform_distribution()
+        if self.anywhere > 0:
+            dist = (1.0 - self.anywhere) * dist + self.anywhere * self._uniform_distribution()
         best_state = int(np.argmax(dist))
         share = (states == best_state).mean(1) * w
         top = int(np.argmax(share))

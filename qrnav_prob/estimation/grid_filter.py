@@ -70,6 +70,8 @@ class GridBayesFilter(Estimator):
         fx = self.cx.ravel()[self.free_flat]
         fy = self.cy.ravel()[self.free_flat]
         self._near = [self.free_flat[np.hypot(fx - s.x, fy - s.y) <= rad] for s in model.signs]
+        rad = self.config.unseen.range_m + c
+        self._near_unseen = [self.free_flat[np.hypot(fx - s.x, fy - s.y) <= rad] for s in model.signs]
         # node index of each free cell for each cardinal heading
         self._node_of = np.stack([model.state_index(fx, fy, np.full(len(fx), model.heading_yaw(h))) // 4
                                   for h in range(4)])
@@ -174,6 +176,27 @@ class GridBayesFilter(Estimator):
         self.P *= floor
         self.P[:, union] += self.P[:, union] * (extra / floor)
         self._global_prior = False
+        self._normalise()
+
+    def _apply_unseen(self, window) -> None:
+        """Negative information at every (bin, cell) near a tested sign, at the cell's centre.
+
+        Silence makes a global belief non-uniform; it stays "global" (no sighting since the put-down).
+        """
+        counts = np.zeros((self.K, self.P.shape[1]))
+        tested = np.nonzero(window.tested)[0]
+        for sign_i in tested:
+            cells = self._near_unseen[sign_i]
+            if len(cells) == 0:
+                continue
+            poses = self._poses_of(cells)
+            one = np.zeros_like(window.tested)
+            one[sign_i] = True
+            n = self.unseen.counts(poses, type(window)(one, window.reach_m)).reshape(self.K, -1)
+            counts[:, cells] += n
+        if not counts.any():
+            return
+        self.P *= np.exp(counts * self.unseen.log_miss)
         self._normalise()
 
     @property

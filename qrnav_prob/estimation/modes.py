@@ -25,6 +25,23 @@ def groups_of(states: np.ndarray, n_states: int) -> np.ndarray:
     return np.where(states >= 0, states, n_states)
 
 
+def ranks_within(groups: np.ndarray) -> np.ndarray:
+    """Each particle's rank among its group's, in array order: the key of the filter's common random numbers.
+
+    Particles of equal rank in different modes draw the same noise, so twin
+    modes that start congruent (the same shape, the same weights, as twin
+    signs' clouds do) move, resample and jitter alike and stay congruent: a
+    mode's share is then not decided by the chance in its own draws.
+    """
+    order = np.argsort(groups, kind="stable")
+    sorted_groups = groups[order]
+    starts = np.r_[0, np.flatnonzero(np.diff(sorted_groups)) + 1]
+    first = np.repeat(starts, np.diff(np.r_[starts, len(groups)]))
+    ranks = np.empty(len(groups), np.int64)
+    ranks[order] = np.arange(len(groups)) - first
+    return ranks
+
+
 def moments(poses, weights, groups, k) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(mass, count, mean (k, 3), covariance (k, 3, 3)) of each mode, by bincount; yaw circular.
 
@@ -73,13 +90,14 @@ def per_particle_affine(offset, matrices, mode, v, per_particle_offset: bool = F
 
 
 def jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_states: int, bandwidth_n: int | None,
-                 free, rng: np.random.Generator) -> None:
+                 free, rng: np.random.Generator, ranks: np.ndarray | None = None) -> None:
     """Gaussian kernel jitter of ``poses`` (copies of old particles), per compact mode, in place.
 
     Silverman's bandwidth (d = 3) for each mode's count (or its share of
     ``bandwidth_n``); moves that would leave free space are not taken. With
     more than one compact mode, each mode's new particles then get back the
-    mean and covariance the mode had before (``restore_moments``).
+    mean and covariance the mode had before (``restore_moments``). ``ranks``:
+    common random numbers (``ranks_within``) for the kernel's draws.
     """
     k = n_states + 1  # state -1 (outside free space) becomes the last group
     old_c, new_c = groups_of(old_states, n_states), groups_of(new_states, n_states)
@@ -93,7 +111,10 @@ def jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_sta
     chol = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
     targets = np.nonzero(is_compact[new_c])[0]
     c = new_c[targets]
-    noise = standard_normal(rng, 3, len(targets))
+    if ranks is None:
+        noise = standard_normal(rng, 3, len(targets))
+    else:
+        noise = standard_normal(rng, 3, int(ranks.max()) + 1)[:, ranks[targets]]
     moved = per_particle_affine(poses[targets], chol * h[:, None, None], c, noise, per_particle_offset=True)
     ok = free.contains(moved[0], moved[1])
     for axis in range(3):

@@ -180,24 +180,45 @@ def chunked(history: list[tuple[float, float, float]], max_m: float = 0.3,
     return out
 
 
-def survives_history(poses: np.ndarray, history: list[tuple[float, float, float]], motion: MotionModelConfig,
-                     free, rng: np.random.Generator) -> np.ndarray:
-    """1.0 where the pose, driven back along the odometry ``history`` (with motion noise), stays in free space.
+def survives_history(poses: np.ndarray, history: list, motion: MotionModelConfig, free,
+                     rng: np.random.Generator, unseen=None) -> np.ndarray:
+    """The put-down prior's factor for poses proposed by a sighting: each pose driven back along the history.
 
-    The put-down prior of a pose proposed by a sighting: a pose from which the
-    robot's odometry since the put-down runs through a wall is not where it was.
+    ``history``: odometry increments (rot1, trans, rot2) since the put-down,
+    with the negative-information windows (``unseen.UnseenWindow``) where
+    they were taken. A pose from which the robot's odometry runs through a
+    wall is not where it was (factor 0); one from which a window should have
+    read a sign that it did not read is less likely by ``unseen``'s factor.
     """
-    alive = np.ones(len(poses), bool)
+    weight = np.ones(len(poses))
     p = poses.copy()
-    for rot1, trans, rot2 in reversed(chunked(history)):
-        noise = rng.standard_normal((len(p), 3))
-        sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in motion.variances(rot1, trans, rot2))
-        r1 = rot1 + sd_rot1 * noise[:, 0]
-        tr = trans + sd_trans * noise[:, 1]
-        r2 = rot2 + sd_rot2 * noise[:, 2]
-        heading = p[:, 2] - r2
-        p[:, 0] -= tr * np.cos(heading)
-        p[:, 1] -= tr * np.sin(heading)
-        p[:, 2] = heading - r1
-        alive &= free.contains(p[:, 0], p[:, 1])
-    return alive.astype(float)
+    for item in reversed(_runs(history)):
+        if not isinstance(item, list):  # a window, at the pose the drive back has reached
+            if unseen is not None:
+                weight *= unseen.factor(p, item)
+            continue
+        for rot1, trans, rot2 in reversed(chunked(item)):
+            noise = rng.standard_normal((len(p), 3))
+            sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in motion.variances(rot1, trans, rot2))
+            r1 = rot1 + sd_rot1 * noise[:, 0]
+            tr = trans + sd_trans * noise[:, 1]
+            r2 = rot2 + sd_rot2 * noise[:, 2]
+            heading = p[:, 2] - r2
+            p[:, 0] -= tr * np.cos(heading)
+            p[:, 1] -= tr * np.sin(heading)
+            p[:, 2] = heading - r1
+            weight *= free.contains(p[:, 0], p[:, 1])
+    return weight
+
+
+def _runs(history: list) -> list:
+    """The history as runs of increments (lists) between the other items (windows), in order."""
+    out: list = []
+    for item in history:
+        if isinstance(item, tuple):
+            if not out or not isinstance(out[-1], list):
+                out.append([])
+            out[-1].append(item)
+        else:
+            out.append(item)
+    return out

@@ -29,7 +29,7 @@ from ..config import require
 from ..records import Belief, Sighting
 from ..settings import Settings, param, section
 from .base import Estimator, EstimatorConfig, weighted_pose_stats
-from .modes import jitter_modes
+from .modes import groups_of, jitter_modes, ranks_within
 from .motion import draw_scales, sample_motion
 from .putdown import PutDown, PutDownConfig, SettlingCloud, first_sighting_cloud
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
@@ -83,6 +83,7 @@ class ParticleFilter(Estimator):
         self.w_slow = self.w_fast = 0.0
         self.injected = 0
         self.scales: np.ndarray | None = None  # (N, 2) per-particle odometry scale errors (distance, turn), if modelled
+        self._ranks: np.ndarray | None = None  # common random numbers per particle (None: independent draws)
         self._moved = 0.0  # metres + radians since the scales were last resampled
         self.phase = Phase.GLOBAL
         self.put_down: PutDown | None = None  # while GLOBAL
@@ -107,7 +108,15 @@ class ParticleFilter(Estimator):
 
     @property
     def strata(self) -> np.ndarray | None:
-        return self.settling.strata if self.settling is not None else None
+        """Common random numbers for the motion noise: the settling cloud's strata, else ranks within modes."""
+        if self.settling is not None and self.settling.strata is not None:
+            return self.settling.strata
+        return self._ranks
+
+    def _rank_by_state(self) -> None:
+        """Ranks within (node, heading) states from now on (``modes.ranks_within``)."""
+        states = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
+        self._ranks = ranks_within(groups_of(states, self.map.n_states))
 
     def set_particles(self, poses: np.ndarray, weights: np.ndarray) -> None:
         """Replace the cloud (tests and tools build beliefs by hand): a tracked belief with these particles."""
@@ -115,6 +124,7 @@ class ParticleFilter(Estimator):
         self.weights = np.asarray(weights, float) / np.sum(weights)
         self.scales = draw_scales(self.config.motion, self.n, self.rng)
         self._enter(Phase.TRACKING)
+        self._rank_by_state()
         self.version += 1
 
     def _enter(self, phase: Phase) -> None:
@@ -153,6 +163,7 @@ class ParticleFilter(Estimator):
         self.weights = np.full(self.n, 1.0 / self.n)
         self.scales = self._scale_population(self.n)
         self.w_slow = self.w_fast = 0.0
+        self._ranks = None
 
     @property
     def is_global(self) -> bool:
@@ -171,6 +182,7 @@ class ParticleFilter(Estimator):
         self.weights /= self.weights.sum()
         self.scales = self._scale_population(self.n)
         self.w_slow = self.w_fast = 0.0
+        self._ranks = None
 
     # -- motion ----------------------------------------------------------------------------
     def _apply_motion(self, rot1, trans, rot2):
@@ -185,7 +197,7 @@ class ParticleFilter(Estimator):
         # the common case, a cloud inside a corridor: one window of the raster, and the weights stand
         free = None if self.map.free.contains_box(x.min(), x.max(), y.min(), y.max()) else self.map.free.contains(x, y)
         if free is not None and not free.all():
-            self.rivals.cut_by(~free)
+            self.rivals.cut_by(~free, self.weights)
             w = np.where(free, self.weights, 0.0)
             total = w.sum()
             if total <= 0:  # every particle hit a wall: we are lost, start over
@@ -237,6 +249,30 @@ class ParticleFilter(Estimator):
         elif ess < self.pf.resample_ess_fraction * self.n or self._injection_probability() > MIN_INJECTION:
             self._resample_with_recovery(z, idx)
 
+    def _apply_unseen(self, window) -> None:
+        """Negative information: the particles that should have read a sign lose weight; resample if needed.
+
+        While global, the silence also goes into the put-down's history, so that
+        the first sighting's proposals are weighed by it as the cloud was.
+        """
+        lf = self.unseen.log_factor(self.poses, window)
+        if not lf.any():
+            if self.phase == Phase.GLOBAL:
+                self.put_down.record_unseen(window, 1.0)
+            return
+        w = self.weights * np.exp(lf)
+        total = float(w.sum())
+        if total <= 0.0:  # (exp of a finite log factor is positive: only an empty cloud gets here)
+            return
+        self.weights = w / total
+        self.rivals.reset()
+        if self.phase == Phase.GLOBAL:
+            self.put_down.record_unseen(window, total)
+            return
+        limit = self.pf.n_particles if self.phase == Phase.SETTLING else self.n
+        if effective_sample_size(self.weights) < self.pf.resample_ess_fraction * limit:
+            self._resample_with_recovery(None, np.zeros(0, np.int64))
+
     def _refined_update(self, z: Sighting, idx: np.ndarray, w_avg: float) -> None:
         """A sighting much sharper than the cloud: fuse it on a kernel-upsampled cloud, then resample.
 
@@ -253,8 +289,9 @@ class ParticleFilter(Estimator):
         if self.scales is not None:
             self.scales = np.repeat(self.scales, k, axis=0)
         states = self.map.state_index(old_poses[:, 0], old_poses[:, 1], old_poses[:, 2])
-        jitter_modes(self.poses, self.weights, old_poses, old_w, states, states[np.arange(len(self.poses)) // k],
-                     self.map.n_states, len(old_poses), self.map.free, self.rng)
+        new_states = states[np.arange(len(self.poses)) // k]
+        jitter_modes(self.poses, self.weights, old_poses, old_w, states, new_states, self.map.n_states,
+                     len(old_poses), self.map.free, self.rng, ranks_within(groups_of(new_states, self.map.n_states)))
         w = self._weights_after(z, idx)
         self.weights = w / w.sum()
         self._update_recovery_averages(w_avg)
@@ -290,7 +327,7 @@ class ParticleFilter(Estimator):
         """The first sighting after a put-down, by the mixture proposal; then the cloud settles."""
         found = first_sighting_cloud(z, idx, self.poses, self.weights, self.put_down, self.pf.put_down,
                                      self.pf.n_particles, self.sensor, self.config.motion, self.map.free,
-                                     self.prior_density, self._resample, self.rng)
+                                     self.prior_density, self._resample, self.rng, self.unseen)
         if found is None:
             return  # nothing consistent: keep the global belief
         self.poses, self.weights, strata = found
@@ -320,16 +357,18 @@ class ParticleFilter(Estimator):
         old_poses, old_w = self.poses, self.weights
         self.poses = self.poses[keep]
         self.weights = np.full(self.n, 1.0 / self.n) if new_w is None else new_w
+        self._ranks = ranks_within(groups_of(states[keep], self.map.n_states))
         if self.scales is not None:  # the scales follow their particles, with a random walk to keep up
             walk = self.config.motion.scale_walk * np.sqrt(self._moved)
-            self.scales = self.scales[keep] + walk * self.rng.standard_normal((len(keep), 2))
+            steps = self.rng.standard_normal((int(self._ranks.max()) + 1, 2))[self._ranks]
+            self.scales = self.scales[keep] + walk * steps
             self._moved = 0.0
         self.rivals.reindex(keep)
         if self.pf.regularise:
             # Regularised PF (Musso et al. 2001): resampling duplicates the particles that happened
             # to fit; kernel jitter per mode lets a cloud move off its ancestors.
             jitter_modes(self.poses, self.weights, old_poses, old_w, states, states[keep], self.map.n_states, None,
-                         self.map.free, self.rng)
+                         self.map.free, self.rng, self._ranks)
         if z is None:
             return
         p_inject = self._injection_probability()

@@ -56,6 +56,12 @@ class PutDown:
         if len(self.history) < MAX_HISTORY:
             self.history.append((rot1, trans, rot2))
 
+    def record_unseen(self, window, kept_share: float) -> None:
+        """A negative-information window, and the share of the prior's mass its silence kept."""
+        if len(self.history) < MAX_HISTORY:
+            self.history.append(window)
+            self.survival *= kept_share
+
 
 @dataclass
 class SettlingCloud:
@@ -68,11 +74,12 @@ class SettlingCloud:
 
 def first_sighting_cloud(z: Sighting, idx: np.ndarray, poses: np.ndarray, weights: np.ndarray, put_down: PutDown,
                          cfg: PutDownConfig, n_particles: int, sensor, motion: MotionModelConfig, free, prior_density,
-                         resample, rng: np.random.Generator):
+                         resample, rng: np.random.Generator, unseen=None):
     """(poses, normalised weights, strata) of the mixture-proposal cloud for the first sighting; None if nothing fits.
 
     ``prior_density(poses, lift_pose)`` is the put-down prior; ``resample``
-    draws the defensive share from the current cloud.
+    draws the defensive share from the current cloud; ``unseen`` weighs the
+    proposals by the negative-information windows since the put-down.
     """
     beta = cfg.defensive_fraction
     draws = n_particles * cfg.first_sighting_oversample
@@ -82,7 +89,7 @@ def first_sighting_cloud(z: Sighting, idx: np.ndarray, poses: np.ndarray, weight
     new = np.concatenate([from_cloud, sensor.sample_poses(z, idx, draws - n_prior, rng)])
     proposed = sensor.proposal_strata(draws - n_prior, idx)
     strata = np.concatenate([proposed[-1] + 1 + np.arange(n_prior), proposed])
-    alive = survives_history(new, put_down.history, motion, free, rng)
+    alive = survives_history(new, put_down.history, motion, free, rng, unseen)
     prior = prior_density(new, put_down.lift_pose) * alive / put_down.survival
     q = beta * prior + (1 - beta) * sensor.proposal_density(new, z, idx)
     lik = sensor.likelihood(new, z, idx)

@@ -37,6 +37,7 @@ RIVAL_SPAN_M = 1.0  # modes closer than this are not rivals (twin signs stand me
 RIVAL_AGREEMENT_CHI2 = 11.3  # chi-square, 3 dof, 1%: a Gaussian posterior mean farther from the particles' is refused
 RIVAL_ESS_CUT = 0.9  # rival moments only for a sighting that cuts the ESS below this share of what it was
 RIVAL_SPREAD_M = 0.3  # rivals need a cloud this spread (std in x or y): mass p at distance d gives d sqrt(p (1 - p))
+RIVAL_CUT_SHARE = 0.01  # a wall taking more than this share of a tracked mode's mass ends tracking
 EVIDENCE_AGREEMENT_SIGMA = 3.0  # a rival's Gaussian mass factor is taken within this many of its particles' errors
 
 
@@ -93,10 +94,15 @@ class RivalTracker:
         if self.tracked is not None:
             self.tracked.groups = self.tracked.groups[keep]
 
-    def cut_by(self, outside: np.ndarray) -> None:
-        """Particles that left free space: a wall cut a tracked mode, which is no longer its Gaussian."""
+    def cut_by(self, outside: np.ndarray, weights: np.ndarray) -> None:
+        """Particles that left free space: a wall that cut a tracked mode's mass (more than a stray particle's
+        share, RIVAL_CUT_SHARE of it) ends tracking, as that mode is no longer its Gaussian."""
         t = self.tracked
-        if t is not None and (outside & t.tracked[t.groups]).any():
+        if t is None or not (outside & t.tracked[t.groups]).any():
+            return
+        lost = np.bincount(t.groups[outside], weights[outside], t.k)
+        mass = np.bincount(t.groups, weights, t.k)
+        if (lost[t.tracked] > RIVAL_CUT_SHARE * mass[t.tracked]).any():
             self.tracked = None
 
     def predict(self, rot1: float, trans: float, rot2: float) -> None:

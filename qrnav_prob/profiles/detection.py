@@ -142,6 +142,24 @@ class DetectionModel:
         ppm = math.exp((logit - self.a) / self.b)
         return self.fx_px * (size_m / modules) / ppm
 
+    @property
+    def nearest_m(self) -> float:
+        """The nearest distance the model was measured at (nearer, the code does not fit the frame)."""
+        return _fitted_from({"provenance": self.provenance})
+
+    def readable_span(self, probability: float, size_m: float, modules: int, speed_rad_s: float = 0.0,
+                      incidence_rad: float = 0.0) -> tuple[float, float]:
+        """(nearest, farthest) range, from nearest_m on, at which a sign seen at this incidence and turn rate
+        is decoded with ``probability`` in one frame; (0, 0) where it never is."""
+        r = np.geomspace(max(self.nearest_m, 0.05), 50.0, 800)
+        ok = r[np.asarray(self.probability(self.px_per_module(r, size_m, modules), incidence_rad, speed_rad_s))
+               >= probability]
+        return (float(ok.min()), float(ok.max())) if len(ok) else (0.0, 0.0)
+
+    def turn_rates(self) -> list[float]:
+        """The turn rates the model was measured at (beyond the still one)."""
+        return [float(s) for s in (self.table.speed if self.table is not None else (0.3, 1.0)) if s > 0]
+
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in ("a", "b", "c", "d", "range_fraction", "bearing_rad", "sign_yaw_rad",
                                               "ambiguous_share", "wrong_flip_share", "fx_px")}

@@ -22,6 +22,7 @@ from ..estimation.grid_filter import GridFilterConfig
 from ..estimation.likelihood import SightingModelConfig
 from ..estimation.motion import motion_config_for
 from ..estimation.particle_filter import ParticleFilterConfig
+from ..estimation.unseen import UnseenConfig
 from ..navigation.executor import ExecutorConfig
 from ..navigation.navigator import NavigatorConfig
 from ..perception.debounce import DebounceConfig
@@ -34,6 +35,8 @@ from ..settings import Settings, param, section
 SIGN_SIZE_M = 0.20
 VIEW_EDGE_MARGIN_DEG = 1.5  # the estimators' field of view stops short of the frame's edge (a code must fit in it)
 READABLE_RANGE_P = 0.05  # the estimators' range gate: where the reader still decodes 1 frame in 20 head-on
+CONFIDENT_P = 0.9  # negative information: where the reader decodes 9 frames in 10 head-on ...
+CONFIDENT_SHARE = 0.8  # ... and only this share of that range (and 1 / this of its nearest end)
 
 
 @dataclass(frozen=True)
@@ -79,8 +82,10 @@ class RobotConfig(Settings):
         if not self.estimator.from_profiles:
             return common
         motion = motion_config_for(load_odometry_profile(self.odometry_profile), common.motion)
-        sighting = sighting_config_for(self.camera_profile(), self.camera.sign_size_m, common.sighting)
-        return dataclasses.replace(common, motion=motion, sighting=sighting)
+        profile = self.camera_profile()
+        sighting = sighting_config_for(profile, self.camera.sign_size_m, common.sighting)
+        unseen = unseen_config_for(profile, self.camera.sign_size_m, common.unseen)
+        return dataclasses.replace(common, motion=motion, sighting=sighting, unseen=unseen)
 
     def make_estimator(self, model, rng):
         kind = self.estimator.kind
@@ -105,3 +110,30 @@ def sighting_config_for(profile: CameraProfile, sign_size_m: float,
         reach = base.max_range_m
     reach = min(max(reach, 0.5), 20.0) if math.isfinite(reach) else base.max_range_m
     return dataclasses.replace(base, half_fov_deg=half_fov, max_range_m=round(reach, 2))
+
+
+def unseen_config_for(profile: CameraProfile, sign_size_m: float, base: UnseenConfig | None = None) -> UnseenConfig:
+    """The confident view of negative information for a camera profile, from its fitted detection model.
+
+    Where the reader decodes a sign at the view's largest incidence in
+    CONFIDENT_P of the frames, kept CONFIDENT_SHARE inside both ends; the
+    blur reach is the smallest
+    (farthest such range x turn rate) over the turn rates measured, by the
+    same share. A profile without a fitted model keeps the base values.
+    """
+    base = base or UnseenConfig()
+    try:
+        detection = DetectionModel.load(profile.name)
+    except ConfigError:
+        return base
+    modules = code_modules("STRAIGHTON")
+    incidence = math.radians(base.incidence_deg)
+    near, far = detection.readable_span(CONFIDENT_P, sign_size_m, modules, 0.0, incidence)
+    if far <= near:
+        return dataclasses.replace(base, enabled=False)
+    blur = [detection.readable_span(CONFIDENT_P, sign_size_m, modules, w, incidence)[1] * w
+            for w in detection.turn_rates()]
+    blur_reach = min([b for b in blur if b > 0], default=base.blur_reach_m_rad_s / CONFIDENT_SHARE)
+    return dataclasses.replace(base, range_m=round(CONFIDENT_SHARE * far, 2),
+                               min_range_m=round(near / CONFIDENT_SHARE, 2),
+                               blur_reach_m_rad_s=round(CONFIDENT_SHARE * blur_reach, 3))

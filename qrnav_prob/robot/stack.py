@@ -44,6 +44,7 @@ class RobotStack:
         self.navigator = navigator
         self.executor = executor or Executor(ExecutorConfig())
         self.odom: Pose2D | None = None  # the latest wheel odometry pose (odometry frame)
+        self.turn_rate = 0.0  # rad/s, from the last two odometry poses (the camera's blur)
         self._odom_t: float | None = None
         self.scan_: Scan | None = None
         self.last_frame_t: float | None = None
@@ -83,6 +84,8 @@ class RobotStack:
             try:
                 inc = OdometryIncrement(previous, pose, t_previous, t)
                 self._timed("estimator_predict", self.estimator.predict, inc)
+                if t > t_previous:
+                    self.turn_rate = math.remainder(pose.yaw - previous.yaw, math.tau) / (t - t_previous)
             except InputError as exc:
                 if "backwards" in exc.what or "absurd" in exc.what:
                     self.odom = self._odom_t = None  # restart the increments from the next good message
@@ -90,14 +93,25 @@ class RobotStack:
         self.odom, self._odom_t = pose, t
         return None
 
-    def frame(self, t: float, sightings: list[Sighting]) -> FrameResult:
-        """One camera frame's sightings (an empty list is a frame with nothing read)."""
+    def frame(self, t: float, sightings: list[Sighting], payloads: list[str] | None = None) -> FrameResult:
+        """One camera frame's sightings (an empty list is a frame with nothing read).
+
+        ``payloads``: every text the reader decoded in the frame, with a pose or
+        not (default: the sightings'); a sign decoded without a pose is still no
+        evidence that it was missed.
+        """
         self.last_frame_t = t
         out = FrameResult()
         if sightings:
             self._recent = (t, list(sightings))
         for z in sightings:
             self._fuse(t, z, out)
+        try:  # what the frame did not show: negative information
+            read = [z.payload for z in sightings] if payloads is None else payloads
+            self._timed("estimator_update", self.estimator.camera_frame, read, self.turn_rate)
+        except (ArithmeticError, ValueError, RuntimeError) as exc:
+            out.warnings.append(f"sightings: the estimator could not weigh an empty view "
+                                f"({type(exc).__name__}: {exc}); skipped")
         return out
 
     def _fuse(self, t: float, z: Sighting, out: FrameResult) -> None:
@@ -129,6 +143,7 @@ class RobotStack:
         elif not lifted and self.estimator.lifted:
             self.estimator.released()
             self.odom = self._odom_t = None
+            self.turn_rate = 0.0
             if self.started:
                 self._set_plan(t, self.navigator.on_released(t, self.belief()))
 

@@ -131,7 +131,7 @@ class CameraNode(Node):
         self._decode_ms = (self._decode_ms + [(time.perf_counter() - t0) * 1e3])[-200:]
         self.frames_decoded += 1
         # every frame read is reported, an empty list included: the navigator watches this for a silent camera
-        self.sightings_pub.publish(String(data=sightings_json(t, reading.sightings)))
+        self.sightings_pub.publish(String(data=sightings_json(t, reading.sightings, reading.payloads)))
         text = self.debouncer.step(t, reading.payloads)
         if text is not None:
             self.command_pub.publish(String(data=text))

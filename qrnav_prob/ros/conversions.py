@@ -80,11 +80,12 @@ def scan_to_robot(msg, yaw_offset_rad: float, topic: str = "scan") -> Scan:
                 stamp_seconds(msg.header.stamp))
 
 
-def parse_sightings(text: str, stamp: float, topic: str = "sightings") -> list[Sighting]:
-    """The camera node's JSON to Sighting records; one-line InputError for anything else.
+def parse_frame(text: str, stamp: float, topic: str = "sightings") -> tuple[list[Sighting], list[str]]:
+    """The camera node's JSON to (Sighting records, every payload decoded in the frame); InputError otherwise.
 
     Bounded before parsing: the message's size, its nesting (json.loads recurses: 100000 nested brackets raised
-    RecursionError), and the records per message.
+    RecursionError), and the records per message. ``payloads`` (optional) lists what the reader decoded, poses
+    or not; without it, the sightings' payloads.
     """
     if len(text) > MAX_SIGHTINGS_MESSAGE_BYTES:
         raise InputError(topic, f"message of {len(text)} characters (at most {MAX_SIGHTINGS_MESSAGE_BYTES})")
@@ -104,19 +105,26 @@ def parse_sightings(text: str, stamp: float, topic: str = "sightings") -> list[S
             raise TypeError("'sightings' is not a list")
         if len(items) > MAX_SIGHTINGS_PER_MESSAGE:
             raise InputError(topic, f"{len(items)} sightings in one message (at most {MAX_SIGHTINGS_PER_MESSAGE})")
-        return [Sighting(payload=s["payload"], range_m=float(s["range_m"]), bearing_rad=float(s["bearing_rad"]),
-                         range_sigma_m=float(s["range_sigma_m"]), bearing_sigma_rad=float(s["bearing_sigma_rad"]),
-                         sign_yaw_rad=None if s.get("sign_yaw_rad") is None else float(s["sign_yaw_rad"]),
-                         sign_yaw_sigma_rad=float(s.get("sign_yaw_sigma_rad", 0.2)),
-                         yaw_ambiguous=s.get("yaw_ambiguous", True), stamp=stamp) for s in items]
+        records = [Sighting(payload=s["payload"], range_m=float(s["range_m"]), bearing_rad=float(s["bearing_rad"]),
+                            range_sigma_m=float(s["range_sigma_m"]), bearing_sigma_rad=float(s["bearing_sigma_rad"]),
+                            sign_yaw_rad=None if s.get("sign_yaw_rad") is None else float(s["sign_yaw_rad"]),
+                            sign_yaw_sigma_rad=float(s.get("sign_yaw_sigma_rad", 0.2)),
+                            yaw_ambiguous=s.get("yaw_ambiguous", True), stamp=stamp) for s in items]
+        payloads = data.get("payloads", [z.payload for z in records])
+        if not isinstance(payloads, list) or len(payloads) > MAX_SIGHTINGS_PER_MESSAGE \
+                or not all(isinstance(p, str) and len(p) <= 256 for p in payloads):
+            raise TypeError(f"'payloads' must be a list of at most {MAX_SIGHTINGS_PER_MESSAGE} strings")
+        return records, payloads
     except InputError:
         raise
     except (ValueError, KeyError, TypeError, AttributeError, RecursionError, OverflowError) as exc:
         raise InputError(topic, f"unreadable message ({type(exc).__name__}: {str(exc)[:120]})") from None
 
 
-def sightings_json(stamp: float, sightings: list[Sighting]) -> str:
-    return json.dumps({"stamp": stamp, "sightings": [
+def sightings_json(stamp: float, sightings: list[Sighting], payloads: list[str] | None = None) -> str:
+    """One frame's message: its sightings and, when given, every payload decoded in it (poses or not)."""
+    extra = {} if payloads is None else {"payloads": list(payloads)}
+    return json.dumps({"stamp": stamp, **extra, "sightings": [
         {"payload": z.payload, "range_m": z.range_m, "bearing_rad": z.bearing_rad, "sign_yaw_rad": z.sign_yaw_rad,
          "yaw_ambiguous": z.yaw_ambiguous, "range_sigma_m": z.range_sigma_m, "bearing_sigma_rad": z.bearing_sigma_rad,
          "sign_yaw_sigma_rad": z.sign_yaw_sigma_rad} for z in sightings]})

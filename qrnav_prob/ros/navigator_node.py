@@ -50,7 +50,7 @@ from .conversions import (
     compose_odometry,
     covariance_3x3,
     covariance_6x6,
-    parse_sightings,
+    parse_frame,
     scan_to_robot,
     set_yaw,
     stamp_seconds,
@@ -197,8 +197,8 @@ class NavigatorNode(Node):
         if self._camera_silent:
             self._camera_silent = False
             self._report("camera: frames are read again")
-        records = parse_sightings(msg.data, now)
-        result = self.stack.frame(now, records)
+        records, payloads = parse_frame(msg.data, now)
+        result = self.stack.frame(now, records, payloads)
         for w in result.warnings:
             self._warn(w)
         if records:

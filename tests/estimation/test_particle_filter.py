@@ -376,12 +376,19 @@ def _twin_share_error(grid3, rival_tracking: bool, seed: int) -> float:
     return max(errors)
 
 
-def test_tracked_twin_modes_keep_their_equal_masses(grid3):
+def test_twin_modes_keep_their_equal_masses(grid3):
     """The map is symmetric along the drive, so the exact belief stays 1/2 : 1/2 (the long bench drive: 0.500).
 
-    Measured (seeds 0-5, 30 sightings): max deviation median 0.011 (worst 0.028) with the twins' Gaussians
-    tracked, 0.037 (worst 0.068) with each mode's particles drawing their own chance.
+    Twin clouds that start congruent draw the same noise (common random numbers by rank within a mode), so they
+    stay congruent through motion, resampling and jitter. Measured (seeds 0-5, 30 sightings, 8 m between the two
+    signs): max deviation under 1e-6 with the rivals' Gaussians tracked, 0.009 without; with independent draws
+    per particle it was up to 0.24 (seed 2: the first
+    sighting after the 8 m drive, sharp against the clouds' spread, judged each twin on its own ~110 effective
+    particles).
     """
     tracked = [_twin_share_error(grid3, True, seed) for seed in range(6)]
     untracked = [_twin_share_error(grid3, False, seed) for seed in range(6)]
-    assert np.median(tracked) < 0.5 * np.median(untracked) and max(tracked) < 0.04
+    assert max(tracked) < 1e-3, tracked
+    assert max(untracked) < 0.02, untracked
+
+

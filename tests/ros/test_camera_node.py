@@ -121,6 +121,8 @@ def test_a_compressed_bomb_is_refused_before_decoding(graph):
         pub.publish(CompressedImage(format="jpeg", data=io.BytesIO(jpg.tobytes()).getvalue()))
         spin_until(ex, lambda: False, 0.2)
     assert any(z["payload"] == "STOP" for s in got for z in s["sightings"])
+    assert all(isinstance(s["payloads"], list) for s in got)  # what was decoded, for negative information
+    assert any("STOP" in s["payloads"] for s in got)
     teardown(cam, peer, ex)
 
 

@@ -257,6 +257,8 @@ def test_a_scan_in_the_lidar_frame_is_turned_into_base_link(graph):
     json.dumps({"sightings": [{"payload": "LEFT", "range_m": 1.0, "bearing_rad": 0.0, "range_sigma_m": 0.05,
                                "bearing_sigma_rad": 0.01}] * 100000}),
     "{not json", json.dumps({"sightings": "LEFT"}), "\udcff" * 10,
+    json.dumps({"sightings": [], "payloads": "LEFT"}), json.dumps({"sightings": [], "payloads": [1, None]}),
+    json.dumps({"sightings": [], "payloads": ["x" * 100000]}),
 ])
 def test_a_hostile_sightings_message_is_one_warning_and_the_node_carries_on(graph, payload):
     with navigator_with_peer(graph, "qrnav_nav_hostile_peer", map="grid3", **SMALL) as (nav, peer, ex):

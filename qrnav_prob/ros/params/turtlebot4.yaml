@@ -46,6 +46,17 @@
 # qrnav_navigator estimator.common.sighting.sign_yaw_sigma_floor_deg: sign yaw noise floor [deg]
 # qrnav_navigator estimator.common.sighting.use_sign_yaw: use the sign's measured yaw
 # qrnav_navigator estimator.common.sighting.misread_probability: mass of the uniform misread floor
+# qrnav_navigator estimator.common.unseen.enabled: use the signs the camera did not read as evidence
+# qrnav_navigator estimator.common.unseen.detect_probability: chance that a window of frames reads a sign in the confident view (occlusions and misses included)
+# qrnav_navigator estimator.common.unseen.range_m: confident view: farthest range, the robot still [m]
+# qrnav_navigator estimator.common.unseen.min_range_m: ... nearest range (nearer, a code overflows the frame) [m]
+# qrnav_navigator estimator.common.unseen.blur_reach_m_rad_s: ... range x turn rate beyond which motion blur stops the reader [m rad/s]
+# qrnav_navigator estimator.common.unseen.fov_margin_deg: ... degrees inside each edge of the sighting model's field of view [deg]
+# qrnav_navigator estimator.common.unseen.incidence_deg: ... largest angle between the sign's normal and the line of sight [deg]
+# qrnav_navigator estimator.common.unseen.spacing_m: windows at least this much travel apart [m]
+# qrnav_navigator estimator.common.unseen.spacing_rad: ... or this much turn [rad]
+# qrnav_navigator estimator.common.unseen.min_frames: frames a window needs, taken at about one pose
+# qrnav_navigator estimator.common.unseen.read_memory_frames: a payload read in this many recent frames is exempt
 # qrnav_navigator estimator.common.update_min_d: apply accumulated odometry after this much travel (AMCL: 0.25) [m]
 # qrnav_navigator estimator.common.update_min_a: ... or this much rotation (AMCL: 0.2) [rad]
 # qrnav_navigator estimator.common.converged_probability: 'converged' when the top (node, heading) has this mass
@@ -170,6 +181,18 @@ qrnav_navigator:
           sign_yaw_sigma_floor_deg: 12.0
           use_sign_yaw: true
           misread_probability: 0.02
+        unseen:
+          enabled: true
+          detect_probability: 0.8
+          range_m: 4.0
+          min_range_m: 0.9
+          blur_reach_m_rad_s: 0.55
+          fov_margin_deg: 5.0
+          incidence_deg: 45.0
+          spacing_m: 0.3
+          spacing_rad: 0.3
+          min_frames: 3
+          read_memory_frames: 30
         update_min_d: 0.1
         update_min_a: 0.1
         converged_probability: 0.9
