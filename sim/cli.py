@@ -24,6 +24,9 @@ def add_cell_flags(k) -> None:
     k.add_argument("--estimator", default=DEFAULT_ESTIMATOR,
                    help=f"pf | fg | exact, or several comma-separated (pf,fg): each runs the same trials "
                         f"(default {DEFAULT_ESTIMATOR})")
+    k.add_argument("--policy", default="active",
+                   help="the evidence policy while unsure: active, passive, or both comma-separated (passive,active):"
+                        " each runs the same trials (default active)")
     k.add_argument("--camera-profile", help=f"the camera, in the world and on the robot: "
                                             f"{', '.join(camera_profile_names())} or a YAML file "
                                             f"(default: the scenario's, {DEFAULT_CAMERA_PROFILE})")
@@ -41,6 +44,9 @@ def add_cell_flags(k) -> None:
     k.add_argument("--exact-cell", type=float, default=0.1, metavar="M",
                    help="the exact filter's cell size [m] (0.05: 4x the cost, no close-range grid error)")
     k.add_argument("--no-baseline", action="store_true", help="do not run the original system beside ours")
+    k.add_argument("--id-layout", action="store_true",
+                   help="also run each policy on the map's signs with unique ids (NODE:COMMAND payloads), the bound "
+                        "that printing ids buys")
     k.add_argument("--max-time", type=float, help="simulated seconds per trial (default: the scenario's, 900)")
 
 

@@ -61,8 +61,9 @@ class RunStats:
 def fingerprint(cells: dict[str, Cell], seed: int) -> dict:
     """What defines an experiment's rows: its cells' configurations and the seed (not the trial count)."""
     return {"seed": seed, "cells": {name: {"scenario": to_dict(c.scenario), "estimators": list(c.estimators),
-                                           "baseline": c.baseline, "exact_every": c.exact_every,
-                                           "exact_cell_m": c.exact_cell_m} for name, c in cells.items()}}
+                                           "policies": list(c.policies), "baseline": c.baseline,
+                                           "exact_every": c.exact_every, "exact_cell_m": c.exact_cell_m}
+                                    for name, c in cells.items()}}
 
 
 def _digest(spec: dict) -> str:

@@ -29,14 +29,15 @@ from qrnav_prob.config import require
 from qrnav_prob.defaults import odometry_profile_names
 from qrnav_prob.errors import QrnavError
 from qrnav_prob.estimation import ESTIMATOR_NAMES
-from qrnav_prob.mapfile import load_map
+from qrnav_prob.mapfile import load_map, resolve_map_path
+from qrnav_prob.navigation.navigator import POLICIES
 from qrnav_prob.profiles.camera import load_camera_profile
 from qrnav_prob.profiles.odometry import load_odometry_profile
 from qrnav_prob.settings import to_dict
 
 from .engine import RunStats, run_cells
 from .scenario import load_scenario
-from .scorer import expected_calibration_error
+from .scorer import BINS, expected_calibration_error
 from .trials import Cell
 
 MAX_TRIALS = 100_000
@@ -82,11 +83,35 @@ def cell_from_args(args) -> Cell:
                                             " comma-separated)")
     if len(set(names)) != len(names):
         raise QrnavError("--estimator", f"'{args.estimator}' names an estimator twice")
+    policies = args.policy.split(",")
+    for name in policies:
+        if name not in POLICIES:
+            raise QrnavError("--policy", f"unknown policy '{name}' (one or more of {', '.join(POLICIES)}, "
+                                         "comma-separated)")
+    if len(set(policies)) != len(policies):
+        raise QrnavError("--policy", f"'{args.policy}' names a policy twice")
     if args.exact_every < 0:
         raise QrnavError("--exact-every", f"must be >= 0, got {args.exact_every}")
     if not 0.02 <= args.exact_cell <= 1.0:
         raise QrnavError("--exact-cell", f"must be in [0.02, 1] m, got {args.exact_cell}")
-    return Cell(scenario, tuple(names), not args.no_baseline, args.exact_every, args.exact_cell)
+    return Cell(scenario, tuple(names), tuple(policies), not args.no_baseline, args.exact_every, args.exact_cell)
+
+
+def id_layout_cell(cell: Cell, out: Path) -> Cell:
+    """The cell on the same map with each sign's payload given its node's id (``NODE:COMMAND``), same trials.
+
+    The map file goes to ``out`` (the workers read it from there); no baseline (the original read commands only).
+    """
+    path = resolve_map_path(cell.scenario.map)
+    data = yaml.safe_load(path.read_text())
+    for sign in data["signs"]:
+        sign["payload"] = f"{sign['node']}:{str(sign['payload']).split(':')[-1]}"
+    data["name"] = f"{data['name']} (ids)"
+    target = out / f"{path.stem}-ids.yaml"
+    target.write_text(yaml.safe_dump(data, sort_keys=False))
+    load_map(target)  # refused now if the ids made it invalid
+    return dataclasses.replace(cell, scenario=dataclasses.replace(cell.scenario, map=str(target.resolve())),
+                               estimators=cell.estimators[:1], baseline=False, exact_every=0)
 
 
 def _is_name(value: str) -> bool:
@@ -143,15 +168,22 @@ def run(args) -> int:
     validate_run(args)
     cell = cell_from_args(args)
     s = cell.scenario
+    cells = {"kidnap": cell}
+    if args.id_layout:
+        cells["ids"] = id_layout_cell(cell, Path(args.out))
     print(f"qrnav experiment kidnap: map {s.map}, {args.trials} trials, seed {args.seed}, estimator "
-          f"{','.join(cell.estimators)}, camera {s.world.camera} {s.world.camera_profile}, odometry "
+          f"{','.join(cell.estimators)}, policy {','.join(cell.policies)}{' (and the id layout)' * args.id_layout}, "
+          f"camera {s.world.camera} {s.world.camera_profile}, odometry "
           f"{s.world.odometry} (estimators assume {s.robot.odometry_profile}), {s.kidnap.kidnaps} kidnap(s) per trial, "
           f"put-down {s.kidnap.put_down} ({'announced' if s.kidnap.announced else 'silent'}) -> {args.out}", flush=True)
     t0 = time.time()
     stats = RunStats()
-    rows = run_cells({"kidnap": cell}, args.trials, args.seed, args.first_trial, Path(args.out), args.workers,
+    rows = run_cells(cells, args.trials, args.seed, args.first_trial, Path(args.out), args.workers,
                      args.scheduler, record_first=True, force=args.force, stats=stats)
-    summary = summarise_cell(rows, cell)
+    summary = summarise_cell([r for r in rows if r["cell"] == "kidnap"], cell)
+    if "ids" in cells:
+        ids = [r for r in rows if r["cell"] == "ids"]
+        summary["id_layout"] = {p: _public(summarise(ids, "ours", cell.estimators[0], p)) for p in cell.policies}
     summary.update({"map": s.map, "seed": args.seed, "trials": args.trials, "wall_time_s": round(time.time() - t0, 1),
                     "rows": len(rows), "resumed_rows": stats.rows_resumed,
                     "scheduler_overhead_pct": stats.scheduler_overhead_pct, "backend": stats.backend,
@@ -191,8 +223,9 @@ def _pct(values, q):
     return round(float(np.percentile(values, q)), 2) if values else None
 
 
-def summarise(rows: list[dict], navigator: str, estimator: str | None = None) -> dict:
-    rs = [r for r in rows if r["navigator"] == navigator and (estimator is None or r["estimator"] == estimator)]
+def summarise(rows: list[dict], navigator: str, estimator: str | None = None, policy: str | None = None) -> dict:
+    rs = [r for r in rows if r["navigator"] == navigator and (estimator is None or r["estimator"] == estimator)
+          and (policy is None or r.get("policy") == policy)]
     kidnapped = [r for r in rs if r["kidnapped"]]
     n, k = len(kidnapped), sum(r["success"] for r in kidnapped)
     lo, hi = wilson(k, n)
@@ -205,9 +238,9 @@ def summarise(rows: list[dict], navigator: str, estimator: str | None = None) ->
     sure = sum(r.get("sure_decisions", 0) for r in kidnapped)
     sure_right = sum(r.get("sure_decisions_right", 0) for r in kidnapped)
     state_bins = np.sum([r["calibration_state_bins"] for r in kidnapped if "calibration_state_bins" in r], 0) \
-        if kidnapped else np.zeros((10, 3))
+        if kidnapped else np.zeros((BINS, 3))
     sign_bins = np.sum([r["calibration_sign_bins"] for r in kidnapped if "calibration_sign_bins" in r], 0) \
-        if kidnapped else np.zeros((10, 3))
+        if kidnapped else np.zeros((BINS, 3))
     rmse = [r["tracking_rmse_m"] for r in kidnapped if r.get("tracking_rmse_m") is not None]
     ece = expected_calibration_error(state_bins) if np.ndim(state_bins) == 2 else None
     return {
@@ -228,13 +261,21 @@ def summarise(rows: list[dict], navigator: str, estimator: str | None = None) ->
         "collisions_per_trial": round(sum(r["collisions"] for r in kidnapped) / n, 3) if n else None,
         "tracking_rmse_m": round(float(np.median(rmse)), 4) if rmse else None,
         "update_cpu_ms_median": round(float(np.median([r["update_cpu_ms"] for r in kidnapped])), 4) if n else None,
+        "policy_decision_ms_median": _median([r["policy_decision_ms_median"] for r in kidnapped
+                                              if r.get("policy_decision_ms_median") is not None]),
+        "policy_decision_ms_max": max([r["policy_decision_ms_max"] for r in kidnapped
+                                       if r.get("policy_decision_ms_max") is not None], default=None),
         "outcomes": {o: sum(r["outcome"] == o for r in kidnapped) for o in sorted({r["outcome"] for r in kidnapped})},
     }
 
 
 def summarise_cell(rows: list[dict], cell: Cell) -> dict:
+    """The cell's summary: the headline for its first estimator under the default policy (active) if it ran, else
+    its first policy; per estimator (that policy) and per policy (the first estimator); the original's."""
     s = cell.scenario
-    per_estimator = {name: summarise(rows, "ours", name) for name in cell.estimators}
+    head_policy = "active" if "active" in cell.policies else cell.policies[0]
+    per_estimator = {name: summarise(rows, "ours", name, head_policy) for name in cell.estimators}
+    per_policy = {p: summarise(rows, "ours", cell.estimators[0], p) for p in cell.policies}
     ours = per_estimator[cell.estimators[0]]
     base = summarise(rows, "baseline") if cell.baseline else None
     head = {k: ours[k] for k in ("kidnapped_success_rate", "kidnapped_success_ci95", "kidnapped_trials",
@@ -249,8 +290,18 @@ def summarise_cell(rows: list[dict], cell: Cell) -> dict:
             "filter_odometry_profile": s.robot.odometry_profile, "kidnaps_per_trial": s.kidnap.kidnaps,
             "put_down": s.kidnap.put_down, "announced": s.kidnap.announced, "estimator": ",".join(cell.estimators),
             "exact_median_relocalise_s": _median(exact),
-            "ours": _public(ours), "baseline": _public(base) if base else None,
-            "estimators": {k: _public(v) for k, v in per_estimator.items()}}
+            "policy": head_policy, "ours": _public(ours), "baseline": _public(base) if base else None,
+            "estimators": {k: _public(v) for k, v in per_estimator.items()},
+            "policies": {k: _public(v) for k, v in per_policy.items()},
+            "relocalise_speedup_active_vs_passive": _speedup(per_policy)}
+
+
+def _speedup(per_policy: dict) -> float | None:
+    """passive's median time to relocalise over active's, on the same trials."""
+    if not {"active", "passive"} <= per_policy.keys():
+        return None
+    a, p = per_policy["active"]["median_relocalise_s"], per_policy["passive"]["median_relocalise_s"]
+    return round(p / a, 2) if a and p else None
 
 
 def _world_drift(value: str):
@@ -290,7 +341,9 @@ def write_tables(rows: list[dict], out: Path) -> None:
 
 
 def print_table(summary: dict) -> None:
-    columns = [(f"qrnav_prob ({name})", s) for name, s in summary["estimators"].items()]
+    columns = [(f"qrnav_prob ({name}, {summary['policy']})", s) for name, s in summary["estimators"].items()]
+    columns += [(f"qrnav_prob ({p})", s) for p, s in summary["policies"].items() if p != summary["policy"]]
+    columns += [(f"ids layout ({p})", s) for p, s in summary.get("id_layout", {}).items()]
     if summary["baseline"]:
         columns.append(("original (baseline)", summary["baseline"]))
 

@@ -33,6 +33,7 @@ from .scenario import Scenario, TrialPlan
 from .scorer import Scorer, oracle_route, sign_outcome, true_state
 from .world import SimWorld
 
+TIMING_KEYS = ("cpu_s", "update_cpu_ms", "policy_decision_ms_median", "policy_decision_ms_max")  # vary run to run
 RELOCALISED_HOLD_S = 10.0  # the exact shadow is relocalised once it has named the truth this long
 TICK_S = 0.5  # scoring and recording interval
 
@@ -50,6 +51,7 @@ class TrialResult:
     odometry: str
     filter_odometry: str
     kidnaps_planned: int
+    policy: str = ""
     kidnaps: int = 0
     kidnapped: bool = False
     outcome: str = ""
@@ -63,6 +65,9 @@ class TrialResult:
     update_cpu_ms: float = 0.0
     tracking_rmse_m: float | None = None
     exact_relocalise_s: float | None = None
+    policy_decisions: int = 0
+    policy_decision_ms_median: float | None = None
+    policy_decision_ms_max: float | None = None
     score: dict = field(default_factory=dict)
     trajectory: list = field(default_factory=list, repr=False)
     particles_at: dict = field(default_factory=dict, repr=False)
@@ -101,7 +106,7 @@ def run_trial(model: MapModel, scenario: Scenario, plan: TrialPlan, navigator: s
         if exact_shadow else None
     res = TrialResult(model.name, plan.index, plan.seed, navigator, stack.estimator.name, f"{node}/{heading.name}",
                       scenario.world.camera, profile.name, scenario.world.odometry, scenario.robot.odometry_profile,
-                      len(plan.kidnaps))
+                      len(plan.kidnaps), scenario.robot.navigator.policy if navigator == "ours" else "original")
     log_seen = 0
 
     def say(msg):
@@ -225,6 +230,11 @@ def _finish(res, model, world, stack, scorer, scenario, tracking_err, start_pose
     res.distance_m = round(world.distance_m, 2)
     calls = stack.calls["estimator_update"]
     res.update_cpu_ms = round(1e3 * stack.cpu_s["estimator_update"] / calls, 4) if calls else 0.0
+    choices = [c.cpu_ms for _, c in getattr(nav, "policy_choices", [])]
+    res.policy_decisions = len(choices)
+    if choices:
+        res.policy_decision_ms_median = round(float(np.median(choices)), 3)
+        res.policy_decision_ms_max = round(float(np.max(choices)), 3)
     res.tracking_rmse_m = round(float(np.sqrt(np.mean(np.square(tracking_err)))), 4) if tracking_err else None
     truth = true_state(model, world.pose)
     res.end_node = truth[0] if truth else None
@@ -245,8 +255,9 @@ def _particles(est) -> np.ndarray | None:
     return None if len(poses) == 0 else poses[:: max(1, len(poses) // 500)].copy()
 
 
-def with_estimator(scenario: Scenario, kind: str) -> Scenario:
-    """The scenario with the robot's estimator set to ``kind``."""
+def with_estimator(scenario: Scenario, kind: str, policy: str | None = None) -> Scenario:
+    """The scenario with the robot's estimator set to ``kind`` (and its navigator's evidence policy)."""
     robot = scenario.robot
+    navigator = robot.navigator if policy is None else dataclasses.replace(robot.navigator, policy=policy)
     return dataclasses.replace(scenario, robot=dataclasses.replace(
-        robot, estimator=dataclasses.replace(robot.estimator, kind=kind)))
+        robot, estimator=dataclasses.replace(robot.estimator, kind=kind), navigator=navigator))

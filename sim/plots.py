@@ -13,6 +13,8 @@ import numpy as np  # noqa: E402
 
 from qrnav_prob.plots import draw_map_axes  # noqa: E402
 
+from .scorer import BIN_EDGES, expected_calibration_error  # noqa: E402
+
 
 def plot_trajectory(model, trajectory, particles_at: dict, path: Path, title: str) -> None:
     fig, ax = plt.subplots(figsize=(14, 4.5) if model.name == "DIEM" else (7, 7))
@@ -62,7 +64,7 @@ def plot_experiment(rows, model, out: Path) -> list[Path]:
         if not r.get("kidnapped"):
             continue
         label = "original" if r["navigator"] == "baseline" else f"qrnav_prob {r['estimator']}" + \
-            (f" {r['policy']}" if r.get("policy") else "")
+            (f" {r['policy']}" if r.get("policy") else "") + (" (ids)" if r.get("cell") == "ids" else "")
         groups.setdefault(label, []).extend(r.get("put_downs", []))
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     colours = ["#2ca02c", "#1f77b4", "#9467bd", "#8c564b", "#d62728"]
@@ -82,4 +84,41 @@ def plot_experiment(rows, model, out: Path) -> list[Path]:
     fig.savefig(p, dpi=130)
     plt.close(fig)
     pics.append(p)
+    pics.append(plot_reliability(rows, model, out / "reliability.png"))
     return pics
+
+
+def plot_reliability(rows, model, path: Path) -> Path:
+    """Reliability diagrams over every tick (top (node, heading)) and every sighting (the sign acted on), per
+    navigator / estimator / policy: observed accuracy against the stated probability, bin by bin."""
+    groups: dict = {}
+    for r in rows:
+        if not r.get("kidnapped") or r["navigator"] == "baseline" or "calibration_state_bins" not in r:
+            continue
+        label = f"{r['estimator']} {r.get('policy', '')}" + (" (ids)" if r.get("cell") == "ids" else "")
+        g = groups.setdefault(label.strip(), [np.zeros((len(BIN_EDGES) - 1, 3)), np.zeros((len(BIN_EDGES) - 1, 3))])
+        g[0] += np.asarray(r["calibration_state_bins"], float)
+        g[1] += np.asarray(r["calibration_sign_bins"], float)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    colours = ["#2ca02c", "#1f77b4", "#9467bd", "#8c564b", "#d62728"]
+    panels = ((axes[0], 0, "top (node, heading), every tick"), (axes[1], 1, "sign acted on, every sighting"))
+    for ax, k, title in panels:
+        ax.plot([0, 1], [0, 1], color="0.6", lw=1, ls="--")
+        for (label, bins), colour in zip(sorted(groups.items()), colours * 4, strict=False):
+            b = bins[k]
+            ok = b[:, 0] > 0
+            ece = expected_calibration_error(b)
+            ax.plot(b[ok, 1] / b[ok, 0], b[ok, 2] / b[ok, 0], "o-", color=colour, ms=4,
+                    label=f"{label} (ECE {ece:.3f}, n={int(b[:, 0].sum())})" if ece is not None else label)
+        ax.set_xlabel("stated probability (bin mean)")
+        ax.set_ylabel("share right")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlim(0, 1.01)
+        ax.set_ylim(0, 1.01)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"{model.name}: calibration after put-downs (bins of 0.1; 0.9, 0.95, 0.97, 0.99, 1)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

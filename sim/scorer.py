@@ -12,7 +12,8 @@
 - Calibration: at each tick after a put-down, the belief's probability of its
   top (node, heading) and whether that was the truth; at each sighting, the
   probability of the outcome the association names most, and whether it was
-  the true sign's. Ten bins each.
+  the true sign's. Bins of 0.1, finer from 0.9 (0.95, 0.97, 0.99): where the
+  navigator acts.
 - Success: the navigator stopped on a STOP sign it truly read (the scorer's
   check of that transition), truly within the radius of that sign's node,
   with no wrong transition. (Where the signs lead from a pose, ``oracle_route``,
@@ -29,7 +30,8 @@ import numpy as np
 from qrnav_prob.headings import Command, Heading
 from qrnav_prob.mapmodel import MapModel
 
-BINS = 10
+BIN_EDGES = np.array([0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.97, 0.99, 1.0])  # finer where it acts
+BINS = len(BIN_EDGES) - 1
 
 
 def true_state(model: MapModel, pose) -> tuple[str, Heading] | None:
@@ -236,8 +238,8 @@ class Scorer:
 
 
 def _add(bins: np.ndarray, p: float, right: bool) -> None:
-    b = min(int(p * BINS), BINS - 1)
-    bins[b] += (1.0, p, float(right))
+    b = min(int(np.searchsorted(BIN_EDGES, p, side="right")) - 1, BINS - 1)
+    bins[max(b, 0)] += (1.0, p, float(right))
 
 
 def expected_calibration_error(bins: np.ndarray) -> float | None:

@@ -16,6 +16,7 @@ class Cell:
 
     scenario: Scenario
     estimators: tuple[str, ...] = ("pf",)
+    policies: tuple[str, ...] = ("active",)
     baseline: bool = True
     exact_every: int = 0  # the exact filter as a shadow on every k-th trial (0: never)
     exact_cell_m: float = 0.1
@@ -32,13 +33,15 @@ def cell_map(cell: Cell):
 
 
 def trial_rows(cell: Cell, seed: int, index: int, record: bool = False) -> list[dict]:
-    """The rows of trial ``index``: one per estimator of ours, and the original's. A function of its arguments."""
+    """The rows of trial ``index``: one per (policy, estimator) of ours, and the original's. A function of its
+    arguments."""
     model = cell_map(cell)
     plan = plan_trial(model, cell.scenario, seed, index)
     rows = []
-    runs = [("ours", kind) for kind in cell.estimators] + ([("baseline", "deadreckoning")] if cell.baseline else [])
-    for k, (navigator, kind) in enumerate(runs):
-        scenario = with_estimator(cell.scenario, kind) if navigator == "ours" else cell.scenario
+    runs = [("ours", kind, policy) for policy in cell.policies for kind in cell.estimators] + \
+        ([("baseline", "deadreckoning", None)] if cell.baseline else [])
+    for k, (navigator, kind, policy) in enumerate(runs):
+        scenario = with_estimator(cell.scenario, kind, policy) if navigator == "ours" else cell.scenario
         shadow = bool(cell.exact_every) and index % cell.exact_every == 0 and k == 0
         res = _guarded(model, scenario, plan, navigator, record and k == 0, shadow, cell.exact_cell_m)
         row = res.row()
@@ -57,6 +60,7 @@ def _guarded(model, scenario, plan, navigator, record, shadow, cell_m) -> TrialR
         r = TrialResult(model.name, plan.index, plan.seed, navigator, scenario.robot.estimator.kind
                         if navigator == "ours" else "deadreckoning", f"{plan.start[0]}/{plan.start[1].name}",
                         scenario.world.camera, scenario.world.camera_profile, scenario.world.odometry,
-                        scenario.robot.odometry_profile, len(plan.kidnaps))
+                        scenario.robot.odometry_profile, len(plan.kidnaps),
+                        scenario.robot.navigator.policy if navigator == "ours" else "original")
         r.outcome = f"error: {type(exc).__name__}: {exc}"
         return r

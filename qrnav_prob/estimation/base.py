@@ -204,6 +204,12 @@ class Estimator(ABC):
         self._apply_sighting(z, idx)
 
     @property
+    def looked_here(self) -> bool:
+        """Whether the camera has already read min_frames frames at the current view: looking longer adds
+        nothing (no window is taken again before the robot moves)."""
+        return self._view_frames >= self.config.unseen.min_frames or self._since_unseen == (0.0, 0.0)
+
+    @property
     def is_global(self) -> bool:
         """Whether the belief is uniform (after a put-down, before evidence)."""
         return bool(self.belief().global_uncertainty)

@@ -26,13 +26,19 @@ import enum
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..headings import Command, Heading
 from ..mapmodel import MapModel, Sign
 from ..payload import parse_payload
 from ..records import Belief, Sighting, SignAssociation
-from ..settings import Settings, param
+from ..settings import Settings, param, section
 from .actions import Action, DriveForward, DriveTo, Rotate, Wait
 from .discovery import discovery_sequence
+from .evidence import EvidencePolicy, EvidencePolicyConfig, PolicyChoice
+
+POLICIES = ("active", "passive")
+POLICY_SEED = 6781  # the policy's draws of hypotheses: seeded by the decision's time
 
 
 class NavState(enum.Enum):
@@ -67,6 +73,11 @@ class NavigatorConfig(Settings):
                                   hi=10)
     leg_failure_memory_s: float = param(300.0, "... within this long (a person in the way moves on)", unit="s",
                                         lo=0.0)
+    policy: str = param("active", "how to gather evidence while unsure: active (the look or drive that splits "
+                                  "the hypotheses fastest) or passive (look around, drive on)", choices=POLICIES)
+    localise_budget_s: float = param(600.0, "active policy: give up after this long unsure (the passive one "
+                                            "counts max_explorations rounds)", unit="s", lo=1.0)
+    evidence: EvidencePolicyConfig = section(EvidencePolicyConfig, "the active evidence policy")
 
 
 @dataclass
@@ -120,7 +131,16 @@ class Navigator:
         self._gave_up_at: str | None = None  # a node where no sign could be read: leaving it, not waiting there
         self._approaches = 0  # signs driven up to since the last transition or put-down
         self._failed_legs: dict[tuple, list[float]] = {}  # (node, heading, goal) -> when its goal failed
+        self._unsure_since: float | None = None  # when the current evidence gathering began
+        self._policy: EvidencePolicy | None = None
+        self._hypotheses = None  # () -> (poses, weights, scan): what the active policy decides on
+        self.policy_choices: list[tuple[float, PolicyChoice]] = []
         self.stop_reason = ""
+
+    def use_evidence(self, policy: EvidencePolicy, hypotheses) -> None:
+        """Give the active policy its model and the belief's hypotheses: ``hypotheses()`` -> (poses, weights,
+        scan, whether the camera has looked at the current view already)."""
+        self._policy, self._hypotheses = policy, hypotheses
 
     # -- events -------------------------------------------------------------------------------
     def start(self, t: float, belief: Belief) -> list[Action]:
@@ -229,6 +249,7 @@ class Navigator:
             return []
         self._say(t, "put down: relocalising from scratch")
         self._explorations = 0
+        self._unsure_since = None
         self._approaches = 0
         self._reapproached = None
         self._gave_up_at = None
@@ -292,19 +313,32 @@ class Navigator:
         return math.hypot(belief.mean[0] - cx, belief.mean[1] - cy) <= self.map.node_radius_m
 
     def _explore_more(self, t: float) -> bool:
-        """Count an evidence-gathering round; False (and FAILED) past max_explorations since a transition."""
+        """Count an evidence-gathering round; False (and FAILED) once the budget is spent since a transition:
+        max_explorations rounds for the passive policy, localise_budget_s seconds for the active one."""
         self.state = NavState.LOCALISING
         self._explorations += 1
-        if self._explorations > self.config.max_explorations:
+        if self._unsure_since is None:
+            self._unsure_since = t
+        if self._active:
+            spent = t - self._unsure_since > self.config.localise_budget_s
+        else:
+            spent = self._explorations > self.config.max_explorations
+        if spent:
             self.state = NavState.FAILED
             self.stop_reason = "could not localise"
             self._say(t, "giving up: the belief never became sure enough")
             return False
         return True
 
+    @property
+    def _active(self) -> bool:
+        return self.config.policy == "active" and self._policy is not None
+
     def _localise(self, t: float, belief: Belief, look: bool) -> list[Action]:
         if not self._explore_more(t):
             return []
+        if self._active:
+            return self._choose_evidence(t)
         if look:
             return discovery_sequence()
         if belief.probability >= self.config.lead_probability and not belief.global_uncertainty \
@@ -317,7 +351,20 @@ class Navigator:
             return plan
         return [DriveForward(self.config.explore_distance_m)]
 
+    def _choose_evidence(self, t: float) -> list[Action]:
+        """The active policy's next look or drive (the passive exploration when nothing is worth it)."""
+        poses, weights, scan, looked_here = self._hypotheses()
+        rng = np.random.default_rng([POLICY_SEED, int(round(t * 1e3))])  # the same inputs, the same choice
+        choice = self._policy.choose(poses, weights, scan, rng,
+                                     [DriveForward(self.config.explore_distance_m)], looked_here)
+        self.policy_choices.append((t, choice))
+        what = choice.candidate.label if choice.candidate else "explore ahead"
+        self._say(t, f"evidence: {what} (expected {choice.gain_bits:.2f} of {choice.entropy_bits:.2f} bits in "
+                     f"{choice.seconds:.0f} s)")
+        return choice.plan
+
     def _act_on_belief(self, t: float, belief: Belief) -> list[Action]:
+        self._unsure_since = None  # sure now: a later doubt starts a new budget
         if self._sure_at_node(belief):
             self._say(t, f"localised at {belief.node} p={belief.node_probability():.2f}")
             self._decide(t, "at_node", belief.node, None, None, belief.node_probability())
@@ -378,6 +425,7 @@ class Navigator:
     def _execute(self, t: float, sign: Sign, command: Command, probability: float, read_at: float) -> list[Action]:
         self._reapproached = self._gave_up_at = None
         self._approaches = self._explorations = 0
+        self._unsure_since = None
         heading = self.map.heading_of_side(sign.side)
         nxt = self.map.next_state(sign.node, heading, command)
         self.transitions.append(Transition(t, sign.node, heading.name, command.value,

@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import InputError
 from ..estimation.base import Estimator
 from ..navigation.discovery import discovery_sequence
+from ..navigation.evidence import EvidencePolicy
 from ..navigation.executor import STOP, Command, Executor, ExecutorConfig
 from ..records import Belief, OdometryIncrement, Pose2D, Scan, Sighting, SignAssociation
 
@@ -54,7 +55,14 @@ class RobotStack:
         self.discoveries = 0  # discovery routines started (the ROS node announces each on `discovery`)
         self.cpu_s = dict.fromkeys(STAGES, 0.0)
         self.calls = dict.fromkeys(STAGES, 0)
+        if hasattr(navigator, "use_evidence"):  # the active policy decides on the estimator's hypotheses
+            unseen = estimator.unseen
+            navigator.use_evidence(EvidencePolicy(model, unseen, unseen.cfg.detect_probability,
+                                                  navigator.config.evidence), self._hypotheses)
 
+    def _hypotheses(self):
+        poses, weights = self.estimator.weighted_poses()
+        return poses, weights, self.scan_, self.estimator.looked_here
     # -- the belief -------------------------------------------------------------------------------------
     def belief(self) -> Belief:
         """The estimator's belief, computed once per change of it."""

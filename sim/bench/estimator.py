@@ -19,6 +19,7 @@ from qrnav_prob.estimation.likelihood import SightingModel
 from qrnav_prob.estimation.resampling import filterpy_systematic, state_stratified_resample, systematic_resample
 from qrnav_prob.headings import Heading
 from qrnav_prob.mapfile import load_map
+from qrnav_prob.navigation.evidence import EvidencePolicy
 from qrnav_prob.payload import parse_payload
 from qrnav_prob.records import Pose2D, Sighting
 
@@ -167,6 +168,31 @@ def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
     return out
 
 
+def _policy_decision_ms(seed: int, repeats: int = 20) -> dict[str, float]:
+    """Milliseconds per decision of the active evidence policy on a 2000 particle PF, median of ``repeats``:
+    a global belief (after a put-down) and the eight twin modes of ``_ambiguous_update_us``'s drive."""
+    model = load_map("diem")
+    pf = make_estimator("pf", model, np.random.default_rng(seed))
+    policy = EvidencePolicy(model, pf.unseen, pf.config.unseen.detect_probability)
+    robot = ScriptedRobot((*model.approach_point("C", Heading.WEST), model.heading_yaw(Heading.WEST)), model,
+                          np.random.default_rng(seed + 52))
+    out = {}
+    for label in ("global", "twins"):
+        if label == "twins":
+            run_events = [*robot.look(1), *robot.drive_to(*model.nodes["C"].centre)]
+            for ev in run_events[: len(run_events) // 2]:
+                pf.update(ev) if isinstance(ev, Sighting) else pf.predict(ev)
+        poses, weights = pf.weighted_poses()
+        rng = np.random.default_rng(seed)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            policy.choose(poses, weights, None, rng, [])
+            times.append(time.perf_counter() - t0)
+        out[label] = float(np.median(times)) * 1e3
+    return out
+
+
 def _tv_long_twin_drive(seed: int, pf_seeds: int, cell_m: float) -> dict:
     """PF (pf_seeds seeds) vs a grid filter along a long drive whose twin never goes away.
 
@@ -249,6 +275,12 @@ def run(args) -> int:
           f"update with rival moments, {ambiguous['without']:.0f} us without "
           f"({ambiguous['rival moments'] / ambiguous['without']:.1f}x)")
 
+    decision = _policy_decision_ms(args.seed)
+    update_ms = 1e3 / results[2000]
+    print(f"  active policy, 2000 particles: {decision['global']:.1f} ms per decision on a global belief, "
+          f"{decision['twins']:.1f} ms on eight twin modes (a full PF update: {update_ms:.2f} ms; "
+          f"{max(decision.values()) / update_ms:.0f}x)")
+
     ex = make_estimator("exact", model, np.random.default_rng(args.seed))
     ex.set_pose(Pose2D(*start), START_COV)
     t0 = time.perf_counter()
@@ -296,6 +328,8 @@ def run(args) -> int:
         "exact_ms_per_update": round(exact_ms, 2),
         "resample_us": {name: round(us, 1) for name, us in resampling.items()},
         "ambiguous_update_us": {name: round(us, 1) for name, us in ambiguous.items()},
+        "policy_decision_ms_2000": round(max(decision.values()), 2),
+        "policy_decision_ms": {name: round(ms, 2) for name, ms in decision.items()},
     }
     if tv:
         summary.update({

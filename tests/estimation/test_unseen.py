@@ -11,34 +11,15 @@ from qrnav_prob.errors import InputError
 from qrnav_prob.estimation import EstimatorConfig, OdometryIncrement, Pose2D, Sighting, make_estimator
 from qrnav_prob.estimation.dead_reckoning import DeadReckoning
 from qrnav_prob.estimation.unseen import UnseenConfig, UnseenModel
-from qrnav_prob.mapfile import parse_map
 from qrnav_prob.profiles.camera import load_camera_profile
 from qrnav_prob.robot.config import unseen_config_for
 
-# A corridor A - B - C along +x (the map's north), 10 m apart. A and B each carry a GOBACK sign read by a robot
-# arriving heading -x; C carries STOP for a robot arriving heading +x. B has no sign for arrivals heading +x. Read
-# GOBACK at 2 m: the robot is in front of A's sign or of B's. Turn round and drive 4 m along +x: from B, C's STOP
-# sign is then 2.8 m ahead, head-on; from A, B has no sign on that side. The hypotheses differ only in that sign.
-CORRIDOR = {
-    "name": "corridor", "frame": {"id": "map", "north": "+x", "east": "-y"},
-    "arrival_sides": {"NORTH": "S", "EAST": "W", "SOUTH": "N", "WEST": "E"},
-    "node_radius_m": 1.8, "stop_node": "C",
-    "nodes": {"A": {"centre": [0.0, 0.0], "approach": {"N": [1.4, 0.0]}},
-              "B": {"centre": [10.0, 0.0], "approach": {"S": [8.6, 0.0], "N": [11.4, 0.0]}},
-              "C": {"centre": [20.0, 0.0], "approach": {"S": [18.6, 0.0]}}},
-    "adjacency": [["A", "NORTH", "B"], ["B", "NORTH", "C"]],
-    "corridors": [{"name": "row", "polygon": [[-2.2, -1.2], [22.2, -1.2], [22.2, 1.2], [-2.2, 1.2]]}],
-    "signs": [{"node": "A", "side": "N", "payload": "GOBACK", "pose": [0.6, -0.6, 0.0], "size_m": 0.2},
-              {"node": "B", "side": "N", "payload": "GOBACK", "pose": [10.6, -0.6, 0.0], "size_m": 0.2},
-              {"node": "C", "side": "S", "payload": "STOP", "pose": [19.4, -0.6, 180.0], "size_m": 0.2}],
-}
+# the corridor fixture (conftest.py): A - B - C along +x; GOBACK at A and at B, STOP at C. Read GOBACK at 2 m: the
+# robot is in front of A's sign or of B's. Turn round and drive 4 m: from B, C's STOP sign is then 2.8 m ahead,
+# head-on; from A, B has no sign on that side. The hypotheses differ only in that sign.
+
 READ_AT_M = 2.0
 DRIVE_M = 4.0
-
-
-@pytest.fixture(scope="module")
-def corridor():
-    return parse_map(CORRIDOR, "corridor (test map)")
 
 
 def _goback(stamp=0.0) -> Sighting:
@@ -88,9 +69,9 @@ def test_the_windows_model_is_what_the_map_says(corridor):
     assert model.log_factor(poses, window)[1] == pytest.approx(math.log(0.2))
 
 
-def test_reach_shrinks_with_turn_rate_and_ends_at_the_near_limit():
+def test_reach_shrinks_with_turn_rate_and_ends_at_the_near_limit(corridor):
     cfg = UnseenConfig(range_m=4.0, min_range_m=0.9, blur_reach_m_rad_s=0.6)
-    model = UnseenModel(parse_map(CORRIDOR, "corridor"), math.radians(31.5), cfg)
+    model = UnseenModel(corridor, math.radians(31.5), cfg)
     assert model.reach(0.0) == 4.0
     assert model.reach(0.3) == pytest.approx(2.0)
     assert model.reach(-0.3) == pytest.approx(2.0)

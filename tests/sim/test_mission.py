@@ -10,7 +10,7 @@ import pytest
 from qrnav_prob.headings import Heading
 from qrnav_prob.navigation.navigator import Decision, Transition
 from sim.camera import Reading
-from sim.mission import run_trial
+from sim.mission import TIMING_KEYS, run_trial
 from sim.scenario import TrialPlan, load_scenario, plan_trial
 from sim.scorer import Scorer, oracle_route
 from sim.world import ROBOT_RADIUS_M, SimWorld, WorldConfig
@@ -34,7 +34,7 @@ def test_seeded_trials_are_identical(grid3):
     rows = []
     for _ in range(2):
         row = run_trial(grid3, scenario, plan_trial(grid3, scenario, 5, 1)).row()
-        for key in ("cpu_s", "update_cpu_ms"):
+        for key in TIMING_KEYS:
             row.pop(key)
         rows.append(row)
     assert rows[0] == rows[1]
@@ -196,7 +196,7 @@ def test_a_trial_reruns_alone_with_its_seed(tmp_path):
         runs[name] = [json.loads(line) for line in (tmp_path / name / "trials.jsonl").read_text().splitlines()]
     alone, = runs["alone"]
     again = next(row for row in runs["all"] if row["trial"] == 1)
-    for key in ("cpu_s", "update_cpu_ms"):
+    for key in TIMING_KEYS:
         alone.pop(key), again.pop(key)
     assert alone == again
 

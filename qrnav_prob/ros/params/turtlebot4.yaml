@@ -109,6 +109,16 @@
 # qrnav_navigator navigator.max_approaches: approaches before a sure sign is obeyed from where the robot is
 # qrnav_navigator navigator.max_leg_failures: a leg whose goal failed is issued again at most this many times
 # qrnav_navigator navigator.leg_failure_memory_s: ... within this long (a person in the way moves on) [s]
+# qrnav_navigator navigator.policy: how to gather evidence while unsure: active (the look or drive that splits the hypotheses fastest) or passive (look around, drive on)
+# qrnav_navigator navigator.localise_budget_s: active policy: give up after this long unsure (the passive one counts max_explorations rounds) [s]
+# qrnav_navigator navigator.evidence.hypotheses: hypotheses drawn from the belief per decision
+# qrnav_navigator navigator.evidence.pause_s: a look: hold still this long after the turn [s]
+# qrnav_navigator navigator.evidence.turn_speed_rad_s: turn rate of a look (the reader is blind while turning fast) [rad/s]
+# qrnav_navigator navigator.evidence.drive_speed_m_s: the drives' speed, for their cost [m/s]
+# qrnav_navigator navigator.evidence.step_m: the camera's views along a drive, this far apart [m]
+# qrnav_navigator navigator.evidence.overhead_s: fixed cost of any action (stopping, starting, the executor) [s]
+# qrnav_navigator navigator.evidence.approach_reach_m: approach points of nodes this near the heaviest hypothesis are candidates [m]
+# qrnav_navigator navigator.evidence.min_gain_bits: below this expected gain nothing is worth doing: explore instead
 # qrnav_navigator executor.motion: velocity: the built-in local planner drives cmd_vel; goal_pose: drive goals to Nav2's goal_pose topic, looks by cmd_vel; nav2: drive goals to NavigateToPose, looks and drives to Nav2's behaviours
 # qrnav_navigator executor.cruise_speed_m_s: cruise speed (the Create 3 drives 0.306 m/s in safe mode) [m/s]
 # qrnav_navigator executor.max_turn_rad_s: largest turn rate commanded (the Create 3: 1.9 rad/s) [rad/s]
@@ -251,6 +261,17 @@ qrnav_navigator:
       max_approaches: 2
       max_leg_failures: 1
       leg_failure_memory_s: 300.0
+      policy: active
+      localise_budget_s: 600.0
+      evidence:
+        hypotheses: 128
+        pause_s: 1.0
+        turn_speed_rad_s: 1.5
+        drive_speed_m_s: 0.3
+        step_m: 0.75
+        overhead_s: 2.0
+        approach_reach_m: 12.0
+        min_gain_bits: 0.01
     executor:
       motion: velocity
       cruise_speed_m_s: 0.3

@@ -1,0 +1,284 @@
+"""The active evidence policy: the look or drive that splits the belief's hypotheses fastest.
+
+While the belief is below the navigator's threshold, every candidate action
+is a relative motion of the robot (a turn and a pause to look; a turn and a
+drive along a corridor; a drive to the approach point of a node near the
+heaviest hypothesis, facing its sign). For each of M hypotheses drawn from
+the belief the map says what the camera would read on the way (the
+estimators' confident view: the signs it reads almost surely, by payload,
+range and where on the way), and the action's value is the expected
+reduction of the entropy of what the navigator must decide (the (node,
+heading) state), over those outcomes and the outcome "nothing read" (a
+reading missed with 1 - detect_probability), per second it takes. Greedy,
+one action; the navigator asks again when it is done.
+
+Cost: every path of every hypothesis is one batch of the view's gates (~100
+poses per hypothesis), so a decision is a few milliseconds whatever the
+particle count (``qrnav bench estimator`` reports ``policy_decision_ms_2000``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..headings import Heading
+from ..mapmodel import MapModel
+from ..records import Scan
+from ..settings import Settings, param
+from .actions import Action, DriveForward, Rotate, Wait
+
+LOOK_TURNS_DEG = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)  # 0: hold still and look
+DRIVE_TURNS_DEG = (0.0, 90.0, -90.0, 180.0)
+DRIVE_DISTANCES_M = (1.5, 3.0, 5.0, 8.0)
+RANGE_BIN_M = 1.0  # readings this far apart in range are told apart
+WALL_MARGIN_M = 0.35  # a drive under a hypothesis stops this short of its walls (the robot's radius and more)
+SCAN_MARGIN_M = 0.5  # ... and this short of what the lidar sees ahead
+SCAN_BAND_M = 0.2  # the lidar's free distance along a drive: the nearest return this near its line
+
+
+@dataclass(frozen=True)
+class EvidencePolicyConfig(Settings):
+    hypotheses: int = param(128, "hypotheses drawn from the belief per decision", lo=8, hi=4096)
+    pause_s: float = param(1.0, "a look: hold still this long after the turn", unit="s", lo=0.0, hi=10.0)
+    turn_speed_rad_s: float = param(1.5, "turn rate of a look (the reader is blind while turning fast)",
+                                    unit="rad/s", lo=0.1, hi=1.9)
+    drive_speed_m_s: float = param(0.3, "the drives' speed, for their cost", unit="m/s", lo=0.05, hi=0.46)
+    step_m: float = param(0.75, "the camera's views along a drive, this far apart", unit="m", lo=0.2, hi=3.0)
+    overhead_s: float = param(2.0, "fixed cost of any action (stopping, starting, the executor)", unit="s",
+                              lo=0.0, hi=60.0)
+    approach_reach_m: float = param(12.0, "approach points of nodes this near the heaviest hypothesis are "
+                                          "candidates", unit="m", lo=0.0, hi=100.0)
+    min_gain_bits: float = param(0.01, "below this expected gain nothing is worth doing: explore instead",
+                                 lo=0.0, hi=10.0)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A relative motion: turn, drive ahead, turn again; with the pause after each turn."""
+
+    turn: float
+    drive_m: float
+    final_turn: float = 0.0
+    label: str = ""
+
+
+@dataclass
+class PolicyChoice:
+    """What the policy chose and why: the plan, its expected gain and cost, and how long the choice took."""
+
+    plan: list[Action]
+    candidate: Candidate | None
+    gain_bits: float
+    seconds: float
+    entropy_bits: float
+    cpu_ms: float
+
+
+class EvidencePolicy:
+    """Chooses the next evidence-gathering action from the belief's hypotheses (see the module docstring)."""
+
+    def __init__(self, model: MapModel, view, detect_probability: float, config: EvidencePolicyConfig | None = None):
+        """``view``: the estimators' confident view (``estimation.unseen.UnseenModel``), what the camera reads."""
+        self.map = model
+        self.cfg = config or EvidencePolicyConfig()
+        self.view = view
+        self.p_detect = float(detect_probability)
+        payloads = sorted({s.payload for s in model.signs})
+        self._payload_of_sign = np.array([payloads.index(s.payload) for s in model.signs], np.int64)
+        rng = np.random.default_rng(20261215)  # fixed codes: the same belief gives the same choice
+        self._codes = rng.random((len(payloads), 64)) + 0.5  # per (payload, range bin)
+        self._step_codes = rng.random(256) + 0.5
+        self._all_signs = np.arange(len(model.signs), dtype=np.int64)
+
+    # -- the decision ----------------------------------------------------------------------------------
+    def choose(self, poses: np.ndarray, weights: np.ndarray, scan: Scan | None, rng: np.random.Generator,
+               fallback: list[Action], looked_here: bool = False) -> PolicyChoice:
+        """The best candidate for these weighted hypotheses; ``fallback`` when none is worth its time.
+
+        ``looked_here``: the camera has read the current view already (the belief holds what it showed), so
+        holding still to look is not a candidate.
+        """
+        c0 = time.process_time()
+        hyp = self._draw(poses, weights, rng)
+        states = self.map.state_index(hyp[:, 0], hyp[:, 1], hyp[:, 2])
+        entropy = _entropy(np.bincount(states + 1, minlength=self.map.n_states + 1) / len(hyp))
+        candidates, signatures, seconds = self._evaluate(hyp, scan, looked_here)
+        gains = np.array([entropy - self._posterior_entropy(sig, states) for sig in signatures])
+        score = gains / seconds
+        best = int(np.argmax(score)) if len(score) else -1
+        cpu_ms = (time.process_time() - c0) * 1e3
+        if best < 0 or gains[best] < self.cfg.min_gain_bits:
+            return PolicyChoice(list(fallback), None, float(gains[best]) if best >= 0 else 0.0, 0.0, entropy, cpu_ms)
+        c = candidates[best]
+        return PolicyChoice(self._plan(c), c, float(gains[best]), float(seconds[best]), entropy, cpu_ms)
+
+    def _plan(self, c: Candidate) -> list[Action]:
+        plan: list[Action] = []
+        speed, pause = self.cfg.turn_speed_rad_s, self.cfg.pause_s
+        if abs(c.turn) <= 1e-3 and c.drive_m == 0.0:
+            return [Wait(pause)]
+        if abs(c.turn) > 1e-3 or c.drive_m == 0.0:
+            plan.append(Rotate(c.turn, pause if c.drive_m == 0.0 else 0.0, speed))
+        if c.drive_m > 0.0:
+            plan.append(DriveForward(c.drive_m, explore=False))
+        if abs(c.final_turn) > 1e-3:
+            plan.append(Rotate(c.final_turn, pause, speed))
+        return plan
+
+    def _draw(self, poses: np.ndarray, weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """M hypotheses: systematic draws from the weighted poses, or uniform free poses for a belief without."""
+        m = self.cfg.hypotheses
+        if len(poses) == 0:
+            xy = self.map.free.sample(m, rng)
+            return np.column_stack([xy, rng.uniform(-math.pi, math.pi, m)])
+        w = np.asarray(weights, float)
+        cum = np.cumsum(w / w.sum())
+        idx = np.minimum(np.searchsorted(cum, (rng.random() + np.arange(m)) / m, side="right"), len(w) - 1)
+        return np.asarray(poses, float)[idx, :3]
+
+    # -- outcomes ------------------------------------------------------------------------------------------
+    def _evaluate(self, hyp: np.ndarray, scan: Scan | None, looked_here: bool = False):
+        """(candidates, per candidate the (M,) outcome signatures, per candidate its expected seconds)."""
+        cfg = self.cfg
+        m = len(hyp)
+        candidates, signatures, seconds = [], [], []
+        turn_s = lambda a: abs(a) / cfg.turn_speed_rad_s  # noqa: E731
+        # looks: one view each, after the turn and the pause
+        looks = [math.radians(d) for d in LOOK_TURNS_DEG if d != 0.0 or not looked_here]
+        views = np.concatenate([_turned(hyp, a) for a in looks])
+        codes = self._view_codes(views).reshape(len(looks), m)
+        for a, code in zip(looks, codes, strict=True):
+            candidates.append(Candidate(a, 0.0, label=f"look {math.degrees(a):+.0f} deg"))
+            signatures.append(code)
+            seconds.append(cfg.overhead_s + turn_s(a) + cfg.pause_s)
+        # drives: a ray per turn, its distances prefixes of it
+        steps = int(math.ceil(max(DRIVE_DISTANCES_M) / cfg.step_m))
+        along = cfg.step_m * np.arange(1, steps + 1)
+        for a in (math.radians(d) for d in DRIVE_TURNS_DEG):
+            limit = min(max(DRIVE_DISTANCES_M), self._scan_limit(scan, a))
+            start = _turned(hyp, a)
+            path, valid = self._ray(start, along, limit)
+            step_codes = self._view_codes(path.reshape(-1, 3)).reshape(m, steps) * valid
+            start_code = self._view_codes(start)  # the view after the turn, before the drive
+            cumulative = start_code[:, None] + np.cumsum(step_codes * self._step_codes[:steps], axis=1)
+            driven = valid.sum(1) * cfg.step_m
+            for d in DRIVE_DISTANCES_M:
+                if d > limit + 1e-9:
+                    continue
+                k = min(int(round(d / cfg.step_m)), steps)
+                candidates.append(Candidate(a, d, label=f"drive {d:.1f} m at {math.degrees(a):+.0f} deg"))
+                signatures.append(cumulative[:, k - 1])
+                seconds.append(cfg.overhead_s + turn_s(a) + float(np.minimum(driven, d).mean()) / cfg.drive_speed_m_s)
+        top = self._top_mode(hyp)
+        for c in self._approach_candidates(hyp[top]):
+            if c.drive_m > self._scan_limit(scan, c.turn):
+                continue  # what the lidar sees says the way is not open: not from where the robot truly is
+            start = _turned(hyp, c.turn)
+            k = max(int(math.ceil(c.drive_m / cfg.step_m)), 1)
+            path, valid = self._ray(start, np.linspace(c.drive_m / k, c.drive_m, k), c.drive_m)
+            if not valid[top].all():
+                continue  # a wall in the way under the hypothesis it is planned on
+            step_codes = self._view_codes(path.reshape(-1, 3)).reshape(m, k) * valid
+            reached = valid.sum(1)
+            end = path[np.arange(m), np.maximum(reached - 1, 0)]
+            final = self._view_codes(_turned(end, c.final_turn)) * self._step_codes[k]
+            candidates.append(c)
+            signatures.append(np.sum(step_codes * self._step_codes[:k], axis=1) + final)
+            driven = float((reached / k).mean()) * c.drive_m
+            seconds.append(cfg.overhead_s + turn_s(c.turn) + driven / cfg.drive_speed_m_s
+                           + turn_s(c.final_turn) + cfg.pause_s)
+        return candidates, signatures, np.array(seconds)
+
+    def _top_mode(self, hyp: np.ndarray) -> np.ndarray:
+        """The hypotheses in the most frequent (node, heading) state: the one approach drives are planned on."""
+        states = self.map.state_index(hyp[:, 0], hyp[:, 1], hyp[:, 2])
+        return states == np.bincount(states + 1).argmax() - 1
+
+    @staticmethod
+    def _scan_limit(scan: Scan | None, turn: float) -> float:
+        """How far the lidar says the robot can drive after this turn (no limit without a scan)."""
+        if scan is None:
+            return math.inf
+        return float(scan.free_along(turn, SCAN_BAND_M)[0]) - SCAN_MARGIN_M
+
+    def _approach_candidates(self, mode: np.ndarray) -> list[Candidate]:
+        """Drives to the approach points near a mode's mean, arriving with the approach's heading (its sign)."""
+        if self.cfg.approach_reach_m <= 0 or len(mode) == 0:
+            return []
+        x, y = mode[:, 0].mean(), mode[:, 1].mean()
+        yaw = math.atan2(np.sin(mode[:, 2]).mean(), np.cos(mode[:, 2]).mean())
+        out = []
+        for node in self.map.node_names:
+            for h in (h for h in Heading if self.map.has_approach(node, h)):
+                gx, gy = self.map.approach_point(node, h)
+                dist = math.hypot(gx - x, gy - y)
+                if not 0.5 <= dist <= self.cfg.approach_reach_m:
+                    continue
+                turn = math.remainder(math.atan2(gy - y, gx - x) - yaw, math.tau)
+                final = math.remainder(self.map.heading_yaw(h) - (yaw + turn), math.tau)
+                out.append(Candidate(turn, dist, final, f"approach {node} heading {h.name}"))
+        return out
+
+    def _ray(self, start: np.ndarray, along: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+        """(M, S, 3) poses ahead of each start along its heading, and (M, S) whether each is reached."""
+        c, s = np.cos(start[:, 2]), np.sin(start[:, 2])
+        path = np.empty((len(start), len(along), 3))
+        path[..., 0] = start[:, 0:1] + along[None, :] * c[:, None]
+        path[..., 1] = start[:, 1:2] + along[None, :] * s[:, None]
+        path[..., 2] = start[:, 2:3]
+        ahead_x = path[..., 0] + WALL_MARGIN_M * c[:, None]
+        ahead_y = path[..., 1] + WALL_MARGIN_M * s[:, None]
+        free = self.map.free.contains(ahead_x.ravel(), ahead_y.ravel()).reshape(path.shape[:2])
+        valid = np.cumprod(free & (along[None, :] <= limit + 1e-9), axis=1).astype(bool)
+        return path, valid
+
+    def _view_codes(self, poses: np.ndarray) -> np.ndarray:
+        """(N,) a number per pose naming what its view reads (0: nothing): a sum of (payload, range) codes."""
+        out = np.zeros(len(poses))
+        if len(poses) == 0:
+            return out
+        x, y, t = np.ascontiguousarray(poses.T, dtype=np.float32)
+        g = self.view.view.gated_pairs(x, y, t, self._all_signs)
+        if g is None:
+            return out
+        cfg = self.view.cfg
+        keep = (g.d2 >= cfg.min_range_m**2) & (g.d2 <= cfg.range_m**2)
+        if not isinstance(g.visible, float):
+            keep &= g.visible
+        signs = g.sign if np.ndim(g.sign) else np.full(len(g.rows), int(g.sign))
+        rbin = np.minimum((np.sqrt(g.d2[keep]) / RANGE_BIN_M).astype(np.int64), self._codes.shape[1] - 1)
+        code = self._codes[self._payload_of_sign[signs[keep]], rbin]
+        return np.bincount(g.rows[keep], code, len(poses))
+
+    def _posterior_entropy(self, signature: np.ndarray, states: np.ndarray) -> float:
+        """E over outcomes of H(state | outcome); a predicted reading is missed with 1 - detect_probability."""
+        m = len(signature)
+        key = np.round(signature, 9)
+        outcomes, group = np.unique(key, return_inverse=True)
+        seen = key != 0.0
+        n_states = self.map.n_states + 1
+        # joint (outcome, state) masses: a hypothesis that would read something does with p, else reads nothing
+        empty = np.nonzero(outcomes == 0.0)[0]
+        empty_group = int(empty[0]) if len(empty) else len(outcomes)
+        joint = np.zeros((len(outcomes) + (0 if len(empty) else 1), n_states))
+        np.add.at(joint, (group, states + 1), np.where(seen, self.p_detect, 1.0) / m)
+        np.add.at(joint, (np.full(int(seen.sum()), empty_group), states[seen] + 1), (1.0 - self.p_detect) / m)
+        p_outcome = joint.sum(1, keepdims=True)
+        q = np.divide(joint, p_outcome, out=np.zeros_like(joint), where=p_outcome > 0)
+        logs = np.log2(q, out=np.zeros_like(q), where=q > 0)
+        return float(-(joint * logs).sum())
+
+
+def _turned(poses: np.ndarray, angle: float) -> np.ndarray:
+    out = np.array(poses, float, copy=True)
+    out[:, 2] = np.remainder(out[:, 2] + angle + math.pi, math.tau) - math.pi
+    return out
+
+
+def _entropy(p: np.ndarray) -> float:
+    p = p[p > 0]
+    return float(-(p * np.log2(p)).sum())

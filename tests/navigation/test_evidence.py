@@ -1,0 +1,116 @@
+"""The active evidence policy: it picks what splits the hypotheses, per second, from what the map predicts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from qrnav_prob.estimation.unseen import UnseenConfig, UnseenModel
+from qrnav_prob.navigation.actions import DriveForward, Rotate, Wait
+from qrnav_prob.navigation.evidence import EvidencePolicy, EvidencePolicyConfig
+from qrnav_prob.navigation.navigator import Navigator, NavigatorConfig, NavState
+from qrnav_prob.records import Scan
+
+FALLBACK = [DriveForward(10.0)]
+
+
+def policy_for(model, **cfg):
+    view = UnseenModel(model, math.radians(31.5), UnseenConfig())
+    return EvidencePolicy(model, view, 0.8, EvidencePolicyConfig(**cfg))
+
+
+def twin_cloud(centres, n=200, seed=0):
+    """Equal clouds (5 cm, 1 deg) around each (x, y, yaw)."""
+    rng = np.random.default_rng(seed)
+    shape = rng.normal(0.0, [0.05, 0.05, 0.02], (n, 3))
+    poses = np.concatenate([np.asarray(c) + shape for c in centres])
+    return poses, np.full(len(poses), 1.0 / len(poses))
+
+
+def test_twins_that_one_drive_tells_apart_get_that_drive(corridor):
+    """In front of A's or B's GOBACK sign, facing -x: turning round and driving shows C's STOP sign from B only."""
+    policy = policy_for(corridor)
+    poses, w = twin_cloud([(2.6, -0.6, math.pi), (12.6, -0.6, math.pi)])
+    choice = policy.choose(poses, w, None, np.random.default_rng(1), FALLBACK)
+    assert choice.entropy_bits == pytest.approx(1.0, abs=0.05)
+    assert choice.candidate is not None and choice.candidate.drive_m >= 3.0
+    assert abs(abs(choice.candidate.turn) - math.pi) < 0.3  # turned round: towards C
+    assert choice.gain_bits > 0.5  # the STOP sign is read with p 0.8: 0.8 of the bit
+    assert isinstance(choice.plan[0], Rotate) and isinstance(choice.plan[-1], DriveForward | Rotate)
+
+
+def test_a_sure_belief_has_nothing_to_gain_and_falls_back(corridor):
+    policy = policy_for(corridor)
+    poses, w = twin_cloud([(2.6, -0.6, math.pi)])
+    choice = policy.choose(poses, w, None, np.random.default_rng(1), FALLBACK)
+    assert choice.entropy_bits == pytest.approx(0.0, abs=1e-9)
+    assert choice.candidate is None and choice.plan == FALLBACK
+
+
+def test_the_lidar_bounds_the_drives(corridor):
+    """A wall 1.2 m ahead in the real scan: no candidate drives further that way."""
+    policy = policy_for(corridor)
+    poses, w = twin_cloud([(2.6, -0.6, 0.0), (12.6, -0.6, 0.0)])
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    ranges = np.where(np.abs(angles) < 0.3, 1.2, 8.0)
+    scan = Scan(float(angles[0]), float(angles[1] - angles[0]), ranges, 12.0)
+    candidates, _, _ = policy._evaluate(policy._draw(poses, w, np.random.default_rng(0)), scan)
+    ahead = [c for c in candidates if c.drive_m > 0 and abs(c.turn) < 0.3]
+    assert ahead == []
+
+
+def test_a_global_belief_is_sampled_from_free_space_and_the_choice_is_reproducible(diem):
+    policy = policy_for(diem)
+    empty = (np.zeros((0, 3)), np.zeros(0))
+    a = policy.choose(*empty, None, np.random.default_rng(3), FALLBACK)
+    b = policy.choose(*empty, None, np.random.default_rng(3), FALLBACK)
+    assert a.candidate == b.candidate and a.gain_bits == b.gain_bits
+    assert a.entropy_bits > 3.0  # spread over the map's states
+    assert a.cpu_ms > 0.0
+
+
+def test_looks_are_plans_of_a_turn_and_a_pause_and_a_look_here_a_wait(corridor):
+    policy = policy_for(corridor, pause_s=1.5)
+    from qrnav_prob.navigation.evidence import Candidate
+
+    assert policy._plan(Candidate(0.0, 0.0)) == [Wait(1.5)]
+    assert policy._plan(Candidate(1.0, 0.0)) == [Rotate(1.0, 1.5, 1.5)]
+    assert policy._plan(Candidate(1.0, 2.0, -0.5)) == [Rotate(1.0, 0.0, 1.5), DriveForward(2.0, explore=False),
+                                                         Rotate(-0.5, 1.5, 1.5)]
+
+
+def _belief(model, x, y, yaw, p):
+    from qrnav_prob.records import Belief
+
+    s = int(model.state_index(np.array([x]), np.array([y]), np.array([yaw]))[0])
+    node, heading = model.state_name(s)
+    dist = np.full(model.n_states, (1 - p) / (model.n_states - 1))
+    dist[s] = p
+    return Belief(node, heading.name, p, dist, list(model.state_names), np.array([x, y, yaw]), np.eye(3), 10.0,
+                  False, False)
+
+
+def test_the_navigator_asks_the_policy_while_unsure_and_gives_up_on_its_time_budget(corridor):
+    nav = Navigator(corridor, NavigatorConfig(localise_budget_s=30.0))
+    poses, w = twin_cloud([(2.6, -0.6, math.pi), (12.6, -0.6, math.pi)])
+    nav.use_evidence(policy_for(corridor), lambda: (poses, w, None, False))
+    b = _belief(corridor, 2.6, -0.6, math.pi, 0.5)
+    plan = nav.start(0.0, b)
+    assert nav.state == NavState.LOCALISING and len(nav.policy_choices) == 1
+    assert plan == nav.policy_choices[0][1].plan
+    for t in (10.0, 20.0, 29.0):  # done, still unsure: the policy again
+        nav.on_done(t, b)
+    assert len(nav.policy_choices) == 4 and nav.state == NavState.LOCALISING
+    nav.on_done(31.0, b)
+    assert nav.state == NavState.FAILED and nav.stop_reason == "could not localise"
+
+
+def test_the_passive_policy_is_the_original_exploration(corridor):
+    nav = Navigator(corridor, NavigatorConfig(policy="passive"))
+    nav.use_evidence(policy_for(corridor), lambda: (np.zeros((0, 3)), np.zeros(0), None, False))
+    b = _belief(corridor, 2.6, -0.6, math.pi, 0.5)
+    from qrnav_prob.navigation.discovery import discovery_sequence
+
+    assert nav.start(0.0, b) == discovery_sequence() and nav.policy_choices == []
