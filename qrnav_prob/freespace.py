@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from . import kernels
+
 
 @dataclass(frozen=True)
 class Corridor:
@@ -105,28 +107,26 @@ class FreeSpace:
              self.y_min + (pick[:, 1] + jitter[:, 1]) * self.resolution], 1)
 
     def segment_clear(self, a: np.ndarray, b: np.ndarray, step_m: float | None = None) -> np.ndarray:
-        """For (N,2) start and end points, True where every point of the segment is free."""
+        """For (N,2) start and end points, True where every point of the segment is free (sampled every
+        ``step_m`` or finer: the longest segment sets the count for all)."""
         a = np.atleast_2d(np.asarray(a, float))
         b = np.atleast_2d(np.asarray(b, float))
         step = step_m or self.resolution
         length = np.linalg.norm(b - a, axis=1)
-        k = int(np.ceil(np.max(length, initial=0.0) / step)) + 1
-        t = np.linspace(0.0, 1.0, max(k, 2))
-        pts = a[:, None, :] + (b - a)[:, None, :] * t[None, :, None]
-        return self.contains(pts[..., 0], pts[..., 1]).all(axis=1)
+        finite = np.isfinite(length)  # a segment with a NaN or infinite end is not clear
+        k = int(np.ceil(np.max(length[finite], initial=0.0) / step)) + 1
+        clear = kernels.segments_clear(self._raster_flat, self.width, self.height, self.x_min, self.y_min,
+                                       self.resolution, a[:, 0].copy(), a[:, 1].copy(), b[:, 0].copy(),
+                                       b[:, 1].copy(), max(k, 2))
+        return clear & finite
 
     def clearance(self, x: float, y: float, direction_rad: float, max_m: float = 5.0) -> float:
         """Free distance from (x, y) along a direction, up to max_m."""
         return float(self.clearances(x, y, np.array([direction_rad]), max_m)[0])
 
     def clearances(self, x: float, y: float, directions_rad: np.ndarray, max_m: float = 5.0) -> np.ndarray:
-        """Free distance from (x, y) along each direction (a lidar fan in one call), up to max_m."""
-        d = self._ray_steps.get(max_m)
-        if d is None:  # one sample per cell: walls are at least a cell thick
-            d = self._ray_steps.setdefault(max_m, np.arange(0.0, max_m, self.resolution))
-        a = np.asarray(directions_rad, float)
-        ok = np.take(self._raster_flat, self.flat_index(x + np.multiply.outer(np.cos(a), d),
-                                                        y + np.multiply.outer(np.sin(a), d)))
-        first_bad = np.argmin(ok, 1)  # 0 when the whole ray is free, told apart below
-        ray_free = ok[np.arange(len(a)), first_bad]
-        return np.where(ray_free, float(max_m), d[first_bad])
+        """Free distance from (x, y) along each direction (a lidar fan in one call), up to max_m: sampled one
+        cell apart (walls are at least a cell thick)."""
+        a = np.ascontiguousarray(np.atleast_1d(np.asarray(directions_rad, float)))
+        return kernels.ray_clearances(self._raster_flat, self.width, self.height, self.x_min, self.y_min,
+                                      self.resolution, float(x), float(y), a, float(max_m))

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kernels
 from .angles import wrap
 from .errors import InputError
 
@@ -158,6 +159,9 @@ class Scan:
         object.__setattr__(self, "ranges", r)
         angles = wrap(self.angle_min + self.angle_increment * np.arange(len(r)))
         object.__setattr__(self, "_angles", angles)
+        ok = np.isfinite(r) & (r < self.max_range_m)  # the returns, as points in the robot frame
+        object.__setattr__(self, "_points", (np.ascontiguousarray(r[ok] * np.cos(angles[ok])),
+                                             np.ascontiguousarray(r[ok] * np.sin(angles[ok]))))
 
     def clearances(self, rel_angles, half_width: float = 0.06) -> np.ndarray:
         """The nearest return within +-half_width of each angle (robot frame), max_range_m where there is none."""
@@ -174,17 +178,9 @@ class Scan:
     def free_along(self, rel_angles, half_width_m: float) -> np.ndarray:
         """How far the robot can drive along each direction (robot frame): the nearest return inside the band
         of +-half_width_m around that line, ahead of the robot; max_range_m where there is none."""
-        a = np.atleast_1d(np.asarray(rel_angles, float))
-        ok = np.isfinite(self.ranges) & (self.ranges < self.max_range_m)
-        if not ok.any():
-            return np.full(len(a), self.max_range_m)
-        px = self.ranges[ok] * np.cos(self._angles[ok])
-        py = self.ranges[ok] * np.sin(self._angles[ok])
-        c, s = np.cos(a)[:, None], np.sin(a)[:, None]
-        forward = px[None, :] * c + py[None, :] * s
-        lateral = py[None, :] * c - px[None, :] * s
-        inside = (forward > 0) & (np.abs(lateral) < half_width_m)
-        return np.where(inside, forward, self.max_range_m).min(1)
+        a = np.ascontiguousarray(np.atleast_1d(np.asarray(rel_angles, float)))
+        px, py = self._points
+        return kernels.free_along(px, py, a, float(half_width_m), float(self.max_range_m))
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,11 @@ from qrnav_prob.profiles.camera import CameraProfile
 from qrnav_prob.profiles.detection import DetectionModel
 from qrnav_prob.records import Sighting
 
+from . import kernels
+
 MIN_PROBABILITY = 1e-3  # signs the detection model reads less often than this are not drawn at all
 MAX_INCIDENCE_RAD = math.radians(85.0)  # beyond this the printed face is edge-on
+LOS_STEP_M = 0.05  # the line of sight is tested this often along the way
 
 
 @dataclass(frozen=True)
@@ -67,52 +70,23 @@ class SignView:
         self.cam_h = profile.mount_height_m
 
     def in_view(self, pose: np.ndarray, discs, reach_m: float):
-        """(sign indices, range, bearing, relative yaw, incidence) of the signs the camera sees whole."""
-        x, y, yaw = pose
-        d = self.xy - [x, y]
-        r = np.hypot(d[:, 0], d[:, 1])
-        cand = np.nonzero((r <= reach_m) & (r > 0.05))[0]
-        if len(cand) == 0:
-            return cand, *(np.zeros(0),) * 4
-        los = np.arctan2(d[cand, 1], d[cand, 0])
-        bearing = wrap(los - yaw)
-        rel_yaw = wrap(self.yaw[cand] - yaw - math.pi)
-        incidence = np.abs(wrap(self.yaw[cand] - (los + math.pi)))
-        # the sheet's corners in the camera: forward z, right x, down y
-        c, s = math.cos(yaw), math.sin(yaw)
-        right = np.stack([-np.sin(self.yaw[cand]), np.cos(self.yaw[cand])], 1)  # along the sheet, left to right
-        ok = incidence < MAX_INCIDENCE_RAD
-        for side in (-1.0, 1.0):
-            edge = self.xy[cand] + side * self.half_sheet[cand, None] * right - [x, y]
-            zc = edge[:, 0] * c + edge[:, 1] * s
-            xc = -(edge[:, 1] * c - edge[:, 0] * s)
-            for height in (SIGN_CENTRE_HEIGHT_M + self.half_sheet[cand], SIGN_CENTRE_HEIGHT_M - self.half_sheet[cand]):
-                yc = -(height - self.cam_h)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    u = self.w / 2 + self.fx * xc / zc
-                    v = self.h / 2 + self.fx * yc / zc
-                ok &= (zc > 0.05) & (u >= 0) & (u <= self.w) & (v >= 0) & (v <= self.h)
-        keep = np.nonzero(ok)[0]
-        keep = keep[[self._line_of_sight(pose, int(cand[j]), discs) for j in keep]] if len(keep) else keep
-        return cand[keep], r[cand][keep], bearing[keep], rel_yaw[keep], incidence[keep]
+        """(sign indices, range, bearing, relative yaw, incidence) of the signs the camera sees whole.
 
-    def _line_of_sight(self, pose, sign: int, discs) -> bool:
-        """The segment camera -> sign centre stays in free space (short of the sign) and misses every disc."""
-        sx, sy = self.xy[sign]
-        to_cam = np.array([pose[0] - sx, pose[1] - sy])
-        dist = float(np.hypot(*to_cam))
-        end = np.array([sx, sy]) + 0.05 * to_cam / max(dist, 1e-9)
-        if not self.map.free.segment_clear(np.array(pose[:2])[None], end[None], step_m=0.05)[0]:
-            return False
-        for ox, oy, orad in discs:
-            # distance from the disc centre to the segment
-            ax, ay = pose[0], pose[1]
-            bx, by = sx, sy
-            t = ((ox - ax) * (bx - ax) + (oy - ay) * (by - ay)) / max(dist * dist, 1e-12)
-            t = min(max(t, 0.0), 1.0)
-            if math.hypot(ax + t * (bx - ax) - ox, ay + t * (by - ay) - oy) < orad:
-                return False
-        return True
+        Whole: its printed sheet (quiet zone included) projects inside the
+        frame at the sign's and the camera's heights, its face is turned to the
+        camera (incidence under MAX_INCIDENCE_RAD), and the segment from the
+        camera to it stays in free space and misses every disc (obstacle).
+        """
+        free = self.map.free
+        disc_array = np.asarray(discs, float).reshape(-1, 3)
+        seen, geometry = kernels.signs_in_view(
+            self.xy, self.yaw, self.half_sheet, float(pose[0]), float(pose[1]), float(pose[2]), float(reach_m),
+            float(self.fx), float(self.w), float(self.h), float(self.cam_h), SIGN_CENTRE_HEIGHT_M, MAX_INCIDENCE_RAD,
+            free._raster_flat, free.width, free.height, free.x_min, free.y_min, free.resolution, LOS_STEP_M,
+            disc_array)
+        idx = np.nonzero(seen)[0]
+        g = geometry[idx]
+        return idx, g[:, 0], g[:, 1], g[:, 2], g[:, 3]
 
 
 class AnalyticCamera:

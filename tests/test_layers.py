@@ -12,7 +12,7 @@ PACKAGE = REPO / "qrnav_prob"
 # bottom to top; a module may import from its own layer or lower ones. Within the sensing layer, perception and
 # estimation are siblings: neither imports the other (both take records and the payload grammar from below).
 LAYERS = [
-    {"__init__", "errors", "config", "settings", "defaults", "angles", "headings", "payload", "records"},
+    {"__init__", "errors", "config", "settings", "defaults", "angles", "headings", "payload", "records", "kernels"},
     {"freespace", "mapindex", "mapmodel", "mapfile", "layout", "profiles"},
     {"perception", "estimation"},
     {"navigation"},

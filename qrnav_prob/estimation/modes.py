@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import kernels
 from ..angles import wrap
 from .motion import standard_normal
 
@@ -43,27 +44,13 @@ def ranks_within(groups: np.ndarray) -> np.ndarray:
 
 
 def moments(poses, weights, groups, k) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(mass, count, mean (k, 3), covariance (k, 3, 3)) of each mode, by bincount; yaw circular.
-
-    Column by column (the poses are stored column-major); float32 sin / cos for the circular mean, as in
-    ``weighted_pose_stats``.
-    """
-    w = weights + 1e-300
-    mass = np.bincount(groups, w, k)
-    count = np.bincount(groups, minlength=k)
-    inv = 1.0 / np.maximum(mass, 1e-300)
-    x, y, t = poses[:, 0], poses[:, 1], poses[:, 2]
-    t32 = t.astype(np.float32)
-    mean = np.column_stack([np.bincount(groups, w * x, k) * inv, np.bincount(groups, w * y, k) * inv,
-                            np.arctan2(np.bincount(groups, w * np.sin(t32), k),
-                                       np.bincount(groups, w * np.cos(t32), k))])
-    d = (x - mean[groups, 0], y - mean[groups, 1], wrap(t - mean[groups, 2]))
-    wd = [w * di for di in d]
-    cov = np.empty((k, 3, 3))
-    for a in range(3):
-        for b in range(a, 3):
-            cov[:, a, b] = cov[:, b, a] = np.bincount(groups, wd[a] * d[b], k) * inv
-    return mass, count, mean, cov
+    """(mass, count, mean (k, 3), covariance (k, 3, 3)) of each mode; yaw circular (float32 sin / cos for the
+    circular mean, as in ``weighted_pose_stats``). Compiled: ``kernels.group_moments``."""
+    t32 = poses[:, 2].astype(np.float32)
+    return kernels.group_moments(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
+                                 np.ascontiguousarray(poses[:, 2]), np.sin(t32).astype(float),
+                                 np.cos(t32).astype(float), np.ascontiguousarray(weights, float),
+                                 np.ascontiguousarray(groups, np.int64), int(k))
 
 
 def compact(count, cov) -> np.ndarray:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels
 from ..angles import wrap
 from ..mapmodel import MapModel
 
@@ -111,7 +112,8 @@ class SignVisibility:
         the cloud's bounding box are skipped (a tracked cloud is compact); the
         gates are tested in the robot frame without trigonometry per pair
         (forward u and left v of the sign; the field of view as |v| <= tan(half
-        fov) u; the readable angle as a dot product with the sign's normal).
+        fov) u; the readable angle as a dot product with the sign's normal), in
+        one compiled pass (``kernels.gate_pairs``) with the line of sight.
         ``soft_reach``: only the range gate, out to that reach (a grid filter
         softens the other gates over its cells and wants their angles).
         """
@@ -126,35 +128,38 @@ class SignVisibility:
             return None
         signs = idx[near]
         cos_t, sin_t = np.cos(t), np.sin(t)
+        if not soft:  # the filters' hot path: one compiled pass over poses x signs
+            los = self.los
+            rows, kj, d2, u, v, w, vis = kernels.gate_pairs(
+                x, y, cos_t, sin_t, self._sign_xy32[signs, 0], self._sign_xy32[signs, 1],
+                self._sign_normal32[signs, 0], self._sign_normal32[signs, 1], signs, self.max_range**2,
+                self._tan_half_fov, self._cos_readable_sq, los.x0, los.y0, los.resolution, los.width, los.height,
+                los.origin_x, los.origin_y, los.size, los.windows)
+            if len(rows) == 0:
+                return None
+            k = len(signs)
+            every_pair = k == 1 and len(rows) == len(x)
+            if every_pair:
+                rows = every_row(len(x))
+            s = signs[0] if k == 1 else signs[kj]
+            return GatedPairs(rows, kj, near, s, every_pair, d2, u, v, w, np.take(cos_t, rows), np.take(sin_t, rows),
+                              vis)
         dx = self._sign_xy32[signs, 0][None, :] - x[:, None]  # (N, K): robot to sign, map frame
         dy = self._sign_xy32[signs, 1][None, :] - y[:, None]
         d2 = dx * dx + dy * dy
         u = dx * cos_t[:, None] + dy * sin_t[:, None]  # forward
         v = dy * cos_t[:, None] - dx * sin_t[:, None]  # left
         w = -(dx * self._sign_normal32[signs, 0] + dy * self._sign_normal32[signs, 1])  # along the sign's normal
-        if soft:
-            gate = d2 <= reach * reach
-        else:
-            gate = ((d2 <= self.max_range**2) & (u > 0) & (np.abs(v) <= self._tan_half_fov * u)
-                    & (w > 0) & (w * w >= self._cos_readable_sq * d2))
-        k = len(signs)
-        every_pair = k == 1 and bool(gate.all())
-        flat = every_row(len(x)) if every_pair else np.flatnonzero(gate)  # 1-D gathers beat 2-D fancy indexing
+        flat = np.flatnonzero(d2 <= reach * reach)  # soft gates: the range only (the grid filter softens the rest)
         if len(flat) == 0:
             return None
+        k = len(signs)
         pi, kj = (flat, np.zeros(len(flat), np.int64)) if k == 1 else np.divmod(flat, k)
         s = signs[0] if k == 1 else signs[kj]
-        if every_pair:
-            d2, u, v, w, xs, ys = d2.ravel(), u.ravel(), v.ravel(), w.ravel(), x, y
-            ct, st = cos_t, sin_t
-        else:
-            d2, u, v, w = (np.take(a, flat) for a in (d2, u, v, w))
-            xs, ys = np.take(x, pi), np.take(y, pi)
-            ct, st = np.take(cos_t, pi), np.take(sin_t, pi)
-        # a tracked cloud whose whole box sees its sign needs no look-up per particle
-        vis = 1.0 if every_pair and self.sees_from_box(s, *box) else self.line_of_sight(s, xs, ys)
-        incidence = None
-        if soft:
-            cross = np.take(dx, flat) * self._sign_normal32[s, 1] - np.take(dy, flat) * self._sign_normal32[s, 0]
-            incidence = np.arctan2(np.abs(cross), w)
-        return GatedPairs(pi, kj, near, s, every_pair, d2, u, v, w, ct, st, vis, incidence)
+        d2, u, v, w = (np.take(a, flat) for a in (d2, u, v, w))
+        xs, ys = np.take(x, pi), np.take(y, pi)
+        vis = self.line_of_sight(s, xs, ys)
+        cross = np.take(dx, flat) * self._sign_normal32[s, 1] - np.take(dy, flat) * self._sign_normal32[s, 0]
+        incidence = np.arctan2(np.abs(cross), w)
+        return GatedPairs(pi, kj, near, s, False, d2, u, v, w, np.take(cos_t, pi), np.take(sin_t, pi), vis,
+                          incidence)

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import kernels
 from ..config import read_text_file
 from ..errors import ConfigError
 
@@ -65,26 +66,8 @@ class RateTable:
         return self._rates(ppm.ravel(), inc.ravel(), sp.ravel()).reshape(shape)
 
     def _rates(self, ppm, inc, sp) -> np.ndarray:
-        lp = np.clip(np.log(np.maximum(ppm, 1e-3)), self.log_ppm[0], self.log_ppm[-1])
-        inc = np.clip(np.abs(inc), self.incidence[0], self.incidence[-1])
-        sp = np.clip(np.abs(sp), self.speed[0], self.speed[-1])
-        by_speed = np.stack([_bilinear(self.rate[k], self.log_ppm, self.incidence, lp, inc)
-                             for k in range(len(self.speed))])  # (S, N)
-        if len(self.speed) == 1:
-            return by_speed[0]
-        j = np.clip(np.searchsorted(self.speed, sp, side="right") - 1, 0, len(self.speed) - 2)
-        t = (sp - self.speed[j]) / (self.speed[j + 1] - self.speed[j])
-        n = np.arange(by_speed.shape[1])
-        return (1 - t) * by_speed[j, n] + t * by_speed[j + 1, n]
-
-
-def _bilinear(grid, xs, ys, x, y) -> np.ndarray:
-    i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
-    j = np.clip(np.searchsorted(ys, y, side="right") - 1, 0, len(ys) - 2)
-    tx = (x - xs[i]) / (xs[i + 1] - xs[i])
-    ty = (y - ys[j]) / (ys[j + 1] - ys[j])
-    return ((1 - tx) * (1 - ty) * grid[i, j] + tx * (1 - ty) * grid[i + 1, j]
-            + (1 - tx) * ty * grid[i, j + 1] + tx * ty * grid[i + 1, j + 1])
+        return kernels.rate_table(self.log_ppm, self.incidence, self.speed, self.rate, np.ascontiguousarray(ppm),
+                                  np.ascontiguousarray(inc), np.ascontiguousarray(sp))
 
 
 @dataclass(frozen=True)

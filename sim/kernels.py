@@ -1,0 +1,87 @@
+"""The simulator's compiled kernels (numba): the camera's view of the signs, one frame at a time.
+
+``SignView.in_view`` ran ~40 small numpy operations per frame over a few
+dozen signs (0.2 ms, the simulator's largest cost); the same arithmetic per
+sign in one compiled loop takes a few microseconds. The test holds the two to
+the same answers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from qrnav_prob.kernels import _cell
+
+
+@numba.njit(cache=True, inline="always")
+def _wrap(a):
+    return a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
+
+
+@numba.njit(cache=True)
+def signs_in_view(sign_xy, sign_yaw, half_sheet, x, y, yaw, reach, fx, width, height, cam_h, centre_h, max_incidence,
+                  raster_flat, r_width, r_height, r_x0, r_y0, r_res, los_step, discs):
+    """Per sign: whether the camera at (x, y, yaw) sees its whole sheet with nothing in between, and its range,
+    bearing, relative yaw and incidence (``SignView.in_view`` documents the geometry)."""
+    n = len(sign_yaw)
+    seen = np.zeros(n, np.bool_)
+    out = np.zeros((n, 4))
+    c, s = math.cos(yaw), math.sin(yaw)
+    inv = 1.0 / r_res
+    for j in range(n):
+        dx, dy = sign_xy[j, 0] - x, sign_xy[j, 1] - y
+        r = math.hypot(dx, dy)
+        if not (r <= reach and r > 0.05):
+            continue
+        los = math.atan2(dy, dx)
+        incidence = abs(_wrap(sign_yaw[j] - (los + math.pi)))
+        if not incidence < max_incidence:
+            continue
+        rx, ry = -math.sin(sign_yaw[j]), math.cos(sign_yaw[j])
+        ok = True
+        for side in (-1.0, 1.0):
+            ex = sign_xy[j, 0] + side * half_sheet[j] * rx - x
+            ey = sign_xy[j, 1] + side * half_sheet[j] * ry - y
+            zc = ex * c + ey * s
+            xc = -(ey * c - ex * s)
+            if not zc > 0.05:
+                ok = False
+                break
+            for hh in (centre_h + half_sheet[j], centre_h - half_sheet[j]):
+                yc = -(hh - cam_h)
+                u = width / 2 + fx * xc / zc
+                v = height / 2 + fx * yc / zc
+                if not (u >= 0 and u <= width and v >= 0 and v <= height):
+                    ok = False
+        if not ok:
+            continue
+        # the segment camera -> sign centre stays in free space (short of the sign) ...
+        tx, ty = x - sign_xy[j, 0], y - sign_xy[j, 1]
+        dist = math.hypot(tx, ty)
+        end_x = sign_xy[j, 0] + 0.05 * tx / max(dist, 1e-9)
+        end_y = sign_xy[j, 1] + 0.05 * ty / max(dist, 1e-9)
+        samples = max(int(math.ceil(math.hypot(end_x - x, end_y - y) / los_step)) + 1, 2)
+        dt = 1.0 / (samples - 1)
+        for k in range(samples):
+            t = 1.0 if k == samples - 1 else k * dt
+            if not raster_flat[_cell(x + (end_x - x) * t, y + (end_y - y) * t, r_x0, r_y0, inv, r_width, r_height)]:
+                ok = False
+                break
+        # ... and misses every disc (an obstacle)
+        for d in range(len(discs)):
+            ox, oy, orad = discs[d, 0], discs[d, 1], discs[d, 2]
+            t = ((ox - x) * dx + (oy - y) * dy) / max(dist * dist, 1e-12)
+            t = min(max(t, 0.0), 1.0)
+            if math.hypot(x + t * dx - ox, y + t * dy - oy) < orad:
+                ok = False
+        if not ok:
+            continue
+        seen[j] = True
+        out[j, 0] = r
+        out[j, 1] = _wrap(los - yaw)
+        out[j, 2] = _wrap(sign_yaw[j] - yaw - math.pi)
+        out[j, 3] = incidence
+    return seen, out
