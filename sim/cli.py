@@ -55,6 +55,8 @@ def add_engine_flags(k, default_out: str) -> None:
     k.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler instead (tcp://HOST:8786)")
     k.add_argument("--out", default=default_out, help="folder for the rows, the summary and the pictures")
     k.add_argument("--force", action="store_true", help="replace another experiment's rows in --out")
+    k.add_argument("--record", choices=["failures", "all", "none"], default="none",
+                   help="write MCAP replays of our runs (failed ones, or all) to OUT/replays (Foxglove, ros2 bag play)")
     k.add_argument("--json", action="store_true", help="last line: the summary as one JSON object")
 
 
@@ -70,6 +72,15 @@ def register(groups: dict, parser_class) -> None:
                    help="run trials I .. I+N-1 (same seeds as in a longer run: rerun a trial alone)")
     add_engine_flags(k, "out/kidnap")
     k.set_defaults(func=_run("sim.experiment"))
+
+    sw = exsub.add_parser("sweep", help="experiment cells over a grid of flags, on the same trials (SWEEP.yaml)")
+    sw.add_argument("sweep", metavar="SWEEP.yaml", help="the sweep file: trials, seed, base, grid and/or cells")
+    add_engine_flags(sw, "out/sweep")
+    sw.set_defaults(func=_run("sim.sweep"))
+    rp = exsub.add_parser("replay", help="what a replay (MCAP) holds, and its picture")
+    rp.add_argument("file", metavar="FILE", help="a replay: OUT/replays/*.mcap")
+    rp.add_argument("--png", metavar="OUT", help="draw it: the map, true and estimated paths, particles, decisions")
+    rp.set_defaults(func=_run("sim.replay"))
 
     d = sub.add_parser("demo", help="one kidnapped mission, told as it happens (DIEM by default)")
     d.add_argument("--map", default="diem", help="a built-in map or a map file (its demo-NAME scenario if shipped)")

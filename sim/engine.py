@@ -26,6 +26,7 @@ import os
 import shutil
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,10 +34,13 @@ from pathlib import Path
 from qrnav_prob.errors import QrnavError
 from qrnav_prob.settings import to_dict
 
-from .trials import Cell, trial_rows
+from .replay import write_replay
+from .trials import Cell, cell_map, trial_rows
 
 SPEC_FILE = "experiment.json"
 PARTS = "parts"
+REPLAYS = "replays"
+REPLAY_CHOICES = ("none", "failures", "all")
 TARGET_TASKS_PER_WORKER = 6  # batches per worker over a run: small enough to balance, large enough to amortise
 
 
@@ -100,15 +104,27 @@ def read_parts(out: Path) -> dict[tuple[str, int], list[dict]]:
     return done
 
 
-def run_batch(name: str, cell: Cell, seed: int, indices: list[int], record: set) -> tuple[list[dict], float]:
-    """One task: the rows of some trials of one cell, and the seconds spent in them."""
+def run_batch(name: str, cell: Cell, seed: int, indices: list[int], record: set,
+              replays: str = "none") -> tuple[list[dict], float]:
+    """One task: the rows of some trials of one cell, and the seconds spent in them; with ``replays`` (failures or
+    all) the chosen runs of ours carry their replay (``_replay``) back to the client, which writes it."""
     t0 = time.perf_counter()
     rows = []
     for i in indices:
-        for row in trial_rows(cell, seed, i, record=i in record):
+        for row in trial_rows(cell, seed, i, record=i in record, replay=replays != "none"):
             row["cell"] = name
+            if replays == "failures" and row.get("success"):
+                row.pop("_replay", None)
             rows.append(row)
     return rows, time.perf_counter() - t0
+
+
+def _write_replays(out: Path, rows: list[dict], cells: dict[str, Cell]) -> None:
+    for r in rows:
+        replay = r.pop("_replay", None)
+        if replay is not None:
+            name = f"{r['cell']}-{r['trial']:07d}-{r['estimator']}-{r.get('policy', '')}.mcap"
+            write_replay(out / REPLAYS / name, cell_map(cells[r["cell"]]), replay)
 
 
 def _write_part(out: Path, name: str, indices: list[int], rows: list[dict]) -> None:
@@ -146,8 +162,11 @@ class _Terminate(Exception):
 
 def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, out: Path, workers: int,
               scheduler: str | None = None, record_first: bool = False, force: bool = False,
-              stats: RunStats | None = None, progress: bool = True) -> list[dict]:
-    """Run every trial of every cell (resuming what is on disk); returns all rows, in (cell, trial) order."""
+              stats: RunStats | None = None, progress: bool = True, replays: str = "none") -> list[dict]:
+    """Run every trial of every cell (resuming what is on disk); returns all rows, in (cell, trial) order.
+
+    ``replays``: none, failures or all: an MCAP replay of each such run of ours in DIR/replays (``replay``).
+    """
     stats = stats if stats is not None else RunStats()
     prepare_out(out, fingerprint(cells, seed), force)
     done = read_parts(out)
@@ -159,17 +178,20 @@ def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, 
               f"{out / PARTS}", file=sys.stderr, flush=True)
     record = {first_trial} if record_first else set()
     batches = _batches(todo, workers if scheduler is None else max(workers, 2))
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    main = threading.current_thread() is threading.main_thread()  # (signal handlers live in the main thread)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main else None
     try:
         if scheduler is None and workers == 1:
-            _run_here(cells, seed, batches, record, out, stats, len(wanted), len(wanted) - len(todo), progress)
+            _run_here(cells, seed, batches, record, out, stats, len(wanted), len(wanted) - len(todo), progress,
+                      replays)
         else:
             _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, len(wanted),
-                      len(wanted) - len(todo), progress)
+                      len(wanted) - len(todo), progress, replays)
     except (KeyboardInterrupt, _Terminate):
         stats.interrupted = True
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if main:
+            signal.signal(signal.SIGTERM, previous)
         if progress:
             print(file=sys.stderr, flush=True)
     done = read_parts(out)
@@ -180,7 +202,8 @@ def _on_sigterm(signum, frame):
     raise _Terminate()
 
 
-def _record_done(out, name, indices, rows, compute, overhead, stats, total, finished, t0, progress) -> int:
+def _record_done(out, name, indices, rows, compute, overhead, stats, total, finished, t0, progress, cells) -> int:
+    _write_replays(out, rows, cells)
     _write_part(out, name, indices, rows)
     stats.batches += 1
     stats.rows_run += len(rows)
@@ -193,14 +216,15 @@ def _record_done(out, name, indices, rows, compute, overhead, stats, total, fini
     return finished
 
 
-def _run_here(cells, seed, batches, record, out, stats, total, finished, progress) -> None:
+def _run_here(cells, seed, batches, record, out, stats, total, finished, progress, replays) -> None:
     t0 = time.time()
     for name, indices in batches:
-        rows, compute = run_batch(name, cells[name], seed, indices, record)
-        finished = _record_done(out, name, indices, rows, compute, 0.0, stats, total, finished, t0, progress)
+        rows, compute = run_batch(name, cells[name], seed, indices, record, replays)
+        finished = _record_done(out, name, indices, rows, compute, 0.0, stats, total, finished, t0, progress, cells)
 
 
-def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, total, finished, progress) -> None:
+def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, total, finished, progress,
+              replays) -> None:
     from dask.distributed import Client, LocalCluster, as_completed  # distributed: only runs on a cluster need it
 
     cluster = None
@@ -223,17 +247,17 @@ def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, tota
         pending = as_completed()
         for _ in range(min(slots, len(queue))):
             name, indices = queue.pop(0)
-            fut = client.submit(run_batch, name, cells[name], seed, indices, record, pure=False)
+            fut = client.submit(run_batch, name, cells[name], seed, indices, record, replays, pure=False)
             started[fut.key] = (name, indices, time.perf_counter())
             pending.add(fut)
         for fut in pending:
             name, indices, sent = started.pop(fut.key)
             rows, compute = fut.result()
             finished = _record_done(out, name, indices, rows, compute, time.perf_counter() - sent - compute, stats,
-                                    total, finished, t0, progress)
+                                    total, finished, t0, progress, cells)
             if queue:
                 name, indices = queue.pop(0)
-                nxt = client.submit(run_batch, name, cells[name], seed, indices, record, pure=False)
+                nxt = client.submit(run_batch, name, cells[name], seed, indices, record, replays, pure=False)
                 started[nxt.key] = (name, indices, time.perf_counter())
                 pending.add(nxt)
     finally:

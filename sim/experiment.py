@@ -179,7 +179,7 @@ def run(args) -> int:
     t0 = time.time()
     stats = RunStats()
     rows = run_cells(cells, args.trials, args.seed, args.first_trial, Path(args.out), args.workers,
-                     args.scheduler, record_first=True, force=args.force, stats=stats)
+                     args.scheduler, record_first=True, force=args.force, stats=stats, replays=args.record)
     summary = summarise_cell([r for r in rows if r["cell"] == "kidnap"], cell)
     if "ids" in cells:
         ids = [r for r in rows if r["cell"] == "ids"]

@@ -29,6 +29,7 @@ from qrnav_prob.records import Pose2D
 from qrnav_prob.robot.stack import RobotStack
 
 from .camera import make_camera
+from .replay import Recorder
 from .scenario import Scenario, TrialPlan
 from .scorer import Scorer, oracle_route, sign_outcome, true_state
 from .world import SimWorld
@@ -71,11 +72,13 @@ class TrialResult:
     score: dict = field(default_factory=dict)
     trajectory: list = field(default_factory=list, repr=False)
     particles_at: dict = field(default_factory=dict, repr=False)
+    replay: dict | None = field(default=None, repr=False)
 
     def row(self) -> dict:
         d = asdict(self)
         d.pop("trajectory")
         d.pop("particles_at")
+        d.pop("replay")
         d.update(d.pop("score"))
         return d
 
@@ -93,98 +96,130 @@ def _stack(model: MapModel, scenario: Scenario, plan: TrialPlan, navigator: str,
 
 def run_trial(model: MapModel, scenario: Scenario, plan: TrialPlan, navigator: str = "ours", record: bool = False,
               verbose=None, exact_shadow: bool = False, exact_cell_m: float = 0.1) -> TrialResult:
-    node, heading = plan.start
-    start_pose = (*model.approach_point(node, heading), model.heading_yaw(heading))
-    world = SimWorld(model, scenario.world, np.random.default_rng([plan.seed, 1]), start_pose)
-    profile = load_camera_profile(scenario.world.camera_profile)
-    camera = make_camera(scenario.world.camera, model, profile, scenario.robot.camera.sign_size_m)
-    camera_rng = np.random.default_rng([plan.seed, 4])
-    camera_dt = 1.0 / (scenario.robot.camera.process_hz or profile.process_hz)
-    stack = _stack(model, scenario, plan, navigator, start_pose)
-    scorer = Scorer(model, scenario.robot.navigator.confidence_threshold)
-    shadow = make_estimator("exact", model, np.random.default_rng([plan.seed, 3]), cell_m=exact_cell_m) \
-        if exact_shadow else None
-    res = TrialResult(model.name, plan.index, plan.seed, navigator, stack.estimator.name, f"{node}/{heading.name}",
-                      scenario.world.camera, profile.name, scenario.world.odometry, scenario.robot.odometry_profile,
-                      len(plan.kidnaps), scenario.robot.navigator.policy if navigator == "ours" else "original")
-    log_seen = 0
+    """One trial's result; ``record`` keeps its trajectory and a replay (``replay.Recorder``) in it."""
+    return _Trial(model, scenario, plan, navigator, record, verbose, exact_shadow, exact_cell_m).run()
 
-    def say(msg):
-        if verbose:
-            verbose(f"[{world.t:7.1f} s] {msg}")
 
-    cpu0 = time.process_time()
-    stack.odometry(0.0, Pose2D(*world.odom.pose))
-    stack.start(0.0)
-    kidnap = _KidnapSchedule(plan, oracle_route(model, start_pose)[1])
-    next_frame = next_tick = 0.0
-    tracking_err: list[float] = []
-    shadow_since = None
-    while world.t < scenario.max_time_s and not stack.navigator.finished:
-        event = kidnap.step(world)
+class _Trial:
+    """A trial's world, robot stack, scorer and the optional shadow (exact filter) and recorder, stepped."""
+
+    def __init__(self, model, scenario, plan, navigator, record, verbose, exact_shadow, exact_cell_m):
+        node, heading = plan.start
+        self.model, self.scenario, self.plan, self.verbose = model, scenario, plan, verbose
+        self.start_pose = (*model.approach_point(node, heading), model.heading_yaw(heading))
+        self.world = SimWorld(model, scenario.world, np.random.default_rng([plan.seed, 1]), self.start_pose)
+        profile = load_camera_profile(scenario.world.camera_profile)
+        self.camera = make_camera(scenario.world.camera, model, profile, scenario.robot.camera.sign_size_m)
+        self.camera_rng = np.random.default_rng([plan.seed, 4])
+        self.camera_dt = 1.0 / (scenario.robot.camera.process_hz or profile.process_hz)
+        self.stack = _stack(model, scenario, plan, navigator, self.start_pose)
+        self.scorer = Scorer(model, scenario.robot.navigator.confidence_threshold)
+        self.shadow = make_estimator("exact", model, np.random.default_rng([plan.seed, 3]),
+                                     scenario.robot.estimator_config(), cell_m=exact_cell_m) if exact_shadow else None
+        self.res = TrialResult(model.name, plan.index, plan.seed, navigator, self.stack.estimator.name,
+                               f"{node}/{heading.name}", scenario.world.camera, profile.name, scenario.world.odometry,
+                               scenario.robot.odometry_profile, len(plan.kidnaps),
+                               scenario.robot.navigator.policy if navigator == "ours" else "original")
+        self.recorder = Recorder() if record else None
+        self.kidnap = _KidnapSchedule(plan, oracle_route(model, self.start_pose)[1])
+        self.tracking_err: list[float] = []
+        self.shadow_since: float | None = None
+        self._log_seen = 0
+
+    def say(self, msg: str) -> None:
+        if self.verbose:
+            self.verbose(f"[{self.world.t:7.1f} s] {msg}")
+
+    def run(self) -> TrialResult:
+        world, stack = self.world, self.stack
+        cpu0 = time.process_time()
+        stack.odometry(0.0, Pose2D(*world.odom.pose))
+        stack.start(0.0)
+        next_frame = next_tick = 0.0
+        while world.t < self.scenario.max_time_s and not stack.navigator.finished:
+            self._kidnap_event(self.kidnap.step(world))
+            cmd = stack.tick(world.t)
+            inc = world.step(cmd.v, cmd.w)
+            if inc is not None:
+                stack.odometry(world.t, inc.current)
+                if self.shadow and self.res.kidnaps:
+                    self.shadow.predict(inc)
+            if not world.lifted and world.t + 1e-9 >= next_frame:
+                next_frame = world.t + self.camera_dt
+                self._frame()
+            if world.scan_due():
+                stack.scan(world.scan())
+            self.scorer.navigator(stack.navigator, world.t, world.pose, world.distance_m)
+            if world.t >= next_tick:
+                next_tick = world.t + TICK_S
+                self._tick()
+            if self.verbose:
+                for t_msg, msg in stack.navigator.log[self._log_seen:]:
+                    self.verbose(f"[{t_msg:7.1f} s] {msg}")
+                self._log_seen = len(stack.navigator.log)
+        res = _finish(self.res, self.model, world, stack, self.scorer, self.scenario, self.tracking_err,
+                      self.start_pose, cpu0)
+        if self.recorder is not None:
+            res.replay = self.recorder.finish(stack.navigator, res)
+        return res
+
+    def _kidnap_event(self, event: str | None) -> None:
+        world, stack, shadow, res = self.world, self.stack, self.shadow, self.res
         if event == "lift":
-            if plan.announced:
+            if self.plan.announced:
                 stack.kidnap(world.t, True)
                 if shadow:
                     shadow.kidnapped()
-            say(f"kidnapped (true pose {np.round(world.pose, 2).tolist()})")
-            if record:
+            self.say(f"kidnapped (true pose {np.round(world.pose, 2).tolist()})")
+            if self.recorder is not None:
                 res.particles_at["kidnap"] = _particles(stack.estimator)
         elif event == "put_down":
-            rec = scorer.put_down(world.t, world.pose, world.distance_m)
-            kidnap.route_m = rec.route_m
+            rec = self.scorer.put_down(world.t, world.pose, world.distance_m)
+            self.kidnap.route_m = rec.route_m
             res.kidnaps += 1
-            if plan.announced:
+            if self.plan.announced:
                 stack.kidnap(world.t, False)
                 if shadow:
                     shadow.released()
-            shadow_since = None
-            say(f"put down at {np.round(world.pose, 2).tolist()}; the signs from here lead to {rec.oracle_node}")
-        cmd = stack.tick(world.t)
-        inc = world.step(cmd.v, cmd.w)
-        if inc is not None:
-            stack.odometry(world.t, inc.current)
-            if shadow and res.kidnaps:
-                shadow.predict(inc)
-        if not world.lifted and world.t + 1e-9 >= next_frame:
-            next_frame = world.t + camera_dt
-            readings = camera.read(world.pose, world.angular_speed, world.discs(), camera_rng, world.t)
-            frame = stack.frame(world.t, [r.sighting for r in readings])
-            scorer.frame(world.t, readings)
-            for r, signs in zip(readings, frame.associations, strict=False):
-                if signs.probability:
-                    scorer.association(signs, r.sign, lambda s: sign_outcome(model, s))
-            if shadow and res.kidnaps:
-                for r in readings:
-                    shadow.update(r.sighting)
-        if world.scan_due():
-            stack.scan(world.scan())
-        scorer.navigator(stack.navigator, world.t, world.pose, world.distance_m)
-        if world.t >= next_tick:
-            next_tick = world.t + TICK_S
-            b = stack.belief()
-            scorer.tick(b, world.pose, world.lifted)
-            truth = true_state(model, world.pose)
-            right = truth is not None and (b.node, b.heading) == (truth[0], truth[1].name)
-            if right and b.probability >= scorer.threshold and not world.lifted:
-                tracking_err.append(math.hypot(b.mean[0] - world.pose[0], b.mean[1] - world.pose[1]))
-            if shadow and res.kidnaps and res.exact_relocalise_s is None:
-                sb = shadow.belief()
-                ok = truth is not None and (sb.node, sb.heading) == (truth[0], truth[1].name) and \
-                    sb.probability >= scorer.threshold
-                shadow_since = (shadow_since or world.t) if ok else None
-                if ok and world.t - shadow_since >= RELOCALISED_HOLD_S:
-                    res.exact_relocalise_s = round(shadow_since - scorer.put_downs[0].t, 2)
-            if record:
-                res.trajectory.append((world.t, *world.pose, *b.mean, kidnap.phase))
-                if scorer.put_downs and scorer.put_downs[-1].relocalise_s is not None and \
-                        "relocalised" not in res.particles_at:
-                    res.particles_at["relocalised"] = _particles(stack.estimator)
-        if verbose:
-            for t_msg, msg in stack.navigator.log[log_seen:]:
-                verbose(f"[{t_msg:7.1f} s] {msg}")
-            log_seen = len(stack.navigator.log)
-    return _finish(res, model, world, stack, scorer, scenario, tracking_err, start_pose, cpu0)
+            self.shadow_since = None
+            self.say(f"put down at {np.round(world.pose, 2).tolist()}; the signs from here lead to {rec.oracle_node}")
+
+    def _frame(self) -> None:
+        world, stack = self.world, self.stack
+        readings = self.camera.read(world.pose, world.angular_speed, world.discs(), self.camera_rng, world.t)
+        frame = stack.frame(world.t, [r.sighting for r in readings])
+        self.scorer.frame(world.t, readings)
+        for r, signs in zip(readings, frame.associations, strict=False):
+            if signs.probability:
+                self.scorer.association(signs, r.sign, lambda s: sign_outcome(self.model, s))
+        if self.shadow and self.res.kidnaps:
+            for r in readings:
+                self.shadow.update(r.sighting)
+            self.shadow.camera_frame([r.sighting.payload for r in readings], stack.turn_rate)
+        if self.recorder is not None and readings:
+            self.recorder.sightings(world.t, readings)
+
+    def _tick(self) -> None:
+        world, stack, scorer, res = self.world, self.stack, self.scorer, self.res
+        b = stack.belief()
+        scorer.tick(b, world.pose, world.lifted)
+        truth = true_state(self.model, world.pose)
+        right = truth is not None and (b.node, b.heading) == (truth[0], truth[1].name)
+        if right and b.probability >= scorer.threshold and not world.lifted:
+            self.tracking_err.append(math.hypot(b.mean[0] - world.pose[0], b.mean[1] - world.pose[1]))
+        if self.shadow and res.kidnaps and res.exact_relocalise_s is None:
+            sb = self.shadow.belief()
+            ok = truth is not None and (sb.node, sb.heading) == (truth[0], truth[1].name) and \
+                sb.probability >= scorer.threshold
+            self.shadow_since = (self.shadow_since or world.t) if ok else None
+            if ok and world.t - self.shadow_since >= RELOCALISED_HOLD_S:
+                res.exact_relocalise_s = round(self.shadow_since - scorer.put_downs[0].t, 2)
+        if self.recorder is not None:
+            res.trajectory.append((world.t, *world.pose, *b.mean, self.kidnap.phase))
+            self.recorder.tick(world.t, world.pose, b, self.kidnap.phase, stack.estimator)
+            if scorer.put_downs and scorer.put_downs[-1].relocalise_s is not None and \
+                    "relocalised" not in res.particles_at:
+                res.particles_at["relocalised"] = _particles(stack.estimator)
 
 
 class _KidnapSchedule:

@@ -40,10 +40,12 @@ def plot_trajectory(model, trajectory, particles_at: dict, path: Path, title: st
     plt.close(fig)
 
 
-def _cdf(ax, values, label, colour):
-    v = np.sort(np.asarray(values, float))
+def _cdf(ax, values, label, colour, total: int | None = None):
+    """The share of ``total`` (default: the values) at or below each value: None values never arrive."""
+    v = np.sort(np.asarray([x for x in values if x is not None], float))
+    n = total or len(v)
     if len(v):
-        ax.step(v, np.arange(1, len(v) + 1) / len(v), where="post", color=colour, label=f"{label} (n={len(v)})")
+        ax.step(v, np.arange(1, len(v) + 1) / n, where="post", color=colour, label=f"{label} ({len(v)} of {n})")
 
 
 def plot_experiment(rows, model, out: Path) -> list[Path]:
@@ -70,7 +72,7 @@ def plot_experiment(rows, model, out: Path) -> list[Path]:
     colours = ["#2ca02c", "#1f77b4", "#9467bd", "#8c564b", "#d62728"]
     for (label, pds), colour in zip(sorted(groups.items()), colours * 4, strict=False):
         for ax, key in zip(axes, ("first_sighting_s", "relocalise_s", "relocalise_m"), strict=True):
-            _cdf(ax, [pd[key] for pd in pds if pd.get(key) is not None], label, colour)
+            _cdf(ax, [pd.get(key) for pd in pds], label, colour, len(pds))
     for ax, title in zip(axes, ("time to the first sign read [s]", "time to relocalise [s]",
                                 "distance driven to relocalise [m]"), strict=True):
         ax.set_xlabel(title)
@@ -122,3 +124,56 @@ def plot_reliability(rows, model, path: Path) -> Path:
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
+
+
+def plot_sweep(rows, axes: dict[str, dict], summary: dict, out: Path) -> list[Path]:
+    """A sweep's pictures: kidnapped success (Wilson 95% CI) against each swept axis, one line per setting of
+    the other axes; and the time-to-relocalise CDF of every cell."""
+    pics = []
+    names = sorted({k for combo in axes.values() for k in combo})
+    for axis in names:
+        values = list(dict.fromkeys(combo.get(axis) for combo in axes.values()))
+        if len(values) < 2:
+            continue
+        lines: dict = {}
+        for cell, combo in axes.items():
+            rest = tuple((k, str(v)) for k, v in combo.items() if k != axis)
+            lines.setdefault(rest, []).append((values.index(combo.get(axis)), summary[cell]))
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for rest, points in lines.items():
+            points = [(i, s) for i, s in sorted(points, key=lambda p: p[0]) if s["kidnapped_success_rate"] is not None]
+            if not points:
+                continue
+            xs = [i for i, _ in points]
+            rate = np.array([s["kidnapped_success_rate"] for _, s in points])
+            lo = np.array([s["kidnapped_success_ci95"][0] for _, s in points])
+            hi = np.array([s["kidnapped_success_ci95"][1] for _, s in points])
+            ax.errorbar(xs, rate, yerr=[rate - lo, hi - rate], marker="o", capsize=3,
+                        label=", ".join(f"{k}={v}" for k, v in rest) or "all")
+        ax.set_xticks(range(len(values)), [str(v) for v in values])
+        ax.set_xlabel(axis)
+        ax.set_ylabel("kidnapped success (95% CI)")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+        fig.tight_layout()
+        p = out / f"success_by_{axis}.png"
+        fig.savefig(p, dpi=120)
+        plt.close(fig)
+        pics.append(p)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for cell in axes:
+        pds = [pd for r in rows if r["cell"] == cell and r["navigator"] == "ours" and r.get("kidnapped")
+               for pd in r.get("put_downs", [])]
+        _cdf(ax, [pd.get("relocalise_s") for pd in pds], cell, None, len(pds))
+    ax.set_xlabel("time to relocalise after a put-down [s]")
+    ax.set_ylabel("share of put-downs")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    p = out / "relocalise_cdf_by_cell.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    pics.append(p)
+    return pics

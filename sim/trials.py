@@ -32,9 +32,10 @@ def cell_map(cell: Cell):
     return _MAPS[key]
 
 
-def trial_rows(cell: Cell, seed: int, index: int, record: bool = False) -> list[dict]:
+def trial_rows(cell: Cell, seed: int, index: int, record: bool = False, replay: bool = False) -> list[dict]:
     """The rows of trial ``index``: one per (policy, estimator) of ours, and the original's. A function of its
-    arguments."""
+    arguments. ``record``: the first run's trajectory and particles (for pictures); ``replay``: every run of ours
+    keeps its replay (``_replay``)."""
     model = cell_map(cell)
     plan = plan_trial(model, cell.scenario, seed, index)
     rows = []
@@ -43,11 +44,14 @@ def trial_rows(cell: Cell, seed: int, index: int, record: bool = False) -> list[
     for k, (navigator, kind, policy) in enumerate(runs):
         scenario = with_estimator(cell.scenario, kind, policy) if navigator == "ours" else cell.scenario
         shadow = bool(cell.exact_every) and index % cell.exact_every == 0 and k == 0
-        res = _guarded(model, scenario, plan, navigator, record and k == 0, shadow, cell.exact_cell_m)
+        keep = (record and k == 0) or (replay and navigator == "ours")
+        res = _guarded(model, scenario, plan, navigator, keep, shadow, cell.exact_cell_m)
         row = res.row()
         if record and k == 0:
             row["_trajectory"] = res.trajectory
             row["_particles"] = {key: v.tolist() for key, v in res.particles_at.items() if v is not None}
+        if replay and res.replay is not None:
+            row["_replay"] = res.replay
         rows.append(row)
     return rows
 

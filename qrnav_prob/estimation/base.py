@@ -32,6 +32,8 @@ from .likelihood import SightingModel, SightingModelConfig
 from .motion import MotionModelConfig
 from .unseen import UnseenConfig, UnseenModel, UnseenWindow
 
+MAX_VIEWS = 2000  # views remembered since the last put-down or prior (the oldest go first)
+
 
 class SightingOutcome(enum.Enum):
     USED = "used"
@@ -88,6 +90,8 @@ class Estimator(ABC):
         self._view_frames = 0  # frames the camera read at the current (last applied) pose
         self._view_reach = math.inf  # the least reach among them (turn rate)
         self._since_unseen = (math.inf, math.inf)  # travel and turn since the last negative-information window
+        self._odom_pose = np.zeros(3)  # dead reckoning from the increments (odometry frame of the current prior)
+        self._views = np.zeros((0, 3))  # where windows were taken, in that frame: a view is tested once
         self.version = 0  # bumped whenever the belief may have changed (callers cache on it)
         self._associations: dict[tuple, tuple[int, SignAssociation]] = {}
         self._evidence: float | None = None  # p(z | belief before z) of the last sighting, where measured
@@ -111,6 +115,9 @@ class Estimator(ABC):
         self._since_sighting = (d + abs(trans), a + abs(rot1) + abs(rot2))
         d, a = self._since_unseen
         self._since_unseen = (d + abs(trans), a + abs(rot1) + abs(rot2))
+        x, y, yaw = self._odom_pose
+        yaw += rot1
+        self._odom_pose = np.array([x + trans * math.cos(yaw), y + trans * math.sin(yaw), wrap(yaw + rot2)])
         if self._since_sighting[0] >= self.config.update_min_d or self._since_sighting[1] >= self.config.update_min_a:
             self._fused_here.clear()
             self._since_sighting = (0.0, 0.0)
@@ -175,13 +182,30 @@ class Estimator(ABC):
         window = self.unseen.window(set().union(*self._recent_reads), self._view_reach)
         self._since_unseen = (0.0, 0.0)
         self._view_frames, self._view_reach = 0, math.inf
-        if window is None:
+        if window is None or self._seen_before():
             return False
         self._flush_motion()
         self._apply_unseen(window)
+        self._views = np.vstack([self._views[-(MAX_VIEWS - 1):], self._odom_pose])
         self.version += 1
         self.stats["unseen"] += 1
         return True
+
+    def _seen_before(self) -> bool:
+        """Whether a window was taken at about this view already (within spacing_m and spacing_rad): looking
+        at the same place again is the same evidence, not new evidence."""
+        if not len(self._views):
+            return False
+        cfg = self.config.unseen
+        near = np.hypot(self._views[:, 0] - self._odom_pose[0], self._views[:, 1] - self._odom_pose[1]) < cfg.spacing_m
+        turned = np.abs(wrap(self._views[:, 2] - self._odom_pose[2])) < cfg.spacing_rad
+        return bool((near & turned).any())
+
+    def seen_views(self) -> np.ndarray:
+        """(K, 3) the views windows were taken at, relative to the robot now (x ahead, y left, yaw)."""
+        d = self._views - self._odom_pose
+        c, s = math.cos(self._odom_pose[2]), math.sin(self._odom_pose[2])
+        return np.column_stack([d[:, 0] * c + d[:, 1] * s, d[:, 1] * c - d[:, 0] * s, wrap(d[:, 2])])
 
     def _check_contradiction(self, z: Sighting, idx: np.ndarray) -> None:
         """A sign that cannot be where the belief says (its evidence no better than a misread's), twice in a row:
@@ -310,10 +334,12 @@ class Estimator(ABC):
 
     # -- for subclasses ------------------------------------------------------------------
     def _forget_view(self) -> None:
-        """A new place or a new prior: frames so far say nothing about the next window."""
+        """A new place or a new prior: frames so far say nothing about the next window, nor views before."""
         self._recent_reads.clear()
         self._view_frames, self._view_reach = 0, math.inf
         self._since_unseen = (math.inf, math.inf)
+        self._odom_pose = np.zeros(3)
+        self._views = np.zeros((0, 3))
 
     def _flush_motion(self) -> None:
         if self._pending_moved == (0.0, 0.0):

@@ -308,14 +308,15 @@ class FactorGraphEstimator(Estimator):
         stays in the corridors (smoothed by one half sample so that sampling
         noise alone never zeroes a hypothesis), x the range (polar Jacobian).
         """
-        poses, signs = proposals(self.sensor, z, idx, self.fg.proposal_samples, self.fg.cone_step_deg, self.rng)
+        poses, signs, shares = proposals(self.sensor, z, idx, self.fg.proposal_samples, self.fg.cone_step_deg,
+                                         self.rng)
         if len(poses) == 0:
             return
         n_p, n_s = poses.shape[:2]
         flat = poses.reshape(-1, 3)
         _, _, _, visible = self.sensor.visibility.expected_pairs(flat, np.repeat(signs, n_s))
         ok = (visible & self.map.free.contains(flat[:, 0], flat[:, 1])).reshape(n_p, n_s)
-        weight = (self.prior_density(flat, lift_pose).reshape(n_p, n_s) * ok).mean(1) * z.range_m
+        weight = (self.prior_density(flat, lift_pose).reshape(n_p, n_s) * ok).mean(1) * z.range_m * shares
         if with_history and self._history:
             alive = survives_history(flat, self._history, self.config.motion, self.map.free, self.rng, self.unseen)
             alive = (alive.reshape(n_p, n_s) * ok).sum(1)
@@ -323,11 +324,8 @@ class FactorGraphEstimator(Estimator):
         if weight.sum() <= 0:
             return  # nothing consistent with the prior: keep the belief as it is
         if self._global:  # what the sighting says against a misread (the floor, under the uniform prior)
-            scale = 1.0 if self.sensor.uses_yaw(z) else math.radians(self.fg.cone_step_deg)
-            if self.sensor.uses_yaw(z) and z.yaw_ambiguous and abs(z.sign_yaw_rad) > 1e-3:
-                scale = 0.5  # each planar flip carries half the likelihood
             floor = self.sensor.floor(z)
-            self.anywhere = floor / (floor + scale * float(weight.sum()))
+            self.anywhere = floor / (floor + float(weight.sum()))
         else:
             weight = weight * prior_mass  # joins a bank weighted by its own predictive likelihoods
         self._global = False

@@ -65,7 +65,7 @@ def yaw_from_sign(sensor, z: Sighting, sign: int, yaw_guess: float) -> float:
     """Robot yaw the sign's measured yaw implies; of the two planar-flip solutions, the one nearer the guess."""
     sign_yaw = sensor.sign_yaw[sign]
     options = [sign_yaw - math.pi - z.sign_yaw_rad]
-    if z.yaw_ambiguous:
+    if sensor.flip_weights(z)[1] > 0:
         options.append(sign_yaw - math.pi + z.sign_yaw_rad)
     return float(min(options, key=lambda y: abs(wrap(y - yaw_guess))))
 
@@ -106,9 +106,9 @@ def predictive_likelihood(sensor, poses: np.ndarray, covs: np.ndarray, normals: 
     res = [z.range_m - r, wrap(z.bearing_rad - bearing)]
     if use_yaw:
         rel = wrap(sensor.sign_yaw[idx][None, :] - poses[:, None, 2] - math.pi)
-        flips = (1.0, -1.0) if z.yaw_ambiguous else (1.0,)
-        dens = sum(_gauss(np.stack(res + [wrap(f * z.sign_yaw_rad - rel)], -1), inv) for f in flips)
-        dens = dens / len(flips)
+        weights = sensor.flip_weights(z)
+        dens = sum(w * _gauss(np.stack(res + [wrap(f * z.sign_yaw_rad - rel)], -1), inv)
+                   for f, w in zip((1.0, -1.0), weights, strict=True) if w > 0)
     else:
         dens = _gauss(np.stack(res, -1), inv)
     pts = samples_of(poses, covs, normals)  # visibility share from the fixed samples
@@ -124,8 +124,9 @@ def _gauss(nu: np.ndarray, inv: np.ndarray) -> np.ndarray:
 
 
 def proposals(sensor, z: Sighting, idx: np.ndarray, n_s: int, cone_step_deg: float,
-              rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Poses the sighting implies, per candidate sign and yaw solution: (P, S, 3) draws and (P,) signs.
+              rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Poses the sighting implies, per candidate sign and yaw solution: (P, S, 3) draws, (P,) signs and (P,)
+    shares of the likelihood each proposal carries (a flip's weight; without a measured yaw, its cone slice).
 
     The inverse sensor model (``inverse_sensor``) with n_s draws of the
     sighting noise per proposal; without a measured yaw, psi spans the
@@ -134,18 +135,23 @@ def proposals(sensor, z: Sighting, idx: np.ndarray, n_s: int, cone_step_deg: flo
     sr, sb, sy = sensor.sigmas(z)
     noise = rng.standard_normal((3, n_s))
     if sensor.uses_yaw(z):
-        flips = [1.0, -1.0] if z.yaw_ambiguous and abs(z.sign_yaw_rad) > 1e-3 else [1.0]
+        weights = sensor.flip_weights(z)
+        both = weights[1] > 0 and abs(z.sign_yaw_rad) > 1e-3
+        flips = [1.0, -1.0] if both else [1.0]
         signs = np.tile(idx, len(flips))
         rel = np.repeat(np.array(flips), len(idx))[:, None] * z.sign_yaw_rad + sy * noise[2][None, :]
+        shares = np.repeat(np.array(weights if both else (1.0,)), len(idx))
     else:
         step = math.radians(cone_step_deg)
         offsets = np.arange(-sensor.readable, sensor.readable + 1e-9, step)
         signs = np.repeat(idx, len(offsets))
         cone = np.tile(offsets, len(idx))[:, None] + 0.5 * step * (2 * rng.random(n_s) - 1)[None, :]
+        shares = np.full(len(signs), step)
     r = np.abs(z.range_m + sr * noise[0])[None, :]
     b = (z.bearing_rad + sb * noise[1])[None, :]
     if sensor.uses_yaw(z):
         psi = direction_from_sign(sensor.sign_yaw[signs][:, None], b, rel)
     else:
         psi = sensor.sign_yaw[signs][:, None] + cone
-    return pose_from_sighting(sensor.sign_xy[signs, 0][:, None], sensor.sign_xy[signs, 1][:, None], psi, r, b), signs
+    poses = pose_from_sighting(sensor.sign_xy[signs, 0][:, None], sensor.sign_xy[signs, 1][:, None], psi, r, b)
+    return poses, signs, shares

@@ -35,8 +35,8 @@ def pose_from_sighting(sign_x, sign_y, psi, range_m, bearing) -> np.ndarray:
 def sample_poses(sensor, z: Sighting, idx: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """n poses from q(x) = mean over candidate signs (and yaw flips) of the pose distribution z implies.
 
-    Stratified: an equal share per candidate sign and, for an ambiguous sign
-    yaw, per flip (+y and -y); the noise of range, bearing and yaw comes from
+    Stratified: an equal share per candidate sign and, where the sign yaw may
+    be either planar solution (``flip_weights``), per flip (+y and -y); the noise of range, bearing and yaw comes from
     quasi-random points evenly spread within each (sign, flip) group, the
     same points for every group (common random numbers), so that twin signs
     get congruent clouds and a later sighting both explain alike weighs them
@@ -50,12 +50,17 @@ def sample_poses(sensor, z: Sighting, idx: np.ndarray, n: int, rng: np.random.Ge
     r = np.abs(z.range_m + sr * g[:, 0])
     b = z.bearing_rad + sb * g[:, 1]
     if sensor.uses_yaw(z):
-        flip = np.where((strata // len(idx)) % 2 == 0, 1.0, -1.0) if z.yaw_ambiguous else 1.0
+        flip = np.where((strata // len(idx)) % 2 == 0, 1.0, -1.0) if _both_flips(sensor, z) else 1.0
         rel_yaw = flip * z.sign_yaw_rad + sy * g[:, 2]
         psi = direction_from_sign(sensor.sign_yaw[which], b, rel_yaw)
     else:
         psi = sensor.sign_yaw[which] + sensor.readable * (2 * u[:, 2] - 1)
     return pose_from_sighting(sensor.sign_xy[which, 0], sensor.sign_xy[which, 1], psi, r, b)
+
+
+def _both_flips(sensor, z: Sighting) -> bool:
+    """Whether the proposal samples both planar solutions (half each): whenever the flip has any weight."""
+    return sensor.flip_weights(z)[1] > 0
 
 
 def proposal_strata(n: int, idx: np.ndarray) -> np.ndarray:
@@ -88,7 +93,7 @@ def proposal_density(sensor, poses: np.ndarray, z: Sighting, idx: np.ndarray) ->
     if sensor.uses_yaw(z):
         rel_yaw = wrap(sensor.sign_yaw[idx][None, :] - poses[:, 2:3] - np.pi)
         g = np.exp(-0.5 * (wrap(rel_yaw - z.sign_yaw_rad) / sy) ** 2)
-        if z.yaw_ambiguous:
+        if _both_flips(sensor, z):
             g = 0.5 * (g + np.exp(-0.5 * (wrap(rel_yaw + z.sign_yaw_rad) / sy) ** 2))
         dens = dens * g / (math.sqrt(TWO_PI) * sy)
     else:

@@ -43,6 +43,9 @@ class SightingModelConfig(Settings):
     use_sign_yaw: bool = param(True, "use the sign's measured yaw")
     misread_probability: float = param(0.02, "mass of the uniform misread floor", lo=0.0, hi=1.0, lo_open=True,
                                        hi_open=True)
+    sign_yaw_flip_probability: float = param(0.05, "a sign yaw the reader decided is the other planar solution this "
+                                                   "often (IPPE's flip; the profile's measured share, with margin)",
+                                             lo=0.0, hi=0.5)
 
 
 class SightingModel:
@@ -92,6 +95,14 @@ class SightingModel:
 
     def uses_yaw(self, z: Sighting) -> bool:
         return self.cfg.use_sign_yaw and z.sign_yaw_rad is not None
+
+    def flip_weights(self, z: Sighting) -> tuple[float, float]:
+        """(weight of the sign yaw as read, of its planar flip): 1/2 each when the reader could not tell, else
+        the flip's measured share (a decided yaw is sometimes the wrong solution)."""
+        if z.yaw_ambiguous:
+            return 0.5, 0.5
+        p = self.cfg.sign_yaw_flip_probability
+        return 1.0 - p, p
 
     def peak_density(self, z: Sighting) -> float:
         """The likelihood of a perfectly predicted sighting: scales likelihoods to [0, ~1] across sightings."""
@@ -182,12 +193,11 @@ class SightingModel:
             ca, sa = (ca[0], sa[0]) if len(signs) == 1 else (ca[g.kj], sa[g.kj])
             ct, st = g.cos_t, g.sin_t
             yaw_error = np.arctan2(sa * ct - ca * st, ca * ct + sa * st)
-            if z.yaw_ambiguous:  # the planar pose flip: +yaw and -yaw equally likely
-                flipped = wrap(yaw_error + np.float32(2.0 * measured))  # the error against -measured
-                lik = 0.5 * (np.exp(-0.5 * (e + (yaw_error * (1.0 / sy)) ** 2))
-                             + np.exp(-0.5 * (e + (flipped * (1.0 / sy)) ** 2)))
-            else:
-                lik = np.exp(-0.5 * (e + (yaw_error * (1.0 / sy)) ** 2))
+            straight, flipped = self.flip_weights(z)
+            lik = np.exp(-0.5 * (e + (yaw_error * (1.0 / sy)) ** 2))
+            if flipped > 0:  # the planar pose flip: the other solution, with its weight
+                other = wrap(yaw_error + np.float32(2.0 * measured))  # the error against -measured
+                lik = straight * lik + flipped * np.exp(-0.5 * (e + (other * (1.0 / sy)) ** 2))
         else:
             lik = np.exp(-0.5 * e)
         return g.rows, g.near[g.kj], peak * lik * vis, g.every_pair

@@ -93,19 +93,22 @@ class EvidencePolicy:
         self._codes = rng.random((len(payloads), 64)) + 0.5  # per (payload, range bin)
         self._step_codes = rng.random(256) + 0.5
         self._all_signs = np.arange(len(model.signs), dtype=np.int64)
+        self._seen = np.zeros((0, 3))
 
     # -- the decision ----------------------------------------------------------------------------------
     def choose(self, poses: np.ndarray, weights: np.ndarray, scan: Scan | None, rng: np.random.Generator,
-               fallback: list[Action], looked_here: bool = False) -> PolicyChoice:
+               fallback: list[Action], looked_here: bool = False, seen: np.ndarray | None = None) -> PolicyChoice:
         """The best candidate for these weighted hypotheses; ``fallback`` when none is worth its time.
 
         ``looked_here``: the camera has read the current view already (the belief holds what it showed), so
-        holding still to look is not a candidate.
+        holding still to look is not a candidate. ``seen``: (K, 3) views already taken, relative to the robot
+        (x ahead, y left, yaw): the estimators do not count a view twice, so a candidate gains nothing there.
         """
         c0 = time.process_time()
         hyp = self._draw(poses, weights, rng)
         states = self.map.state_index(hyp[:, 0], hyp[:, 1], hyp[:, 2])
         entropy = _entropy(np.bincount(states + 1, minlength=self.map.n_states + 1) / len(hyp))
+        self._seen = np.zeros((0, 3)) if seen is None else np.asarray(seen, float).reshape(-1, 3)
         candidates, signatures, seconds = self._evaluate(hyp, scan, looked_here)
         gains = np.array([entropy - self._posterior_entropy(sig, states) for sig in signatures])
         score = gains / seconds
@@ -151,6 +154,7 @@ class EvidencePolicy:
         looks = [math.radians(d) for d in LOOK_TURNS_DEG if d != 0.0 or not looked_here]
         views = np.concatenate([_turned(hyp, a) for a in looks])
         codes = self._view_codes(views).reshape(len(looks), m)
+        codes *= self._fresh(np.array([(0.0, 0.0, a) for a in looks]))[:, None]
         for a, code in zip(looks, codes, strict=True):
             candidates.append(Candidate(a, 0.0, label=f"look {math.degrees(a):+.0f} deg"))
             signatures.append(code)
@@ -162,8 +166,9 @@ class EvidencePolicy:
             limit = min(max(DRIVE_DISTANCES_M), self._scan_limit(scan, a))
             start = _turned(hyp, a)
             path, valid = self._ray(start, along, limit)
-            step_codes = self._view_codes(path.reshape(-1, 3)).reshape(m, steps) * valid
-            start_code = self._view_codes(start)  # the view after the turn, before the drive
+            fresh = self._fresh(np.column_stack([along * math.cos(a), along * math.sin(a), np.full(steps, a)]))
+            step_codes = self._view_codes(path.reshape(-1, 3)).reshape(m, steps) * valid * fresh
+            start_code = self._view_codes(start) * self._fresh(np.array([[0.0, 0.0, a]]))[0]  # before the drive
             cumulative = start_code[:, None] + np.cumsum(step_codes * self._step_codes[:steps], axis=1)
             driven = valid.sum(1) * cfg.step_m
             for d in DRIVE_DISTANCES_M:
@@ -182,7 +187,10 @@ class EvidencePolicy:
             path, valid = self._ray(start, np.linspace(c.drive_m / k, c.drive_m, k), c.drive_m)
             if not valid[top].all():
                 continue  # a wall in the way under the hypothesis it is planned on
-            step_codes = self._view_codes(path.reshape(-1, 3)).reshape(m, k) * valid
+            ahead = np.linspace(c.drive_m / k, c.drive_m, k)
+            fresh = self._fresh(np.column_stack([ahead * math.cos(c.turn), ahead * math.sin(c.turn),
+                                                 np.full(k, c.turn)]))
+            step_codes = self._view_codes(path.reshape(-1, 3)).reshape(m, k) * valid * fresh
             reached = valid.sum(1)
             end = path[np.arange(m), np.maximum(reached - 1, 0)]
             final = self._view_codes(_turned(end, c.final_turn)) * self._step_codes[k]
@@ -192,6 +200,15 @@ class EvidencePolicy:
             seconds.append(cfg.overhead_s + turn_s(c.turn) + driven / cfg.drive_speed_m_s
                            + turn_s(c.final_turn) + cfg.pause_s)
         return candidates, signatures, np.array(seconds)
+
+    def _fresh(self, relative: np.ndarray) -> np.ndarray:
+        """(K,) 1.0 for relative views (x ahead, y left, yaw) not taken yet, 0.0 for those the belief holds."""
+        if not len(self._seen) or not len(relative):
+            return np.ones(len(relative))
+        cfg = self.view.cfg
+        d = np.hypot(relative[:, None, 0] - self._seen[None, :, 0], relative[:, None, 1] - self._seen[None, :, 1])
+        turn = np.abs(np.remainder(relative[:, None, 2] - self._seen[None, :, 2] + math.pi, math.tau) - math.pi)
+        return np.where(((d < cfg.spacing_m) & (turn < cfg.spacing_rad)).any(1), 0.0, 1.0)
 
     def _top_mode(self, hyp: np.ndarray) -> np.ndarray:
         """The hypotheses in the most frequent (node, heading) state: the one approach drives are planned on."""
@@ -252,7 +269,7 @@ class EvidencePolicy:
         signs = g.sign if np.ndim(g.sign) else np.full(len(g.rows), int(g.sign))
         rbin = np.minimum((np.sqrt(g.d2[keep]) / RANGE_BIN_M).astype(np.int64), self._codes.shape[1] - 1)
         code = self._codes[self._payload_of_sign[signs[keep]], rbin]
-        return np.bincount(g.rows[keep], code, len(poses))
+        return np.bincount(g.rows[keep], code, len(poses)).astype(float)  # (empty pairs: bincount gives ints)
 
     def _posterior_entropy(self, signature: np.ndarray, states: np.ndarray) -> float:
         """E over outcomes of H(state | outcome); a predicted reading is missed with 1 - detect_probability."""

@@ -139,7 +139,8 @@ class Navigator:
 
     def use_evidence(self, policy: EvidencePolicy, hypotheses) -> None:
         """Give the active policy its model and the belief's hypotheses: ``hypotheses()`` -> (poses, weights,
-        scan, whether the camera has looked at the current view already)."""
+        scan, whether the camera has looked at the current view already, the views already seen relative to the
+        robot now)."""
         self._policy, self._hypotheses = policy, hypotheses
 
     # -- events -------------------------------------------------------------------------------
@@ -173,6 +174,10 @@ class Navigator:
         if p_near >= self.config.confidence_threshold:
             return self._execute(t, sign, parsed.command, p_near, t)
         if self._approaches >= self.config.max_approaches:  # as near as it gets: the sign is sure
+            if parsed.command == Command.STOP:  # ... but a mission ends at its node: go there on the map
+                self._say(t, f"STOP of {sign.node} read from {z.range_m:.1f} m after {self._approaches} approaches: "
+                             f"driving to its approach")
+                return self._drive(t, sign.node, self.map.heading_of_side(sign.side), via=None)
             return self._execute(t, sign, parsed.command, p, t)
         if self.state == NavState.APPROACHING:
             return None
@@ -353,10 +358,10 @@ class Navigator:
 
     def _choose_evidence(self, t: float) -> list[Action]:
         """The active policy's next look or drive (the passive exploration when nothing is worth it)."""
-        poses, weights, scan, looked_here = self._hypotheses()
+        poses, weights, scan, looked_here, seen = self._hypotheses()
         rng = np.random.default_rng([POLICY_SEED, int(round(t * 1e3))])  # the same inputs, the same choice
         choice = self._policy.choose(poses, weights, scan, rng,
-                                     [DriveForward(self.config.explore_distance_m)], looked_here)
+                                     [DriveForward(self.config.explore_distance_m)], looked_here, seen)
         self.policy_choices.append((t, choice))
         what = choice.candidate.label if choice.candidate else "explore ahead"
         self._say(t, f"evidence: {what} (expected {choice.gain_bits:.2f} of {choice.entropy_bits:.2f} bits in "

@@ -35,6 +35,8 @@ from ..settings import Settings, param, section
 SIGN_SIZE_M = 0.20
 VIEW_EDGE_MARGIN_DEG = 1.5  # the estimators' field of view stops short of the frame's edge (a code must fit in it)
 READABLE_RANGE_P = 0.05  # the estimators' range gate: where the reader still decodes 1 frame in 20 head-on
+FLIP_MARGIN = 1.5  # the estimators' flip probability: the measured wrong-flip share times this ...
+MIN_FLIP_PROBABILITY = 0.01  # ... and never less
 CONFIDENT_P = 0.9  # negative information: where the reader decodes 9 frames in 10 head-on ...
 CONFIDENT_SHARE = 0.8  # ... and only this share of that range (and 1 / this of its nearest end)
 
@@ -98,18 +100,23 @@ def sighting_config_for(profile: CameraProfile, sign_size_m: float,
 
     The range is where the profile's fitted detection model still decodes a
     sign head-on in one frame of twenty; the field of view stops
-    VIEW_EDGE_MARGIN_DEG short of the frame's edges. Only the gates come from
-    the profile: the estimators keep their own (0/1) model of the view.
+    VIEW_EDGE_MARGIN_DEG short of the frame's edges; a decided sign yaw is
+    the wrong planar solution as often as the fit measured (with a margin).
+    Only these come from the profile: the estimators keep their own (0/1)
+    model of the view.
     """
     base = base or SightingModelConfig()
     half_fov = profile.hfov_deg / 2 - VIEW_EDGE_MARGIN_DEG
+    flip = base.sign_yaw_flip_probability
     try:
         detection = DetectionModel.load(profile.name)
         reach = detection.range_for(READABLE_RANGE_P, sign_size_m, code_modules("STRAIGHTON"))
+        flip = round(min(max(FLIP_MARGIN * detection.wrong_flip_share, MIN_FLIP_PROBABILITY), 0.5), 3)
     except ConfigError:  # a profile without a fitted model keeps the base range
         reach = base.max_range_m
     reach = min(max(reach, 0.5), 20.0) if math.isfinite(reach) else base.max_range_m
-    return dataclasses.replace(base, half_fov_deg=half_fov, max_range_m=round(reach, 2))
+    return dataclasses.replace(base, half_fov_deg=half_fov, max_range_m=round(reach, 2),
+                               sign_yaw_flip_probability=flip)
 
 
 def unseen_config_for(profile: CameraProfile, sign_size_m: float, base: UnseenConfig | None = None) -> UnseenConfig:

@@ -62,7 +62,7 @@ class RobotStack:
 
     def _hypotheses(self):
         poses, weights = self.estimator.weighted_poses()
-        return poses, weights, self.scan_, self.estimator.looked_here
+        return poses, weights, self.scan_, self.estimator.looked_here, self.estimator.seen_views()
     # -- the belief -------------------------------------------------------------------------------------
     def belief(self) -> Belief:
         """The estimator's belief, computed once per change of it."""

@@ -26,6 +26,10 @@ def test_the_sensor_proposal_puts_the_robot_where_it_is(diem, bearing_deg):
     z = Sighting(sign.payload, float(r[0, 0]), float(b[0, 0]), 0.01, 0.002, float(rel[0, 0]), 0.01,
                  yaw_ambiguous=False)
     draws = sensor.sample_poses(z, np.array([k]), 200, np.random.default_rng(0))
+    assert (np.arange(200) % 2 == 1).any()  # (a decided yaw may be the wrong flip: every other draw takes it)
+    flipped = draws[1::2]
+    draws = draws[0::2]  # the draws of the yaw as read
+    assert np.median(np.hypot(flipped[:, 0] - x, flipped[:, 1] - y)) > 0.3 or abs(rel[0, 0]) < 0.05
     err = np.hypot(draws[:, 0] - x, draws[:, 1] - y)
     yaw_err = np.abs((draws[:, 2] - yaw + math.pi) % (2 * math.pi) - math.pi)
     # spread by the model's sign-yaw floor (12 deg at 2 m: ~0.4 m); a 2 x bearing error is 40-50 deg and 1.5 m
@@ -60,8 +64,8 @@ def _reference_likelihood(sensor: SightingModel, poses, z, idx):
     g = np.exp(-0.5 * (((r - z.range_m) / sr) ** 2 + (wrap(b - z.bearing_rad) / sb) ** 2)) / (2 * math.pi * sr * sb)
     if z.sign_yaw_rad is not None:
         yaw = np.exp(-0.5 * (wrap(rel - z.sign_yaw_rad) / sy) ** 2)
-        if z.yaw_ambiguous:
-            yaw = 0.5 * (yaw + np.exp(-0.5 * (wrap(rel + z.sign_yaw_rad) / sy) ** 2))
+        flip = 0.5 if z.yaw_ambiguous else sensor.cfg.sign_yaw_flip_probability  # the other planar solution
+        yaw = (1 - flip) * yaw + flip * np.exp(-0.5 * (wrap(rel + z.sign_yaw_rad) / sy) ** 2)
         g = g * yaw / (math.sqrt(2 * math.pi) * sy)
     return sensor.floor(z) + np.where(vis, g, 0.0).sum(1)
 
@@ -97,7 +101,7 @@ def test_twin_signs_get_congruent_proposal_draws_that_move_alike(grid3):
     idx = np.array([sensor.sign_index(a), sensor.sign_index(b)])
     draws = sensor.sample_poses(z, idx, 4000, np.random.default_rng(3))
     strata = sensor.proposal_strata(4000, idx)
-    on_a, on_b = draws[0::4], draws[1::4]  # rows g, g + 4, ...: (sign, flip) group g = sign a, b, a, b
+    on_a, on_b = draws[0::4], draws[1::4]  # rows g, g + 4, ...: (sign, flip) groups a+, b+, a-, b-
     assert (strata[0::4] == strata[1::4]).all()
     offset = np.array([b.x - a.x, b.y - a.y])
     assert a.yaw == b.yaw and np.abs(on_b[:, :2] - on_a[:, :2] - offset).max() < 1e-9

@@ -176,3 +176,23 @@ def test_confident_view_comes_from_the_profiles_measured_reader(profile):
     assert 0.05 < unseen.blur_reach_m_rad_s < unseen.range_m
     wide = {"tb4-720p": 3.0, "vga": 1.2, "tb4-preview": 0.9}[profile]
     assert unseen.range_m >= wide
+
+
+def test_a_view_seen_once_is_not_counted_again(corridor):
+    """Turning away and back to the same view: the same evidence, applied once."""
+    est = make_estimator("pf", corridor, np.random.default_rng(8))
+    est.set_pose(Pose2D(16.6, -0.6, 0.0), np.diag([0.01, 0.01, 0.001]))
+    frames = lambda: [est.camera_frame([], 0.0) for _ in range(3)]  # noqa: E731
+    assert frames()[-1]  # the first window here
+    odo, t = Pose2D(0.0, 0.0, 0.0), 0.0
+    for turn in (0.5, -0.5):  # away, and back to the first view
+        new = Pose2D(0.0, 0.0, odo.yaw + turn)
+        est.predict(OdometryIncrement(odo, new, t, t + 1.0))
+        odo, t = new, t + 1.0
+        frames()
+    assert est.stats["unseen"] == 2  # the view turned to counted; the one returned to did not
+    seen = est.seen_views()
+    assert seen.shape == (2, 3) and np.allclose(seen[0], 0.0, atol=1e-9)  # the first view is where it stands now
+    est.kidnapped()
+    est.released()
+    assert est.seen_views().shape == (0, 3)  # a put-down forgets the views

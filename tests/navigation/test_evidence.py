@@ -95,7 +95,7 @@ def _belief(model, x, y, yaw, p):
 def test_the_navigator_asks_the_policy_while_unsure_and_gives_up_on_its_time_budget(corridor):
     nav = Navigator(corridor, NavigatorConfig(localise_budget_s=30.0))
     poses, w = twin_cloud([(2.6, -0.6, math.pi), (12.6, -0.6, math.pi)])
-    nav.use_evidence(policy_for(corridor), lambda: (poses, w, None, False))
+    nav.use_evidence(policy_for(corridor), lambda: (poses, w, None, False, None))
     b = _belief(corridor, 2.6, -0.6, math.pi, 0.5)
     plan = nav.start(0.0, b)
     assert nav.state == NavState.LOCALISING and len(nav.policy_choices) == 1
@@ -109,8 +109,20 @@ def test_the_navigator_asks_the_policy_while_unsure_and_gives_up_on_its_time_bud
 
 def test_the_passive_policy_is_the_original_exploration(corridor):
     nav = Navigator(corridor, NavigatorConfig(policy="passive"))
-    nav.use_evidence(policy_for(corridor), lambda: (np.zeros((0, 3)), np.zeros(0), None, False))
+    nav.use_evidence(policy_for(corridor), lambda: (np.zeros((0, 3)), np.zeros(0), None, False, None))
     b = _belief(corridor, 2.6, -0.6, math.pi, 0.5)
     from qrnav_prob.navigation.discovery import discovery_sequence
 
     assert nav.start(0.0, b) == discovery_sequence() and nav.policy_choices == []
+
+
+def test_views_already_seen_are_worth_nothing(corridor):
+    """The twins of the first test: with every view on the way there already seen, no drive gains anything."""
+    policy = policy_for(corridor, approach_reach_m=0.0)
+    poses, w = twin_cloud([(2.6, -0.6, math.pi), (12.6, -0.6, math.pi)])
+    along = np.arange(0.0, 9.0, 0.25)
+    seen = np.array([(-s, 0.0, math.pi) for s in along] + [(-s, 0.0, -math.pi) for s in along])
+    fresh = policy.choose(poses, w, None, np.random.default_rng(1), FALLBACK)
+    stale = policy.choose(poses, w, None, np.random.default_rng(1), FALLBACK, seen=seen)
+    assert fresh.candidate.drive_m > 0 and abs(abs(fresh.candidate.turn) - math.pi) < 0.3
+    assert stale.gain_bits < 0.1 * fresh.gain_bits

@@ -46,6 +46,7 @@
 # qrnav_navigator estimator.common.sighting.sign_yaw_sigma_floor_deg: sign yaw noise floor [deg]
 # qrnav_navigator estimator.common.sighting.use_sign_yaw: use the sign's measured yaw
 # qrnav_navigator estimator.common.sighting.misread_probability: mass of the uniform misread floor
+# qrnav_navigator estimator.common.sighting.sign_yaw_flip_probability: a sign yaw the reader decided is the other planar solution this often (IPPE's flip; the profile's measured share, with margin)
 # qrnav_navigator estimator.common.unseen.enabled: use the signs the camera did not read as evidence
 # qrnav_navigator estimator.common.unseen.detect_probability: chance that a window of frames reads a sign in the confident view (occlusions and misses included)
 # qrnav_navigator estimator.common.unseen.range_m: confident view: farthest range, the robot still [m]
@@ -191,6 +192,7 @@ qrnav_navigator:
           sign_yaw_sigma_floor_deg: 12.0
           use_sign_yaw: true
           misread_probability: 0.02
+          sign_yaw_flip_probability: 0.05
         unseen:
           enabled: true
           detect_probability: 0.8
