@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("map", help="check, show and query map files")
     msub = m.add_subparsers(dest="map_command", required=True, parser_class=_Parser)
     c = msub.add_parser("check", help="validate a map file")
-    c.add_argument("map", help="map file, or a built-in name (diem, grid3)")
+    c.add_argument("map", help="map file, or a built-in name (diem, grid3, tee)")
     s = msub.add_parser("show", help="print nodes, edges and signs; --png draws the map")
     s.add_argument("map")
     s.add_argument("--png", metavar="OUT", help="write a picture of the map")

@@ -114,6 +114,13 @@ def rate_table(log_ppm, incidence, speed, rate, ppm, inc, sp):
 
 
 @numba.njit(cache=True)
+def _grown(a, size):
+    out = np.empty(size, a.dtype)
+    out[: len(a)] = a
+    return out
+
+
+@numba.njit(cache=True)
 def gate_pairs(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_half_fov, cos_readable_sq,
                los_x0, los_y0, los_res, los_width, los_height, los_origin_x, los_origin_y, los_size, los_windows):
     """The (pose, sign) pairs that pass the hard view gates (``visibility.SignVisibility.gated_pairs``), in
@@ -123,7 +130,7 @@ def gate_pairs(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_h
     indices for the line-of-sight windows (one window per sign, ``mapindex.SignLineOfSight``).
     """
     n, k = len(x), len(sx)
-    cap = n * k
+    cap = min(n * k, 2 * n + 64)  # a pose sees a sign or two: grown (doubled) in the rare case it sees more
     rows = np.empty(cap, np.int64)
     kj = np.empty(cap, np.int64)
     d2s = np.empty(cap, np.float32)
@@ -156,6 +163,10 @@ def gate_pairs(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_h
             seen = False
             if 0 <= lx < los_size and 0 <= ly < los_size:
                 seen = los_windows[sign_ids[j], ly, lx]
+            if m == cap:
+                cap *= 2
+                rows, kj, d2s = _grown(rows, cap), _grown(kj, cap), _grown(d2s, cap)
+                us, vs, ws, vis = _grown(us, cap), _grown(vs, cap), _grown(ws, cap), _grown(vis, cap)
             rows[m], kj[m], d2s[m], us[m], vs[m], ws[m], vis[m] = i, j, d2, u, v, w, seen
             m += 1
     return rows[:m], kj[:m], d2s[:m], us[:m], vs[:m], ws[:m], vis[:m]

@@ -26,7 +26,7 @@ from .payload import parse_payload
 
 AXES = {"+x": 0.0, "+y": math.pi / 2, "-x": math.pi, "-y": -math.pi / 2}
 HEADING_NAMES = [h.name for h in Heading]
-BUILTIN_MAPS = ("diem", "grid3")
+BUILTIN_MAPS = ("diem", "grid3", "tee")
 # bounds on what one map may ask for (a building floor is far inside them)
 MAX_NODES = 200
 MAX_SIGNS = 1000
@@ -41,7 +41,7 @@ FREE_SPACE_MARGIN_M = 1.0
 
 
 def resolve_map_path(name_or_path: str | Path) -> Path:
-    """A built-in map name ('diem', 'grid3') or a path to a map file."""
+    """A built-in map name (BUILTIN_MAPS: 'diem', 'grid3', 'tee') or a path to a map file."""
     text = str(name_or_path)
     if text in BUILTIN_MAPS:
         return Path(str(resources.files("qrnav_prob.maps").joinpath(f"{text}.yaml")))

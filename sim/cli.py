@@ -104,3 +104,22 @@ def register(groups: dict, parser_class) -> None:
     e.add_argument("--tv-cell", type=float, default=0.05, metavar="M",
                    help="the reference grid's cells [m] (0.025: finer, ~6x slower)")
     e.set_defaults(func=_run("sim.bench.estimator"))
+
+    r = groups["bench"].add_parser("robot", help="CPU per robot-second, stage by stage (reader, estimator, navigator,"
+                                                 " executor), and memory, on a simulated mission")
+    r.add_argument("--profile", default=DEFAULT_CAMERA_PROFILE,
+                   help=f"camera profile ({', '.join(camera_profile_names())} or a YAML file)")
+    r.add_argument("--map", default="diem")
+    r.add_argument("--seconds", type=float, default=120.0, help="robot time simulated (default 120)")
+    r.add_argument("--seed", type=int, default=1)
+    r.add_argument("--json", action="store_true", help="last line: one JSON object")
+    r.set_defaults(func=_run("sim.bench.robot"))
+
+    g = groups["bench"].add_parser("engine", help="the experiment engine: one worker beside a local cluster, on the "
+                                                  "same trials")
+    g.add_argument("--trials", type=int, default=40)
+    g.add_argument("--map", default="diem")
+    g.add_argument("--seed", type=int, default=1)
+    g.add_argument("--workers", type=int, default=2)
+    g.add_argument("--json", action="store_true", help="last line: one JSON object")
+    g.set_defaults(func=_run("sim.bench.engine"))

@@ -58,7 +58,7 @@ class KidnapConfig(Settings):
 @dataclass(frozen=True)
 class Scenario(Settings):
     name: str = param("kidnap", "scenario name")
-    map: str = param("diem", "a built-in map (diem, grid3) or a map file")
+    map: str = param("diem", "a built-in map (diem, grid3, tee) or a map file")
     start: str = param("random", "the start arrival NODE/HEADING (e.g. A/WEST), or random")
     max_time_s: float = param(900.0, "simulated seconds before a trial is a timeout", unit="s", lo=0.0, lo_open=True,
                               hi=86400.0)

@@ -42,7 +42,7 @@ SCAN_BAND_M = 0.2  # the lidar's free distance along a drive: the nearest return
 
 @dataclass(frozen=True)
 class EvidencePolicyConfig(Settings):
-    hypotheses: int = param(128, "hypotheses drawn from the belief per decision", lo=8, hi=4096)
+    hypotheses: int = param(256, "hypotheses drawn from the belief per decision", lo=8, hi=4096)
     pause_s: float = param(1.0, "a look: hold still this long after the turn", unit="s", lo=0.0, hi=10.0)
     turn_speed_rad_s: float = param(1.5, "turn rate of a look (the reader is blind while turning fast)",
                                     unit="rad/s", lo=0.1, hi=1.9)

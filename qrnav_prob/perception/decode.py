@@ -3,9 +3,9 @@
 Backends return every code in a frame with its four corners (top-left,
 top-right, bottom-right, bottom-left, pixels). ``SignReader`` (the default,
 chosen by ``qrnav bench perception``) runs zxing-cpp on the frame, then, when
-nothing decodes, on a 2x upscale, then on sharpened 3x upscaled crops around
-candidate regions: dark, square-ish blobs with the texture of a QR code, found
-with OpenCV. Corners from a crop are mapped back to the frame.
+nothing decodes, on a 2x upscale (small frames only), then on sharpened 3x
+upscaled crops around candidate regions: dark, square-ish blobs with the
+texture of a QR code, found with OpenCV at half resolution. Corners from a crop are mapped back to the frame.
 """
 
 from __future__ import annotations
@@ -73,9 +73,14 @@ class ZxingBackend:
         return _zxing(self._zx, img, 1.0 / self.upscale, (0.0, 0.0), self.name)
 
 
-def _zxing(zx, img: np.ndarray, scale: float, offset: tuple[float, float], name: str) -> list[Detection]:
+def _zxing(zx, img: np.ndarray, scale: float, offset: tuple[float, float], name: str,
+           printed: bool = False) -> list[Detection]:
+    """zxing's QR codes in an image, corners scaled and offset back to the frame. ``printed``: only codes printed
+    dark on light, any rotation found by the QR finder itself (zxing's inverted and 90-degree passes skipped:
+    a quarter of its time, no code of ours lost)."""
     out = []
-    for r in zx.read_barcodes(np.ascontiguousarray(img), formats=zx.BarcodeFormat.QRCode):
+    options = {"try_rotate": False, "try_invert": False} if printed else {}
+    for r in zx.read_barcodes(np.ascontiguousarray(img), formats=zx.BarcodeFormat.QRCode, **options):
         if not r.valid or not r.text:
             continue
         p = r.position
@@ -115,51 +120,83 @@ def raw_backends() -> list:
     return backends
 
 
+CROP_SCALES = (2.0, 1.5)  # linear upscales of a candidate crop tried before the sharpened one
+MAX_CROP_PX = 480  # ... none made larger than this on a side
+
+
 class SignReader:
-    """The project's reader: zxing, then zxing on a 2x upscale, then sharpened 3x crops of candidate regions."""
+    """The project's reader: zxing, then (small frames) zxing on a 2x upscale, then sharpened 3x crops of candidate
+    regions found at half resolution.
+
+    What a frame pays: every frame the native pass; a frame without a code also the candidate search (a few
+    morphology passes at quarter the pixels) and at most ``max_candidates`` crops, each read at 2x and 1.5x (what a
+    full-frame 2x pass would read there), then sharpened at 3x. The full-frame 2x upscale is kept only for
+    frames narrower than ``full_upscale_below_px`` (the VGA and preview profiles, where it is cheap); at
+    1280x720 it cost 5 ms a frame.
+    """
 
     name = "qrnav"
 
-    def __init__(self, max_candidates: int = 3, crop_upscale: float = 3.0):
+    def __init__(self, max_candidates: int = 3, crop_upscale: float = 3.0, full_upscale_below_px: int = 960):
         self._zx = zxingcpp
         self.max_candidates = max_candidates
         self.crop_upscale = crop_upscale
+        self.full_upscale_below_px = full_upscale_below_px
 
     def decode(self, frame: np.ndarray) -> list[Detection]:
         grey = to_grey(frame)
-        found = _zxing(self._zx, grey, 1.0, (0.0, 0.0), self.name)
+        found = _zxing(self._zx, grey, 1.0, (0.0, 0.0), self.name, printed=True)
         if found:
             return found
-        up = cv2.resize(grey, None, fx=2.0, fy=2.0, interpolation=cv2.INTER_LINEAR)
-        found = _zxing(self._zx, up, 0.5, (0.0, 0.0), self.name)
-        if found:
-            return found
+        if grey.shape[1] < self.full_upscale_below_px:
+            up = cv2.resize(grey, None, fx=2.0, fy=2.0, interpolation=cv2.INTER_LINEAR)
+            found = _zxing(self._zx, up, 0.5, (0.0, 0.0), self.name, printed=True)
+            if found:
+                return found
         for x, y, w, h in self.candidates(grey)[: self.max_candidates]:
             crop = grey[y:y + h, x:x + w]
-            big = cv2.resize(crop, None, fx=self.crop_upscale, fy=self.crop_upscale, interpolation=cv2.INTER_CUBIC)
-            blur = cv2.GaussianBlur(big, (0, 0), self.crop_upscale * 0.6)
+            room = MAX_CROP_PX / max(w, h)  # upscaled crops stay this small: a code bigger than that needs none
+            for scale in CROP_SCALES:  # what a full-frame 2x pass read, on the crop (zxing is scale-fussy)
+                if min(scale, room) <= 1.05:
+                    continue
+                img = cv2.resize(crop, None, fx=min(scale, room), fy=min(scale, room), interpolation=cv2.INTER_LINEAR)
+                found = _zxing(self._zx, img, 1.0 / min(scale, room), (float(x), float(y)), self.name, printed=True)
+                if found:
+                    return found
+            up = min(self.crop_upscale, room)
+            if up <= 1.05:
+                continue
+            big = cv2.resize(crop, None, fx=up, fy=up, interpolation=cv2.INTER_CUBIC)
+            blur = cv2.GaussianBlur(big, (0, 0), up * 0.6)
             sharp = cv2.addWeighted(big, 1.8, blur, -0.8, 0)
             for img in (sharp, _binarise(sharp)):
-                found = _zxing(self._zx, img, 1.0 / self.crop_upscale, (float(x), float(y)), self.name)
+                found = _zxing(self._zx, img, 1.0 / up, (float(x), float(y)), self.name, printed=True)
                 if found:
                     return found
         return []
 
     @staticmethod
     def candidates(grey: np.ndarray) -> list[tuple[int, int, int, int]]:
-        """Boxes (x, y, w, h) around textured dark-and-light square regions, most QR-like first."""
-        edges = cv2.morphologyEx(grey, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
+        """Boxes (x, y, w, h) around textured dark-and-light square regions, most QR-like first.
+
+        Searched at half resolution (a code small enough to need a crop is still a few pixels there), the
+        boxes scaled back to the frame.
+        """
+        half = grey.shape[1] >= 640
+        small = cv2.resize(grey, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA) if half else grey
+        k = 2 if half else 1
+        edges = cv2.morphologyEx(small, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
         _, mask = cv2.threshold(edges, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5 if not half else 3,) * 2, np.uint8))
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         boxes = []
         gh, gw = grey.shape
         for c in contours:
-            x, y, w, h = cv2.boundingRect(c)
+            x, y, w, h = (v * k for v in cv2.boundingRect(c))
             if w < 12 or h < 12 or w > gw / 2 or h > gh / 2:
                 continue
             aspect = min(w, h) / max(w, h)
-            fill = cv2.contourArea(c) / float(w * h)
+            fill = cv2.contourArea(c) * k * k / float(w * h)
             if aspect < 0.35 or fill < 0.4:
                 continue
             pad = int(0.35 * max(w, h)) + 4

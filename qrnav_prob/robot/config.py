@@ -33,8 +33,9 @@ from ..profiles.odometry import load_odometry_profile
 from ..settings import Settings, param, section
 
 SIGN_SIZE_M = 0.20
-VIEW_EDGE_MARGIN_DEG = 1.5  # the estimators' field of view stops short of the frame's edge (a code must fit in it)
-READABLE_RANGE_P = 0.05  # the estimators' range gate: where the reader still decodes 1 frame in 20 head-on
+VIEW_EDGE_MARGIN_DEG = 0.0  # the estimators' field of view: the frame's (a sign read in it has its centre inside)
+READABLE_RANGE_P = 0.001  # the estimators' range gate: where the reader still decodes 1 frame in 1000 head-on ...
+RANGE_MARGIN = 1.05  # ... and this much farther (the reading's own range noise): a reading past a gate is fatal
 FLIP_MARGIN = 1.5  # the estimators' flip probability: the measured wrong-flip share times this ...
 MIN_FLIP_PROBABILITY = 0.01  # ... and never less
 CONFIDENT_P = 0.9  # negative information: where the reader decodes 9 frames in 10 head-on ...
@@ -98,9 +99,11 @@ def sighting_config_for(profile: CameraProfile, sign_size_m: float,
                         base: SightingModelConfig | None = None) -> SightingModelConfig:
     """The estimators' view gates for a camera profile: its field of view, and the range its reader reaches.
 
-    The range is where the profile's fitted detection model still decodes a
-    sign head-on in one frame of twenty; the field of view stops
-    VIEW_EDGE_MARGIN_DEG short of the frame's edges; a decided sign yaw is
+    The gates must hold everything the reader can read (a reading a gate
+    refuses leaves its true pose the misread floor): the range is where the
+    profile's fitted detection model still decodes a sign head-on in one frame
+    of a thousand, RANGE_MARGIN on; the field of view is the frame's; a decided
+    sign yaw is
     the wrong planar solution as often as the fit measured (with a margin).
     Only these come from the profile: the estimators keep their own (0/1)
     model of the view.
@@ -110,7 +113,7 @@ def sighting_config_for(profile: CameraProfile, sign_size_m: float,
     flip = base.sign_yaw_flip_probability
     try:
         detection = DetectionModel.load(profile.name)
-        reach = detection.range_for(READABLE_RANGE_P, sign_size_m, code_modules("STRAIGHTON"))
+        reach = RANGE_MARGIN * detection.range_for(READABLE_RANGE_P, sign_size_m, code_modules("STRAIGHTON"))
         flip = round(min(max(FLIP_MARGIN * detection.wrong_flip_share, MIN_FLIP_PROBABILITY), 0.5), 3)
     except ConfigError:  # a profile without a fitted model keeps the base range
         reach = base.max_range_m

@@ -19,7 +19,7 @@ ROBOT_SKIP = ("camera.debounce", "camera.process_hz", "camera.max_pixels")  # th
 
 @dataclass(frozen=True)
 class NavigatorNodeConfig(Settings):
-    map: str = param("diem", "a built-in map (diem, grid3) or a map file")
+    map: str = param("diem", "a built-in map (diem, grid3, tee) or a map file")
     frame_id: str = param("map", "the map frame (initialpose in another frame is refused)")
     base_frame_id: str = param("base_link", "the robot frame: scans in another frame are turned into it")
     tick_hz: float = param(10.0, "navigator and executor rate", unit="Hz", lo=1.0, hi=100.0)

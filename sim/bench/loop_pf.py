@@ -49,6 +49,14 @@ class LoopParticleFilter:
             if not (0 <= ix < free.width and 0 <= iy < free.height and free.raster[iy, ix]):
                 self.weights[i] = 0.0
         total = sum(self.weights)
+        if total <= 0:  # every particle hit a wall: start over, uniform (as the vectorised filter does)
+            for p in self.particles:
+                ix, iy = self.free._free_cells[int(self.rng.integers(len(self.free._free_cells)))]
+                p[0] = free.x_min + (ix + self.rng.random()) * free.resolution
+                p[1] = free.y_min + (iy + self.rng.random()) * free.resolution
+                p[2] = self.rng.uniform(-math.pi, math.pi)
+            self.weights = [1.0 / len(self.particles)] * len(self.particles)
+            return
         self.weights = [w / total for w in self.weights]
 
     def update(self, z: Sighting, idx) -> None:

@@ -12,7 +12,7 @@
 # qrnav_camera camera.debounce.repeat_window_s: the same payload is not republished within this (the original's 15 s) [s] (live)
 # qrnav_camera camera.debounce.nosignal_hold_s: no NOSIGNAL within this of a sign read [s] (live)
 # qrnav_camera camera.debounce.consensus_frames: consecutive frames that must agree on a payload (live)
-# qrnav_navigator map: a built-in map (diem, grid3) or a map file
+# qrnav_navigator map: a built-in map (diem, grid3, tee) or a map file
 # qrnav_navigator frame_id: the map frame (initialpose in another frame is refused)
 # qrnav_navigator base_frame_id: the robot frame: scans in another frame are turned into it
 # qrnav_navigator tick_hz: navigator and executor rate [Hz]
@@ -266,7 +266,7 @@ qrnav_navigator:
       policy: active
       localise_budget_s: 600.0
       evidence:
-        hypotheses: 128
+        hypotheses: 256
         pause_s: 1.0
         turn_speed_rad_s: 1.5
         drive_speed_m_s: 0.3

@@ -1,0 +1,49 @@
+"""The robot stack: what the frames it is given tell the estimator, and what it refuses."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qrnav_prob.navigation.navigator import Navigator
+from qrnav_prob.records import Pose2D, Sighting
+from qrnav_prob.robot.config import RobotConfig
+from qrnav_prob.robot.stack import RobotStack
+from qrnav_prob.settings import override
+
+
+def stack_on(model, **overrides):
+    cfg = override(RobotConfig(), {"estimator.pf.n_particles": 300, **overrides})
+    return RobotStack(model, cfg.make_estimator(model, np.random.default_rng(0)), Navigator(model, cfg.navigator))
+
+
+def test_the_turn_rate_comes_from_odometry_and_blurs_the_frames(corridor):
+    stack = stack_on(corridor)
+    stack.estimator.set_pose(Pose2D(16.6, -0.6, 0.0), np.diag([0.01, 0.01, 0.001]))
+    stack.odometry(0.0, Pose2D(0.0, 0.0, 0.0))
+    stack.odometry(0.5, Pose2D(0.0, 0.0, 1.0))  # turning at 2 rad/s
+    assert stack.turn_rate == 2.0
+    for k in range(5):
+        stack.frame(0.5 + 0.05 * k, [])
+    assert stack.estimator.stats["unseen"] == 0  # blurred: no evidence
+    stack.odometry(1.5, Pose2D(0.0, 0.0, 1.0))  # still again
+    for k in range(5):
+        stack.frame(1.5 + 0.05 * k, [])
+    assert stack.estimator.stats["unseen"] == 1
+
+
+def test_a_payload_decoded_without_a_pose_is_no_evidence_against_its_sign(corridor):
+    stack = stack_on(corridor)
+    stack.estimator.set_pose(Pose2D(16.6, -0.6, 0.0), np.diag([0.01, 0.01, 0.001]))
+    before = stack.estimator.weights.copy()
+    for k in range(5):
+        stack.frame(0.1 * k, [], payloads=["STOP"])  # the reader decoded C's sign, its corners gave no pose
+    assert stack.estimator.stats["unseen"] == 0 or np.allclose(stack.estimator.weights, before)
+
+
+def test_a_bad_sighting_is_a_warning_and_the_frame_still_counts(corridor):
+    stack = stack_on(corridor)
+    good = Sighting("GOBACK", 2.0, 0.0, 0.05, 0.01)
+    out = stack.frame(0.0, [good])
+    assert out.outcomes and not out.warnings
+    assert stack.odometry(0.1, Pose2D(0.0, 0.0, 0.0)) is None
+    assert "odom" in stack.odometry(0.05, Pose2D(0.0, 0.0, 0.0))  # backwards in time: refused, one line
