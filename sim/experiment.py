@@ -30,7 +30,7 @@ from qrnav_prob.defaults import odometry_profile_names
 from qrnav_prob.errors import QrnavError
 from qrnav_prob.estimation import ESTIMATOR_NAMES
 from qrnav_prob.mapfile import load_map, resolve_map_path
-from qrnav_prob.navigation.navigator import POLICIES
+from qrnav_prob.navigation.decisions import POLICIES
 from qrnav_prob.profiles.camera import load_camera_profile
 from qrnav_prob.profiles.odometry import load_odometry_profile
 from qrnav_prob.settings import to_dict

@@ -30,9 +30,7 @@ from ..records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociati
 from ..settings import Settings, param, section
 from .likelihood import SightingModel, SightingModelConfig
 from .motion import MotionModelConfig
-from .unseen import UnseenConfig, UnseenModel, UnseenWindow
-
-MAX_VIEWS = 2000  # views remembered since the last put-down or prior (the oldest go first)
+from .unseen import UnseenConfig, UnseenModel, UnseenWindow, ViewWindows
 
 
 class SightingOutcome(enum.Enum):
@@ -86,12 +84,7 @@ class Estimator(ABC):
         self._since_sighting = (0.0, 0.0)  # travel and turn since sightings were last fused
         self._fused_here: set[str] = set()  # payloads fused since the robot last moved enough
         self.stats = {"predicts": 0, "updates": 0, "refused": 0, "unknown_payloads": 0, "unseen": 0}
-        self._recent_reads: list[set[int]] = []  # signs matching the payloads of each recent frame
-        self._view_frames = 0  # frames the camera read at the current (last applied) pose
-        self._view_reach = math.inf  # the least reach among them (turn rate)
-        self._since_unseen = (math.inf, math.inf)  # travel and turn since the last negative-information window
-        self._odom_pose = np.zeros(3)  # dead reckoning from the increments (odometry frame of the current prior)
-        self._views = np.zeros((0, 3))  # where windows were taken, in that frame: a view is tested once
+        self.views = ViewWindows(self.unseen, self._signs_of)
         self.version = 0  # bumped whenever the belief may have changed (callers cache on it)
         self._associations: dict[tuple, tuple[int, SignAssociation]] = {}
         self._evidence: float | None = None  # p(z | belief before z) of the last sighting, where measured
@@ -113,11 +106,7 @@ class Estimator(ABC):
         self._pending_moved = (d + abs(trans), a + abs(rot1) + abs(rot2))
         d, a = self._since_sighting
         self._since_sighting = (d + abs(trans), a + abs(rot1) + abs(rot2))
-        d, a = self._since_unseen
-        self._since_unseen = (d + abs(trans), a + abs(rot1) + abs(rot2))
-        x, y, yaw = self._odom_pose
-        yaw += rot1
-        self._odom_pose = np.array([x + trans * math.cos(yaw), y + trans * math.sin(yaw), wrap(yaw + rot2)])
+        self.views.moved(rot1, trans, rot2)
         if self._since_sighting[0] >= self.config.update_min_d or self._since_sighting[1] >= self.config.update_min_a:
             self._fused_here.clear()
             self._since_sighting = (0.0, 0.0)
@@ -162,50 +151,22 @@ class Estimator(ABC):
             raise InputError("camera frame", f"turn rate {turn_rate_rad_s!r} is not a finite number")
         if self.lifted:
             return False
-        read: set[int] = set()
-        for text in payloads:
-            parsed = parse_payload(text) if isinstance(text, str) else None
-            if parsed is not None:
-                read.update(int(k) for k in self.sensor.matching(parsed.command, parsed.sign_id))
-        self._recent_reads.append(read)
-        del self._recent_reads[:-self.config.unseen.read_memory_frames]
-        cfg = self.config.unseen
-        reach = self.unseen.reach(turn_rate_rad_s)
-        if not cfg.enabled or reach <= 0:
-            self._view_frames = 0  # a blurred frame breaks the run of frames at one view
-            return False
-        self._view_frames += 1
-        self._view_reach = min(self._view_reach, reach)
-        d, a = self._since_unseen
-        if self._view_frames < cfg.min_frames or (d < cfg.spacing_m and a < cfg.spacing_rad):
-            return False
-        window = self.unseen.window(set().union(*self._recent_reads), self._view_reach)
-        self._since_unseen = (0.0, 0.0)
-        self._view_frames, self._view_reach = 0, math.inf
-        if window is None or self._seen_before():
+        window = self.views.frame(payloads, turn_rate_rad_s)
+        if window is None:
             return False
         self._flush_motion()
         self._apply_unseen(window)
-        self._views = np.vstack([self._views[-(MAX_VIEWS - 1):], self._odom_pose])
         self.version += 1
         self.stats["unseen"] += 1
         return True
 
-    def _seen_before(self) -> bool:
-        """Whether a window was taken at about this view already (within spacing_m and spacing_rad): looking
-        at the same place again is the same evidence, not new evidence."""
-        if not len(self._views):
-            return False
-        cfg = self.config.unseen
-        near = np.hypot(self._views[:, 0] - self._odom_pose[0], self._views[:, 1] - self._odom_pose[1]) < cfg.spacing_m
-        turned = np.abs(wrap(self._views[:, 2] - self._odom_pose[2])) < cfg.spacing_rad
-        return bool((near & turned).any())
+    def _signs_of(self, text) -> list[int]:
+        parsed = parse_payload(text) if isinstance(text, str) else None
+        return [] if parsed is None else [int(k) for k in self.sensor.matching(parsed.command, parsed.sign_id)]
 
     def seen_views(self) -> np.ndarray:
         """(K, 3) the views windows were taken at, relative to the robot now (x ahead, y left, yaw)."""
-        d = self._views - self._odom_pose
-        c, s = math.cos(self._odom_pose[2]), math.sin(self._odom_pose[2])
-        return np.column_stack([d[:, 0] * c + d[:, 1] * s, d[:, 1] * c - d[:, 0] * s, wrap(d[:, 2])])
+        return self.views.seen_views()
 
     def _check_contradiction(self, z: Sighting, idx: np.ndarray) -> None:
         """A sign that cannot be where the belief says (its evidence no better than a misread's), twice in a row:
@@ -231,7 +192,7 @@ class Estimator(ABC):
     def looked_here(self) -> bool:
         """Whether the camera has already read min_frames frames at the current view: looking longer adds
         nothing (no window is taken again before the robot moves)."""
-        return self._view_frames >= self.config.unseen.min_frames or self._since_unseen == (0.0, 0.0)
+        return self.views.looked_here
 
     @property
     def is_global(self) -> bool:
@@ -334,12 +295,7 @@ class Estimator(ABC):
 
     # -- for subclasses ------------------------------------------------------------------
     def _forget_view(self) -> None:
-        """A new place or a new prior: frames so far say nothing about the next window, nor views before."""
-        self._recent_reads.clear()
-        self._view_frames, self._view_reach = 0, math.inf
-        self._since_unseen = (math.inf, math.inf)
-        self._odom_pose = np.zeros(3)
-        self._views = np.zeros((0, 3))
+        self.views.forget()
 
     def _flush_motion(self) -> None:
         if self._pending_moved == (0.0, 0.0):
@@ -347,7 +303,7 @@ class Estimator(ABC):
         rot1, trans, rot2 = motion_deltas(*self._pending)
         self._pending = (0.0, 0.0, 0.0)
         self._pending_moved = (0.0, 0.0)
-        self._view_frames, self._view_reach = 0, math.inf  # the frames so far were taken elsewhere
+        self.views.applied()
         self._apply_motion(rot1, trans, rot2)
         self.version += 1
         self.stats["predicts"] += 1

@@ -40,19 +40,19 @@ discrete elimination, and branches only on the rare sighting two signs explain.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
 
-from ..angles import wrap
 from ..records import Belief, Sighting
 from .base import Estimator, EstimatorConfig
+from .fg_bank import Hypothesis, log_weights, normalise, pruned_and_merged, uniform_evidence, weighed_anywhere
 from .fg_config import FactorGraphConfig
 from .fg_measurements import (
     adjoint_of_inverse,
     compose,
     predictive_likelihood,
+    proposal_weights,
     proposals,
     samples_of,
     sighting_factors,
@@ -62,19 +62,6 @@ from .motion import increment_covariance, survives_history
 PRIOR_SIGMAS = (5.0, 5.0, math.pi)  # weak prior on a proposal's first pose: the sighting factors decide
 SET_POSE_MIN_VAR = 1e-6
 MIN_INCREMENT_VAR = 1e-6  # keeps a short odometry factor well conditioned
-
-
-@dataclass
-class Hypothesis:
-    """One association history: its smoother, the pose of its last key and what odometry added since."""
-
-    smoother: gtsam.IncrementalFixedLagSmoother
-    key: int
-    key_pose: np.ndarray  # (3,) estimate of the last key
-    key_cov: np.ndarray  # (3, 3) its marginal covariance (right perturbation)
-    log_weight: float
-    free_fraction: float = 1.0  # share of its Gaussian in free space at the last check
-    signs: list[int] = field(default_factory=list)  # sign index per sighting fused (for tests and reports)
 
 
 class FactorGraphEstimator(Estimator):
@@ -223,7 +210,8 @@ class FactorGraphEstimator(Estimator):
         floor = self.sensor.floor(z)
         evidence = floor + lik.sum(1)  # (H,) predictive likelihood of the sighting under each hypothesis
         self._evidence = float(np.exp(self._log_weights()) @ evidence)
-        self._weigh_anywhere(self._uniform_evidence(z, idx), self._evidence)
+        self.anywhere = weighed_anywhere(self.anywhere, uniform_evidence(self.sensor, self.map.free.area_m2, z, idx),
+                                         self._evidence)
         surprised = self._evidence < self.fg.surprise_ratio * floor
         children: list[Hypothesis] = []
         for i, h in enumerate(self.hypotheses):
@@ -262,27 +250,11 @@ class FactorGraphEstimator(Estimator):
             return
         pts = self._samples(*self._predicted())
         factor = self.unseen.factor(pts.reshape(-1, 3), window).reshape(pts.shape[:2]).mean(1)
-        self._weigh_anywhere(1.0, float(np.exp(self._log_weights()) @ factor))
+        self.anywhere = weighed_anywhere(self.anywhere, 1.0, float(np.exp(self._log_weights()) @ factor))
         for h, f in zip(self.hypotheses, factor, strict=True):
             h.log_weight += math.log(max(float(f), 1e-300))
         self._normalise()
         self._prune_and_merge()
-
-    def _uniform_evidence(self, z: Sighting, idx: np.ndarray) -> float:
-        """p(z) under "anywhere": the misread floor plus each candidate sign's likelihood averaged over free space.
-
-        A sign's likelihood integrates over poses to its range (the polar
-        Jacobian; times the readable cone when the sign's yaw is not used).
-        """
-        per_sign = z.range_m * (1.0 if self.sensor.uses_yaw(z) else 2.0 * self.sensor.readable)
-        return self.sensor.floor(z) + len(idx) * per_sign / (self.map.free.area_m2 * 2.0 * math.pi)
-
-    def _weigh_anywhere(self, anywhere_evidence: float, bank_evidence: float) -> None:
-        """Bayes on the two parts of the belief: "anywhere" against the bank (whose weights sum to 1)."""
-        a = self.anywhere * anywhere_evidence
-        total = a + (1.0 - self.anywhere) * bank_evidence
-        if self.anywhere > 0 and total > 0:
-            self.anywhere = a / total
 
     def _associate(self, z: Sighting, parsed):
         """The bank's association, less the share of "anywhere" (where no sign is likely to be the one read)."""
@@ -299,28 +271,17 @@ class FactorGraphEstimator(Estimator):
 
     def _seed_from_sighting(self, z: Sighting, idx: np.ndarray, lift_pose, with_history: bool,
                             prior_mass: float = 1.0) -> None:
-        """Every sign with the payload (and each planar-flip yaw) proposes a pose; the bank grows from those.
-
-        A proposal's weight is its evidence under the put-down prior: the prior
-        density x the share of the poses the sighting implies from that sign
-        (its noise drawn proposal_samples times) that are in free space and see
-        the sign, x the share whose odometry since the put-down, driven back,
-        stays in the corridors (smoothed by one half sample so that sampling
-        noise alone never zeroes a hypothesis), x the range (polar Jacobian).
-        """
+        """Every sign with the payload (and each planar-flip yaw) proposes a pose, weighed by its evidence under
+        the put-down prior (``fg_measurements.proposal_weights``); the bank grows from those."""
         poses, signs, shares = proposals(self.sensor, z, idx, self.fg.proposal_samples, self.fg.cone_step_deg,
                                          self.rng)
         if len(poses) == 0:
             return
-        n_p, n_s = poses.shape[:2]
-        flat = poses.reshape(-1, 3)
-        _, _, _, visible = self.sensor.visibility.expected_pairs(flat, np.repeat(signs, n_s))
-        ok = (visible & self.map.free.contains(flat[:, 0], flat[:, 1])).reshape(n_p, n_s)
-        weight = (self.prior_density(flat, lift_pose).reshape(n_p, n_s) * ok).mean(1) * z.range_m * shares
-        if with_history and self._history:
-            alive = survives_history(flat, self._history, self.config.motion, self.map.free, self.rng, self.unseen)
-            alive = (alive.reshape(n_p, n_s) * ok).sum(1)
-            weight = weight * (alive + 0.5) / (ok.sum(1) + 1.0)
+        history = self._history if with_history else []
+        weight, ok = proposal_weights(poses, signs, shares, z, self.sensor, self.map.free,
+                                      lambda flat: self.prior_density(flat, lift_pose),
+                                      lambda flat: survives_history(flat, history, self.config.motion, self.map.free,
+                                                                    self.rng, self.unseen) if history else None)
         if weight.sum() <= 0:
             return  # nothing consistent with the prior: keep the belief as it is
         if self._global:  # what the sighting says against a misread (the floor, under the uniform prior)
@@ -347,38 +308,15 @@ class FactorGraphEstimator(Estimator):
     def is_global(self) -> bool:
         return self._global
 
-    # -- bank upkeep ---------------------------------------------------------------------------
+    # -- bank upkeep (``fg_bank``) ------------------------------------------------------------------
     def _log_weights(self) -> np.ndarray:
-        return np.array([h.log_weight for h in self.hypotheses])
+        return log_weights(self.hypotheses)
 
     def _normalise(self) -> None:
-        if not self.hypotheses:
-            return
-        lw = self._log_weights()
-        lw = lw - lw.max()
-        lw -= math.log(np.exp(lw).sum())
-        for h, v in zip(self.hypotheses, lw, strict=True):
-            h.log_weight = float(v)
+        normalise(self.hypotheses)
 
     def _prune_and_merge(self) -> None:
-        if not self.hypotheses:
-            return
-        self.hypotheses.sort(key=lambda h: -h.log_weight)
-        floor = self.hypotheses[0].log_weight + math.log(self.fg.prune_ratio) if self.fg.prune_ratio > 0 else -np.inf
-        kept: list[Hypothesis] = []
-        angle = math.radians(self.fg.merge_angle_deg)
-        for h in self.hypotheses:
-            if h.log_weight < floor:
-                break
-            twin = next((k for k in kept if np.hypot(*(k.key_pose[:2] - h.key_pose[:2])) <= self.fg.merge_distance_m
-                         and abs(wrap(k.key_pose[2] - h.key_pose[2])) <= angle), None)
-            if twin is not None:  # the heavier keeps its smoother and takes the weight
-                twin.log_weight = float(np.logaddexp(twin.log_weight, h.log_weight))
-                continue
-            if len(kept) < self.fg.max_hypotheses:
-                kept.append(h)
-        self.hypotheses = kept
-        self._normalise()
+        self.hypotheses = pruned_and_merged(self.hypotheses, self.fg)
 
     # -- belief ---------------------------------------------------------------------------------
     @property

@@ -155,3 +155,24 @@ def proposals(sensor, z: Sighting, idx: np.ndarray, n_s: int, cone_step_deg: flo
         psi = sensor.sign_yaw[signs][:, None] + cone
     poses = pose_from_sighting(sensor.sign_xy[signs, 0][:, None], sensor.sign_xy[signs, 1][:, None], psi, r, b)
     return poses, signs, shares
+
+
+def proposal_weights(poses: np.ndarray, signs: np.ndarray, shares: np.ndarray, z: Sighting, sensor, free,
+                     prior_density, survival) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) evidence of each proposal under the put-down prior, and (P, S) which of its draws are consistent.
+
+    The prior density x the share of the poses the sighting implies from that sign (its noise drawn S times)
+    that are in free space and see the sign, x the share whose odometry since the put-down, driven back, stays
+    in the corridors (``survival``, or None without a history; smoothed by one half sample so that sampling
+    noise alone never zeroes a hypothesis), x the range (polar Jacobian), x the proposal's likelihood share.
+    """
+    n_p, n_s = poses.shape[:2]
+    flat = poses.reshape(-1, 3)
+    _, _, _, visible = sensor.visibility.expected_pairs(flat, np.repeat(signs, n_s))
+    ok = (visible & free.contains(flat[:, 0], flat[:, 1])).reshape(n_p, n_s)
+    weight = (prior_density(flat).reshape(n_p, n_s) * ok).mean(1) * z.range_m * shares
+    alive = survival(flat)
+    if alive is not None:
+        alive = (alive.reshape(n_p, n_s) * ok).sum(1)
+        weight = weight * (alive + 0.5) / (ok.sum(1) + 1.0)
+    return weight, ok

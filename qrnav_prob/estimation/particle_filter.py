@@ -20,7 +20,6 @@
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +30,8 @@ from ..settings import Settings, param, section
 from .base import Estimator, EstimatorConfig, weighted_pose_stats
 from .modes import groups_of, jitter_modes, ranks_within
 from .motion import draw_scales, sample_motion
-from .putdown import PutDown, PutDownConfig, SettlingCloud, first_sighting_cloud
+from .putdown import PutDown, PutDownConfig, SettlingCloud, first_sighting_cloud, sample_prior
+from .recovery import AugmentedMCL
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
 from .rivals import RivalConfig, RivalTracker
 
@@ -80,7 +80,8 @@ class ParticleFilter(Estimator):
         self.rivals = RivalTracker(self.pf.rivals, self.sensor, model.free, self.config.motion, model.n_states)
         self.poses = np.zeros((self.pf.n_particles, 3))
         self.weights = np.full(self.n, 1.0 / self.n)
-        self.w_slow = self.w_fast = 0.0
+        self.recovery = AugmentedMCL(self.pf.recovery_enabled, self.pf.recovery_alpha_slow,
+                                     self.pf.recovery_alpha_fast, self.pf.recovery_ratio)
         self.injected = 0
         self.scales: np.ndarray | None = None  # (N, 2) per-particle odometry scale errors (distance, turn), if modelled
         self._ranks: np.ndarray | None = None  # common random numbers per particle (None: independent draws)
@@ -138,16 +139,8 @@ class ParticleFilter(Estimator):
 
     # -- global / gaussian priors ---------------------------------------------------------
     def _sample_prior(self, n: int, lift_pose: np.ndarray | None) -> np.ndarray:
-        xy = self.map.free.sample(n, self.rng)
-        m = self.config.kidnap_prior_mass if lift_pose is not None else 0.0
-        if m > 0:
-            near = self.rng.random(n) < m
-            k = int(near.sum())
-            cand = lift_pose[:2] + self.config.kidnap_prior_sigma_m * self.rng.standard_normal((k, 2))
-            ok = self.map.free.contains(cand[:, 0], cand[:, 1])
-            xy[np.nonzero(near)[0][ok]] = cand[ok]
-        yaw = self.rng.uniform(-math.pi, math.pi, n)
-        return np.column_stack([xy, yaw])
+        return sample_prior(self.map.free, n, lift_pose, self.config.kidnap_prior_mass,
+                            self.config.kidnap_prior_sigma_m, self.rng)
 
     def _scale_population(self, n: int) -> np.ndarray | None:
         """n odometry scale errors for new particles: drawn from what the cloud has learnt (a kidnap does not
@@ -162,7 +155,7 @@ class ParticleFilter(Estimator):
         self.poses = self._sample_prior(self.pf.n_particles, lift_pose)
         self.weights = np.full(self.n, 1.0 / self.n)
         self.scales = self._scale_population(self.n)
-        self.w_slow = self.w_fast = 0.0
+        self.recovery.reset()
         self._ranks = None
 
     @property
@@ -181,7 +174,7 @@ class ParticleFilter(Estimator):
         self.weights = np.where(free, 1.0, 0.0) if free.any() else np.ones(self.n)
         self.weights /= self.weights.sum()
         self.scales = self._scale_population(self.n)
-        self.w_slow = self.w_fast = 0.0
+        self.recovery.reset()
         self._ranks = None
 
     # -- motion ----------------------------------------------------------------------------
@@ -238,7 +231,7 @@ class ParticleFilter(Estimator):
         self.rivals.reset()
         if found is not None:
             self.weights = self.rivals.take(found, self.poses, self.weights, prior, total)
-        self._update_recovery_averages(w_avg)
+        self.recovery.observe(w_avg)
         if settling:  # still the put-down's large cloud: come down to n once settled, or once its
             self.settling.sightings_left -= 1  # effective size has fallen to what n particles would resample at
             if self.settling.sightings_left == 0:
@@ -246,7 +239,7 @@ class ParticleFilter(Estimator):
                 self._resample_with_recovery(z, idx)
             elif ess < self.pf.resample_ess_fraction * self.pf.n_particles:
                 self._resample_with_recovery(z, idx)
-        elif ess < self.pf.resample_ess_fraction * self.n or self._injection_probability() > MIN_INJECTION:
+        elif ess < self.pf.resample_ess_fraction * self.n or self.recovery.injection_probability() > MIN_INJECTION:
             self._resample_with_recovery(z, idx)
 
     def _apply_unseen(self, window) -> None:
@@ -294,34 +287,12 @@ class ParticleFilter(Estimator):
                      len(old_poses), self.map.free, self.rng, ranks_within(groups_of(new_states, self.map.n_states)))
         w = self._weights_after(z, idx)
         self.weights = w / w.sum()
-        self._update_recovery_averages(w_avg)
+        self.recovery.observe(w_avg)
         self._resample_with_recovery(z, idx)
 
     def _weights_after(self, z: Sighting, idx: np.ndarray) -> np.ndarray:
         """Unnormalised posterior weights of a sighting."""
         return self.weights * self.sensor.likelihood(self.poses, z, idx)
-
-    def _injection_probability(self) -> float:
-        """Augmented MCL: max(0, 1 - w_fast / w_slow) (Probabilistic Robotics Table 8.3), with a dead band.
-
-        Sighting likelihoods vary with range and angle even when the robot is
-        well localised; without the dead band (recovery_ratio) that noise alone
-        keeps injecting particles at every sign with the same payload, and on
-        an ambiguous map those twins then take mass from the true mode.
-        """
-        if not self.pf.recovery_enabled or self.w_slow <= 0:
-            return 0.0
-        return max(0.0, 1.0 - self.w_fast / (self.pf.recovery_ratio * self.w_slow))
-
-    def _update_recovery_averages(self, w_avg: float) -> None:
-        """Augmented MCL's short- and long-term averages of the sighting likelihood."""
-        if not self.pf.recovery_enabled:
-            return
-        if self.w_slow == 0.0:
-            self.w_slow = self.w_fast = w_avg
-        else:
-            self.w_slow += self.pf.recovery_alpha_slow * (w_avg - self.w_slow)
-            self.w_fast += self.pf.recovery_alpha_fast * (w_avg - self.w_fast)
 
     def _fuse_first_sighting(self, z: Sighting, idx: np.ndarray):
         """The first sighting after a put-down, by the mixture proposal; then the cloud settles."""
@@ -369,20 +340,8 @@ class ParticleFilter(Estimator):
             # to fit; kernel jitter per mode lets a cloud move off its ancestors.
             jitter_modes(self.poses, self.weights, old_poses, old_w, states, states[keep], self.map.n_states, None,
                          self.map.free, self.rng, self._ranks)
-        if z is None:
-            return
-        p_inject = self._injection_probability()
-        k = int(self.rng.binomial(self.n, p_inject)) if p_inject > 0 else 0
-        if k == 0:
-            return
-        fresh = self.sensor.sample_poses(z, idx, k, self.rng)
-        ok = self.map.free.contains(fresh[:, 0], fresh[:, 1])
-        fresh = fresh[ok]
-        if len(fresh):
-            self.rivals.reset()
-            slots = self.rng.choice(self.n, len(fresh), replace=False)
-            self.poses[slots] = fresh
-            self.injected += len(fresh)
+        if z is not None:
+            self.injected += self.recovery.inject(self, z, idx)
 
     # -- belief ------------------------------------------------------------------------------
     def _distribution(self, s: np.ndarray) -> np.ndarray:

@@ -22,6 +22,7 @@ resampled, draws of one quasi-random stratum share their motion noise
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,6 +71,22 @@ class SettlingCloud:
     sightings_left: int
     moves_left: int
     strata: np.ndarray | None  # common random numbers per particle, until the cloud is first resampled
+
+
+def sample_prior(free, n: int, lift_pose: np.ndarray | None, near_mass: float, near_sigma_m: float,
+                 rng: np.random.Generator) -> np.ndarray:
+    """n poses from the put-down prior: uniform over free space and heading, ``near_mass`` of them near the
+    lift (within ``near_sigma_m``) when the lift pose is known."""
+    xy = free.sample(n, rng)
+    m = near_mass if lift_pose is not None else 0.0
+    if m > 0:
+        near = rng.random(n) < m
+        k = int(near.sum())
+        cand = lift_pose[:2] + near_sigma_m * rng.standard_normal((k, 2))
+        ok = free.contains(cand[:, 0], cand[:, 1])
+        xy[np.nonzero(near)[0][ok]] = cand[ok]
+    yaw = rng.uniform(-math.pi, math.pi, n)
+    return np.column_stack([xy, yaw])
 
 
 def first_sighting_cloud(z: Sighting, idx: np.ndarray, poses: np.ndarray, weights: np.ndarray, put_down: PutDown,

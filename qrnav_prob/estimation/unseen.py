@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..angles import wrap
 from ..settings import Settings, param
 from .visibility import SignVisibility
 
@@ -108,3 +109,85 @@ class UnseenModel:
 
     def factor(self, poses: np.ndarray, window: UnseenWindow) -> np.ndarray:
         return np.exp(self.log_factor(poses, window))
+
+
+MAX_VIEWS = 2000  # views remembered since the last put-down or prior (the oldest go first)
+
+
+class ViewWindows:
+    """The bookkeeping of negative information: when a run of frames at one view closes a window, and which views
+    were tested already (in the odometry frame since the last prior: a view is tested once).
+
+    The estimator tells it of every motion step applied (``moved``), every frame (``frame``, which returns the
+    window to weigh, or None) and every new prior (``forget``).
+    """
+
+    def __init__(self, model: UnseenModel, matching):
+        self.model = model
+        self.cfg = model.cfg
+        self._matching = matching  # payload text -> map sign indices it could be
+        self.forget()
+
+    def forget(self) -> None:
+        """A new place or a new prior: frames so far say nothing about the next window, nor views before."""
+        self._recent: list[set[int]] = []  # signs matching the payloads of each recent frame
+        self._frames = 0  # frames at the current (last applied) pose
+        self._reach = math.inf  # the least reach among them (turn rate)
+        self._since = (math.inf, math.inf)  # travel and turn since the last window
+        self._pose = np.zeros(3)  # dead reckoning from the increments
+        self._views = np.zeros((0, 3))  # where windows were taken
+
+    def moved(self, rot1: float, trans: float, rot2: float) -> None:
+        """Odometry (accumulated: it counts toward the spacing of windows, and moves the dead-reckoned pose)."""
+        d, a = self._since
+        self._since = (d + abs(trans), a + abs(rot1) + abs(rot2))
+        x, y, yaw = self._pose
+        yaw += rot1
+        self._pose = np.array([x + trans * math.cos(yaw), y + trans * math.sin(yaw), wrap(yaw + rot2)])
+
+    def applied(self) -> None:
+        """The estimator applied its pending motion: the frames so far were taken elsewhere."""
+        self._frames, self._reach = 0, math.inf
+
+    @property
+    def looked_here(self) -> bool:
+        """Whether min_frames frames were read at the current view (looking longer adds nothing)."""
+        return self._frames >= self.cfg.min_frames or self._since == (0.0, 0.0)
+
+    def frame(self, payloads, turn_rate_rad_s: float) -> UnseenWindow | None:
+        """One processed frame: the window it closes (at a view not tested before), or None."""
+        read: set[int] = set()
+        for text in payloads:
+            read.update(self._matching(text))
+        self._recent.append(read)
+        del self._recent[:-self.cfg.read_memory_frames]
+        reach = self.model.reach(turn_rate_rad_s)
+        if not self.cfg.enabled or reach <= 0:
+            self._frames = 0  # a blurred frame breaks the run of frames at one view
+            return None
+        self._frames += 1
+        self._reach = min(self._reach, reach)
+        d, a = self._since
+        if self._frames < self.cfg.min_frames or (d < self.cfg.spacing_m and a < self.cfg.spacing_rad):
+            return None
+        window = self.model.window(set().union(*self._recent), self._reach)
+        self._since = (0.0, 0.0)
+        self._frames, self._reach = 0, math.inf
+        if window is None or self._seen_before():
+            return None
+        self._views = np.vstack([self._views[-(MAX_VIEWS - 1):], self._pose])
+        return window
+
+    def _seen_before(self) -> bool:
+        """Whether a window was taken at about this view already (within the spacing): the same evidence."""
+        if not len(self._views):
+            return False
+        near = np.hypot(self._views[:, 0] - self._pose[0], self._views[:, 1] - self._pose[1]) < self.cfg.spacing_m
+        turned = np.abs(wrap(self._views[:, 2] - self._pose[2])) < self.cfg.spacing_rad
+        return bool((near & turned).any())
+
+    def seen_views(self) -> np.ndarray:
+        """(K, 3) the views windows were taken at, relative to the robot now (x ahead, y left, yaw)."""
+        d = self._views - self._pose
+        c, s = math.cos(self._pose[2]), math.sin(self._pose[2])
+        return np.column_stack([d[:, 0] * c + d[:, 1] * s, d[:, 1] * c - d[:, 0] * s, wrap(d[:, 2])])

@@ -18,8 +18,8 @@ from ..mapmodel import MapModel
 from ..payload import parse_payload
 from ..records import Belief, Sighting
 from .actions import Action, DriveTo, Wait
+from .decisions import NavState, Transition
 from .discovery import discovery_sequence
-from .navigator import NavState, Transition
 
 
 def find_nearest_point(model: MapModel, x: float, y: float) -> str:

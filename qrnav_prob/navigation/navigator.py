@@ -22,7 +22,6 @@ the (node, heading) to be. The output is a goal pose in the map frame.
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 
@@ -32,86 +31,15 @@ from ..headings import Command, Heading
 from ..mapmodel import MapModel, Sign
 from ..payload import parse_payload
 from ..records import Belief, Sighting, SignAssociation
-from ..settings import Settings, param, section
 from .actions import Action, DriveForward, DriveTo, Rotate, Wait
+from .decisions import Decision, NavigatorConfig, NavState, Transition, sure_reading
 from .discovery import discovery_sequence
-from .evidence import EvidencePolicy, EvidencePolicyConfig, PolicyChoice
+from .evidence import EvidencePolicy, PolicyChoice
 
-POLICIES = ("active", "passive")
 POLICY_SEED = 6781  # the policy's draws of hypotheses: seeded by the decision's time
 
 
-class NavState(enum.Enum):
-    LOCALISING = "LOCALISING"
-    READING_SIGN = "READING_SIGN"
-    DISCOVERY = "DISCOVERY"
-    APPROACHING = "APPROACHING"
-    DRIVING = "DRIVING"
-    KIDNAPPED = "KIDNAPPED"
-    STOPPED = "STOPPED"
-    FAILED = "FAILED"
-
-
-@dataclass(frozen=True)
-class NavigatorConfig(Settings):
-    confidence_threshold: float = param(0.97, "act on the belief only at or above this probability", lo=0.5,
-                                        hi=1.0, lo_open=True, live=True)
-    sign_wait_s: float = param(1.5, "at an intersection, wait this long for its sign before discovery", unit="s",
-                               lo=0.0, hi=60.0)
-    max_discoveries: int = param(2, "discovery routines at one intersection before moving on", lo=1, hi=20)
-    explore_distance_m: float = param(10.0, "drive this far ahead (or to a wall) when the belief is not sure",
-                                      unit="m", lo=0.0, lo_open=True, hi=100.0)
-    lead_probability: float = param(0.5, "unsure but above this: drive on to the node ahead (never a transition)",
-                                    lo=0.0, hi=1.0)
-    max_explorations: int = param(15, "evidence-gathering rounds before the mission fails", lo=1, hi=1000)
-    command_memory_s: float = param(8.0, "a sign read on the way in is used on arrival if this recent", unit="s",
-                                    lo=0.0, hi=600.0)
-    approach_standoff_m: float = param(1.0, "a sign read from afar: drive up to this distance from it", unit="m",
-                                       lo=0.0, lo_open=True, hi=10.0)
-    max_approaches: int = param(2, "approaches before a sure sign is obeyed from where the robot is", lo=0, hi=20)
-    max_leg_failures: int = param(1, "a leg whose goal failed is issued again at most this many times", lo=0,
-                                  hi=10)
-    leg_failure_memory_s: float = param(300.0, "... within this long (a person in the way moves on)", unit="s",
-                                        lo=0.0)
-    policy: str = param("active", "how to gather evidence while unsure: active (the look or drive that splits "
-                                  "the hypotheses fastest) or passive (look around, drive on)", choices=POLICIES)
-    localise_budget_s: float = param(600.0, "active policy: give up after this long unsure (the passive one "
-                                            "counts max_explorations rounds)", unit="s", lo=1.0)
-    evidence: EvidencePolicyConfig = section(EvidencePolicyConfig, "the active evidence policy")
-
-
-@dataclass
-class Transition:
-    """A sign's command executed: at ``node`` arriving ``heading`` (the side of the sign acted on)."""
-
-    t: float
-    node: str
-    heading: str
-    command: str
-    next_node: str | None
-    next_heading: str | None
-    probability: float
-    sign: str | None = None  # the map sign acted on (its key)
-    reading_t: float | None = None  # when the sighting that decided it was read
-
-
-@dataclass
-class Decision:
-    """Something the navigator did because the belief was sure: what it was sure of, and how sure.
-
-    kind: "transition" (a sign's command, STOP included), "at_node" (sure of the node: reads its sign there),
-    "drive_on" (sure of the (node, heading) between nodes), "approach" (sure of the sign read from afar).
-    """
-
-    t: float
-    kind: str
-    node: str
-    heading: str | None
-    sign: str | None
-    probability: float
-    reading_t: float | None = None
-
-
+# size: the mission state machine: every handler reads and sets the same state, and splitting it would pass it around
 @dataclass
 class Navigator:
     map: MapModel
@@ -286,32 +214,8 @@ class Navigator:
         return (belief.node_probability() >= self.config.confidence_threshold and not belief.global_uncertainty
                 and self._at_node(belief))
 
-    def _outcome(self, sign: Sign) -> tuple:
-        if sign.command == Command.STOP:
-            return ("STOP", sign.node)
-        heading = self.map.heading_of_side(sign.side)
-        return self.map.next_state(sign.node, heading, sign.command) or ("dead end", sign.node, sign.side)
-
     def _sure_reading(self, signs: SignAssociation, command: Command) -> tuple[Sign, float, float] | None:
-        """(most likely sign, P(outcome), P(outcome, read at its node)) of an outcome sure enough, if any."""
-        mass: dict[tuple, list[float]] = {}
-        best: dict[tuple, tuple[Sign, float]] = {}
-        for k, p in signs.probability.items():
-            sign = self.map.signs[k]
-            if sign.command != command:
-                continue
-            key = self._outcome(sign)
-            total = mass.setdefault(key, [0.0, 0.0])
-            total[0] += p
-            total[1] += signs.at_node.get(k, 0.0)
-            if key not in best or p > best[key][1]:
-                best[key] = (sign, p)
-        if not mass:
-            return None
-        key = max(mass, key=lambda k: mass[k][0])
-        if mass[key][0] < self.config.confidence_threshold:
-            return None
-        return best[key][0], mass[key][0], mass[key][1]
+        return sure_reading(self.map, signs, command, self.config.confidence_threshold)
 
     def _at_node(self, belief: Belief) -> bool:
         cx, cy = self.map.nodes[belief.node].centre

@@ -23,8 +23,8 @@ from ..estimation.likelihood import SightingModelConfig
 from ..estimation.motion import motion_config_for
 from ..estimation.particle_filter import ParticleFilterConfig
 from ..estimation.unseen import UnseenConfig
+from ..navigation.decisions import NavigatorConfig
 from ..navigation.executor import ExecutorConfig
-from ..navigation.navigator import NavigatorConfig
 from ..perception.debounce import DebounceConfig
 from ..perception.render import code_modules
 from ..profiles.camera import CameraProfile, load_camera_profile

@@ -94,7 +94,7 @@ def test_a_payload_read_recently_exempts_its_signs(corridor):
     for _ in range(5):
         est.camera_frame([], 0.0)
     stop_exempt = {k for k, s in enumerate(corridor.signs) if s.payload == "STOP"}
-    window = est.unseen.window(set().union(*est._recent_reads), 4.0)
+    window = est.unseen.window(set().union(*est.views._recent), 4.0)
     assert not window.tested[list(stop_exempt)].any() and window.tested.sum() == 2
 
 
@@ -127,7 +127,7 @@ def test_bad_turn_rates_are_refused_and_lifted_frames_ignored(corridor):
 def test_garbage_payloads_exempt_nothing_and_move_nothing(corridor):
     est = make_estimator("pf", corridor, np.random.default_rng(4))
     est.camera_frame(["", "not a sign", "\u0085LEFT", "GOBACK\x00"], 0.0)
-    assert est._recent_reads[-1] == set()
+    assert est.views._recent[-1] == set()
 
 
 def test_silence_before_the_first_sighting_weighs_its_proposals(corridor):

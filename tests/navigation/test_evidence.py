@@ -9,8 +9,9 @@ import pytest
 
 from qrnav_prob.estimation.unseen import UnseenConfig, UnseenModel
 from qrnav_prob.navigation.actions import DriveForward, Rotate, Wait
+from qrnav_prob.navigation.decisions import NavigatorConfig, NavState
 from qrnav_prob.navigation.evidence import EvidencePolicy, EvidencePolicyConfig
-from qrnav_prob.navigation.navigator import Navigator, NavigatorConfig, NavState
+from qrnav_prob.navigation.navigator import Navigator
 from qrnav_prob.records import Scan
 
 FALLBACK = [DriveForward(10.0)]

@@ -5,8 +5,9 @@ import numpy as np
 from qrnav_prob.headings import Heading
 from qrnav_prob.navigation.actions import DriveForward, DriveTo, Rotate, Wait
 from qrnav_prob.navigation.baseline import BaselineNavigator, find_nearest_point
+from qrnav_prob.navigation.decisions import NavState
 from qrnav_prob.navigation.discovery import discovery_sequence
-from qrnav_prob.navigation.navigator import Navigator, NavState
+from qrnav_prob.navigation.navigator import Navigator
 from qrnav_prob.records import Belief, Sighting, SignAssociation
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from qrnav_prob.headings import Heading
-from qrnav_prob.navigation.navigator import Decision, Transition
+from qrnav_prob.navigation.decisions import Decision, Transition
 from sim.camera import Reading
 from sim.mission import TIMING_KEYS, run_trial
 from sim.scenario import TrialPlan, load_scenario, plan_trial
