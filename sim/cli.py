@@ -60,6 +60,7 @@ def add_engine_flags(k, default_out: str) -> None:
     k.add_argument("--json", action="store_true", help="last line: the summary as one JSON object")
 
 
+# size: one table of the experiment commands and their flags, read top to bottom like their --help
 def register(groups: dict, parser_class) -> None:
     sub = groups[""]
     ex = sub.add_parser("experiment", help="Monte Carlo experiments in the simulator")

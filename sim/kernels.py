@@ -21,6 +21,7 @@ def _wrap(a):
     return a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
 
 
+# size: one compiled loop over the signs (numba), each gate a few lines, in the order SignView.in_view checks them
 @numba.njit(cache=True)
 def signs_in_view(sign_xy, sign_yaw, half_sheet, x, y, yaw, reach, fx, width, height, cam_h, centre_h, max_incidence,
                   raster_flat, r_width, r_height, r_x0, r_y0, r_res, los_step, discs):

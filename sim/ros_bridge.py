@@ -18,8 +18,10 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
@@ -28,7 +30,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Image, LaserScan
+from sensor_msgs.msg import CompressedImage, Image, LaserScan
 from std_msgs.msg import Bool, String
 
 from qrnav_prob.config import require
@@ -48,6 +50,7 @@ from qrnav_prob.settings import Settings, param
 from .world import SimWorld, WorldConfig
 
 SCAN_FRAME = "rplidar_link"
+JPEG_QUALITY = 90
 SCAN_FRAME_YAW = math.pi / 2  # the TurtleBot4's lidar is mounted turned 90 degrees from base_link
 
 
@@ -65,6 +68,12 @@ class BridgeConfig(Settings):
     camera_hz: float = param(5.0, "frames per simulated second", unit="Hz", lo=0.1, hi=30.0)
     obstacles: bool = param(False, "three static obstacles")
     wait_for_subscribers: bool = param(True, "the clock starts once odom and the camera topic have listeners")
+    lockstep: bool = param(True, "after a frame, hold the clock until the camera node reports it on sightings: "
+                                 "a loaded machine slows the world instead of dropping frames")
+    lockstep_timeout_s: float = param(2.0, "... but at most this long (wall time) per frame", unit="s", lo=0.0,
+                                      hi=60.0)
+    lockstep_resend_s: float = param(0.3, "... sending the frame again after this long without a report (a "
+                                          "best-effort image can be lost)", unit="s", lo=0.01, hi=60.0)
 
     def check(self):
         require("sim_bridge", "put_down", self.put_down, len(self.put_down) == 3, "[x, y, yaw]")
@@ -96,11 +105,16 @@ class SimBridge(Node):
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
         self.odom_pub = self.create_publisher(Odometry, "odom", qos_profile_sensor_data)
         self.image_pub = self.create_publisher(Image, self.profile.image_topic, qos_profile_sensor_data)
+        self.compressed_pub = self.create_publisher(CompressedImage, self.profile.image_topic + "/compressed",
+                                                    qos_profile_sensor_data)
         self.kidnap_pub = self.create_publisher(Bool, "kidnap_status", qos_profile_sensor_data)
         self.truth_pub = self.create_publisher(String, "sim/truth", 5)
         self.scan_pub = self.create_publisher(LaserScan, "scan", qos_profile_sensor_data)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd, 10)
         self.create_subscription(PoseStamped, "goal_pose", self._on_goal, 10)
+        self._awaiting: float | None = None  # wall time a frame went out, until the camera reports it
+        self._sent: tuple | None = None  # (when the awaited frame was last sent, raw, compressed)
+        self.sightings_sub = self.create_subscription(String, "sightings", self._on_sightings, 10)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(PoseWithCovarianceStamped, "qrnav/pose", self._on_estimate, latched)
@@ -120,6 +134,9 @@ class SimBridge(Node):
             return
         self.nav2.set_plan([DriveTo(((g.position.x, g.position.y),), yaw_of(g.orientation), "", "")])
 
+    def _on_sightings(self, msg: String) -> None:
+        self._awaiting = None
+
     def _on_estimate(self, msg: PoseWithCovarianceStamped) -> None:
         p = msg.pose.pose
         self.estimate = np.array([p.position.x, p.position.y, yaw_of(p.orientation)])
@@ -127,10 +144,17 @@ class SimBridge(Node):
     def _step(self) -> None:
         w = self.world
         if self.wait_for_subscribers:  # the world's clock starts once the robot stack listens
-            if self.odom_pub.get_subscription_count() == 0 or self.image_pub.get_subscription_count() == 0:
+            if self.odom_pub.get_subscription_count() == 0 or self._image_listeners() == 0:
                 self.clock_pub.publish(Clock(clock=self._stamp(w.t)))
                 return
             self.wait_for_subscribers = False
+        if self._awaiting is not None:
+            now = time.monotonic()
+            if now - self._awaiting < self.cfg.lockstep_timeout_s:
+                if self._sent is not None and now - self._sent[0] >= self.cfg.lockstep_resend_s:
+                    self._send(self._sent[1], self._sent[2])
+                return  # the world waits for the camera's report of the last frame
+            self._awaiting = None
         self._kidnap(w)
         if self.nav2.status == "running":
             c = self.nav2.step(w.t, Pose2D(*w.odom.pose), self.estimate if self.estimate is not None else w.pose,
@@ -149,6 +173,8 @@ class SimBridge(Node):
             self._next_frame = w.t + 1.0 / self.cfg.camera_hz
             if not w.lifted:
                 self._publish_frame(stamp)
+                if self.cfg.lockstep and self.sightings_sub.get_publisher_count() > 0:
+                    self._awaiting = time.monotonic()
             self._publish_truth()
 
     def _kidnap(self, w: SimWorld) -> None:
@@ -184,9 +210,26 @@ class SimBridge(Node):
         w = self.world
         frame = self.renderer.render(w.pose, w.rng, degradation_for(self.profile, w.angular_speed), w.discs())
         h, wd = frame.shape[:2]
-        img = Image(height=h, width=wd, encoding="bgr8", step=3 * wd, data=frame.tobytes())
-        img.header.stamp = stamp
-        self.image_pub.publish(img)
+        img = Image(height=h, width=wd, encoding="bgr8", step=3 * wd, data=frame.tobytes()) \
+            if self.image_pub.get_subscription_count() else None
+        jpeg = None
+        if self.compressed_pub.get_subscription_count():  # image_transport's compressed: a JPEG, ~1/10 the bytes
+            jpeg = CompressedImage(format="bgr8; jpeg compressed bgr8",
+                                   data=cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])[1]
+                                   .tobytes())
+        for msg in (img, jpeg):
+            if msg is not None:
+                msg.header.stamp = stamp
+        self._send(img, jpeg)
+
+    def _send(self, img, jpeg) -> None:
+        for pub, msg in ((self.image_pub, img), (self.compressed_pub, jpeg)):
+            if msg is not None:
+                pub.publish(msg)
+        self._sent = (time.monotonic(), img, jpeg)
+
+    def _image_listeners(self) -> int:
+        return self.image_pub.get_subscription_count() + self.compressed_pub.get_subscription_count()
 
     def _publish_truth(self) -> None:
         w = self.world

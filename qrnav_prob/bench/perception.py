@@ -101,94 +101,102 @@ def run(args) -> int:
             require("bench perception", "--fit", args.fit, False, f"cannot write: {exc.strerror}")
     rng = np.random.default_rng(args.seed)
     distances, yaws = (QUICK_DISTANCES, QUICK_YAWS_DEG) if args.quick else (DISTANCES, YAWS_DEG)
-    per_cell = args.frames
     backends = [SignReader(), *raw_backends()] if not args.reader_only else [SignReader()]
-    names = [b.name for b in backends]
-    k = profile.intrinsics
     print(f"qrnav bench perception: profile {profile.name} ({profile.width}x{profile.height}, {profile.hfov_deg} deg,"
-          f" camera {profile.mount_height_m} m up), seed {args.seed}, {per_cell} frames per cell, sign {SIGN_SIZE_M} m,"
-          f" backends {', '.join(names)}", flush=True)
-    stats: dict = {}
-    latency = {n: [] for n in names}
-    wrong = dict.fromkeys(names, 0)
-    errors = {"range": [], "bearing": [], "yaw": [], "ambiguous": [], "wrong_flip": []}
-    for cond, d, yaw_deg, payload, frame, tr, tb, tyaw, _ in _frames(profile, distances, yaws, per_cell, rng):
-        for b in backends:
-            t0 = time.perf_counter()
-            found = b.decode(frame) if b.name == "qrnav" else b.decode(frame[:, :, 0])
-            latency[b.name].append((time.perf_counter() - t0) * 1e3)
-            key = (b.name, cond, d, yaw_deg)
-            ok = any(det.text == payload for det in found)
-            stats[key] = stats.get(key, 0) + ok
-            wrong[b.name] += sum(det.text != payload for det in found)
-            if b.name == "qrnav" and ok and cond != "turning":
-                _measure(errors, next(det for det in found if det.text == payload), k, tr, tb, tyaw)
-
-    def rate(name, cond, d, y):
-        return stats.get((name, cond, d, y), 0) / per_cell
-
-    nearest = _nearest_fit_m(profile)
-
-    def max_range(name, cond="clean"):
-        """Largest distance up to which every tested distance (from where the code fits the frame) decodes
-        MAX_RANGE_RATE at yaw <= 15 deg."""
-        best = 0.0
-        for d in distances:
-            if d < nearest:
-                continue
-            if all(rate(name, cond, d, y) >= MAX_RANGE_RATE for y in yaws if y <= 15):
-                best = d
-            else:
-                break
-        return best
-
-    for cond in CONDITIONS:
-        print(f"\n  decode rate, {cond} frames (rows: distance m; columns: yaw deg {', '.join(map(str, yaws))})")
-        for name in names:
-            print(f"    {name:<13} max range at yaw<=15: {max_range(name, cond):.1f} m")
-            for d in distances:
-                print(f"      {d:4.1f} m  " + "  ".join(f"{rate(name, cond, d, y) * 100:5.0f}" for y in yaws))
-    print(f"\n  latency per {profile.width}x{profile.height} frame (ms): median / p95")
-    for name in names:
-        print(f"    {name:<13} {np.median(latency[name]):6.2f} / {np.percentile(latency[name], 95):6.2f}"
-              f"   wrong payloads: {wrong[name]}")
-    raw = names[1:] or names
-    raw_best = max(raw, key=lambda n: max_range(n))
-    ours, theirs = max_range("qrnav"), max_range(raw_best)
-    print(f"\n  qrnav reader reaches {ours:.1f} m, best raw backend ({raw_best}) {theirs:.1f} m "
-          f"(ratio {ours / theirs if theirs else float('inf'):.2f}); the code fits the frame from {nearest:.2f} m")
-    if errors["range"]:
-        print(f"  pose from corners (decoded): range error p95 {np.percentile(errors['range'], 95) * 100:.2f}%, "
-              f"bearing error p95 {math.degrees(np.percentile(errors['bearing'], 95)):.3f} deg, sign yaw error "
-              f"68% {math.degrees(np.percentile(errors['yaw'], 68.3)):.1f} deg, ambiguous "
-              f"{np.mean(errors['ambiguous']):.2f}")
-    summary = {
-        "profile": profile.name, "width": profile.width, "height": profile.height, "hfov_deg": profile.hfov_deg,
-        "seed": args.seed, "frames_per_cell": per_cell, "nearest_fit_m": round(nearest, 3),
-        "max_range_m": ours, "max_range_m_640": ours,
-        "best_backend": raw_best, "best_backend_max_range_m_640": theirs,
-        "max_range_by_backend": {n: max_range(n) for n in names},
-        "max_range_degraded_by_backend": {n: max_range(n, "degraded") for n in names},
-        "max_range_turning_by_backend": {n: max_range(n, "turning") for n in names},
-        "max_range_turning_slow_by_backend": {n: max_range(n, "turning-slow") for n in names},
-        "median_ms": round(float(np.median(latency["qrnav"])), 3),
-        "p95_ms": round(float(np.percentile(latency["qrnav"], 95)), 3),
-        "median_ms_640": round(float(np.median(latency["qrnav"])), 3),
-        "p95_ms_640": round(float(np.percentile(latency["qrnav"], 95)), 3),
-        "median_ms_by_backend": {n: round(float(np.median(latency[n])), 3) for n in names},
-        "range_err_p95_pct": round(float(np.percentile(errors["range"], 95)) * 100, 3) if errors["range"] else None,
-        "bearing_err_p95_deg": round(math.degrees(float(np.percentile(errors["bearing"], 95))), 4)
-        if errors["bearing"] else None,
-        "wrong_commands": wrong["qrnav"], "wrong_commands_by_backend": wrong,
-    }
+          f" camera {profile.mount_height_m} m up), seed {args.seed}, {args.frames} frames per cell, sign "
+          f"{SIGN_SIZE_M} m, backends {', '.join(b.name for b in backends)}", flush=True)
+    tally = _Tally(backends, distances, yaws, args.frames, _nearest_fit_m(profile))
+    for cond, d, yaw_deg, payload, frame, tr, tb, tyaw, _ in _frames(profile, distances, yaws, args.frames, rng):
+        tally.decode(backends, cond, d, yaw_deg, payload, frame, profile.intrinsics, (tr, tb, tyaw))
+    summary = tally.report(profile, args.seed)
     if args.fit:
-        fit = _write_fit(args.fit, profile, stats, distances, yaws, per_cell, errors, args)
+        fit = _write_fit(args.fit, profile, tally.stats, distances, yaws, args.frames, tally.errors, args)
         summary["fit"] = fit
         print(f"  wrote the detection model of {profile.name} to {args.fit}: " +
               ", ".join(f"{k} {v:.4g}" for k, v in fit.items()))
     if args.json:
         print(json.dumps(summary))
     return 0
+
+
+class _Tally:
+    """Decodes per (backend, condition, distance, yaw), latencies, wrong payloads and pose errors."""
+
+    def __init__(self, backends, distances, yaws, per_cell: int, nearest: float):
+        self.names = [b.name for b in backends]
+        self.distances, self.yaws, self.per_cell, self.nearest = distances, yaws, per_cell, nearest
+        self.stats: dict = {}
+        self.latency = {n: [] for n in self.names}
+        self.wrong = dict.fromkeys(self.names, 0)
+        self.errors = {"range": [], "bearing": [], "yaw": [], "ambiguous": [], "wrong_flip": []}
+
+    def decode(self, backends, cond, d, yaw_deg, payload, frame, k, truth) -> None:
+        for b in backends:
+            t0 = time.perf_counter()
+            found = b.decode(frame) if b.name == "qrnav" else b.decode(frame[:, :, 0])
+            self.latency[b.name].append((time.perf_counter() - t0) * 1e3)
+            key = (b.name, cond, d, yaw_deg)
+            ok = any(det.text == payload for det in found)
+            self.stats[key] = self.stats.get(key, 0) + ok
+            self.wrong[b.name] += sum(det.text != payload for det in found)
+            if b.name == "qrnav" and ok and cond != "turning":
+                _measure(self.errors, next(det for det in found if det.text == payload), k, *truth)
+
+    def rate(self, name, cond, d, y) -> float:
+        return self.stats.get((name, cond, d, y), 0) / self.per_cell
+
+    def max_range(self, name, cond="clean") -> float:
+        """Largest distance up to which every tested distance (from where the code fits the frame) decodes
+        MAX_RANGE_RATE at yaw <= 15 deg."""
+        best = 0.0
+        for d in self.distances:
+            if d < self.nearest:
+                continue
+            if all(self.rate(name, cond, d, y) >= MAX_RANGE_RATE for y in self.yaws if y <= 15):
+                best = d
+            else:
+                break
+        return best
+
+    def report(self, profile, seed: int) -> dict:
+        """Prints the tables; returns the JSON summary."""
+        names, yaws, errors, latency = self.names, self.yaws, self.errors, self.latency
+        for cond in CONDITIONS:
+            print(f"\n  decode rate, {cond} frames (rows: distance m; columns: yaw deg {', '.join(map(str, yaws))})")
+            for name in names:
+                print(f"    {name:<13} max range at yaw<=15: {self.max_range(name, cond):.1f} m")
+                for d in self.distances:
+                    print(f"      {d:4.1f} m  " + "  ".join(f"{self.rate(name, cond, d, y) * 100:5.0f}" for y in yaws))
+        print(f"\n  latency per {profile.width}x{profile.height} frame (ms): median / p95")
+        for name in names:
+            print(f"    {name:<13} {np.median(latency[name]):6.2f} / {np.percentile(latency[name], 95):6.2f}"
+                  f"   wrong payloads: {self.wrong[name]}")
+        raw_best = max(names[1:] or names, key=self.max_range)
+        ours, theirs = self.max_range("qrnav"), self.max_range(raw_best)
+        print(f"\n  qrnav reader reaches {ours:.1f} m, best raw backend ({raw_best}) {theirs:.1f} m "
+              f"(ratio {ours / theirs if theirs else float('inf'):.2f}); the code fits the frame from "
+              f"{self.nearest:.2f} m")
+        if errors["range"]:
+            print(f"  pose from corners (decoded): range error p95 {np.percentile(errors['range'], 95) * 100:.2f}%, "
+                  f"bearing error p95 {math.degrees(np.percentile(errors['bearing'], 95)):.3f} deg, sign yaw error "
+                  f"68% {math.degrees(np.percentile(errors['yaw'], 68.3)):.1f} deg, ambiguous "
+                  f"{np.mean(errors['ambiguous']):.2f}")
+        median, p95 = (round(float(f(latency["qrnav"], *q)), 3) for f, q in ((np.median, ()), (np.percentile, (95,))))
+        return {
+            "profile": profile.name, "width": profile.width, "height": profile.height, "hfov_deg": profile.hfov_deg,
+            "seed": seed, "frames_per_cell": self.per_cell, "nearest_fit_m": round(self.nearest, 3),
+            "max_range_m": ours, "max_range_m_640": ours,
+            "best_backend": raw_best, "best_backend_max_range_m_640": theirs,
+            "max_range_by_backend": {n: self.max_range(n) for n in names},
+            **{f"max_range_{c.replace('-', '_')}_by_backend": {n: self.max_range(n, c) for n in names}
+               for c in ("degraded", "turning", "turning-slow")},
+            "median_ms": median, "p95_ms": p95, "median_ms_640": median, "p95_ms_640": p95,
+            "median_ms_by_backend": {n: round(float(np.median(latency[n])), 3) for n in names},
+            "range_err_p95_pct": round(float(np.percentile(errors["range"], 95)) * 100, 3) if errors["range"] else None,
+            "bearing_err_p95_deg": round(math.degrees(float(np.percentile(errors["bearing"], 95))), 4)
+            if errors["bearing"] else None,
+            "wrong_commands": self.wrong["qrnav"], "wrong_commands_by_backend": self.wrong,
+        }
 
 
 def _measure(errors: dict, det, k, tr: float, tb: float, tyaw: float) -> None:

@@ -61,6 +61,7 @@ class Navigator:
         self._failed_legs: dict[tuple, list[float]] = {}  # (node, heading, goal) -> when its goal failed
         self._unsure_since: float | None = None  # when the current evidence gathering began
         self._policy: EvidencePolicy | None = None
+        self._look_first = True  # at the start and after a put-down: read the view here before turning away
         self._hypotheses = None  # () -> (poses, weights, scan): what the active policy decides on
         self.policy_choices: list[tuple[float, PolicyChoice]] = []
         self.stop_reason = ""
@@ -74,6 +75,7 @@ class Navigator:
     # -- events -------------------------------------------------------------------------------
     def start(self, t: float, belief: Belief) -> list[Action]:
         self._say(t, "mission start: looking around")
+        self._look_first = True
         return self._localise(t, belief, look=True)
 
     def on_tick(self, t: float, belief: Belief) -> list[Action] | None:
@@ -182,6 +184,7 @@ class Navigator:
             return []
         self._say(t, "put down: relocalising from scratch")
         self._explorations = 0
+        self._look_first = True
         self._unsure_since = None
         self._approaches = 0
         self._reapproached = None
@@ -263,6 +266,12 @@ class Navigator:
     def _choose_evidence(self, t: float) -> list[Action]:
         """The active policy's next look or drive (the passive exploration when nothing is worth it)."""
         poses, weights, scan, looked_here, seen = self._hypotheses()
+        look_first, self._look_first = self._look_first, False
+        if look_first and not looked_here:
+            # the decision is made before the camera has read this view (a put-down is reported at once, frames
+            # come later): what is in front of the robot costs only this wait, and a turn would lose it
+            self._say(t, "evidence: reading the view here first")
+            return [Wait(self.config.sign_wait_s)]
         rng = np.random.default_rng([POLICY_SEED, int(round(t * 1e3))])  # the same inputs, the same choice
         choice = self._policy.choose(poses, weights, scan, rng,
                                      [DriveForward(self.config.explore_distance_m)], looked_here, seen)

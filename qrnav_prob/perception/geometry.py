@@ -14,7 +14,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..errors import ConfigError
 from ..profiles.camera import CameraIntrinsics
+from ..profiles.detection import DetectionModel
 from ..records import Sighting
 
 AMBIGUITY_RATIO = 2.0  # second-best / best reprojection error below this: the yaw flip is undecided
@@ -35,6 +37,16 @@ class NoiseModel:
         """A fit's 68th percentiles, with floors (a fit on rendered frames is a little kinder than the world)."""
         return cls(max(range_fraction, 0.005), max(bearing_rad, math.radians(0.1)), max(sign_yaw_rad,
                                                                                          math.radians(1.5)))
+
+    @classmethod
+    def for_profile(cls, profile: str) -> NoiseModel:
+        """The noise a sighting reports with this camera profile: its fitted detection model's spreads, the
+        defaults where it has none."""
+        try:
+            m = DetectionModel.load(profile)
+        except ConfigError:
+            return cls()
+        return cls.measured(m.range_fraction, m.bearing_rad, m.sign_yaw_rad)
 
 
 @dataclass(frozen=True)

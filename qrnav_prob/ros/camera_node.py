@@ -27,15 +27,14 @@ from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
-from ..errors import ConfigError, InputError
+from ..errors import InputError
 from ..perception.debounce import CommandDebouncer
 from ..perception.geometry import NoiseModel
 from ..perception.pipeline import FrameReader
 from ..profiles.camera import load_camera_profile
-from ..profiles.detection import DetectionModel
 from ..robot.config import CameraConfig
 from . import params
-from .conversions import sightings_json
+from .conversions import sightings_json, stamp_seconds
 from .images import compressed_to_bgr, image_to_bgr
 from .node_config import CameraNodeConfig
 from .runner import run_node
@@ -50,10 +49,12 @@ class CameraNode(Node):
         self.cfg = params.read(self, CameraNodeConfig(), self._declared_node)
         self.camera_cfg = params.read(self, CameraConfig(), self._declared_camera, prefix="camera.")
         self.profile = load_camera_profile(self.camera_cfg.profile)
-        self.reader = FrameReader(self.profile.hfov_deg, self.camera_cfg.sign_size_m, _noise_for(self.profile.name))
+        self.reader = FrameReader(self.profile.hfov_deg, self.camera_cfg.sign_size_m,
+                                  NoiseModel.for_profile(self.profile.name))
         self.debouncer = CommandDebouncer(self.camera_cfg.debounce)
         self.topic = self.cfg.image_topic or self.profile.image_topic
         self._latest = None
+        self._decoded_stamp = -float("inf")  # the stamp of the last frame decoded: the budget's spacing
         self.frames_in = self.frames_decoded = self.frames_dropped = self.frames_bad = 0
         self._decode_ms: list[float] = []
         self._size_warned = False
@@ -103,12 +104,19 @@ class CameraNode(Node):
         if self._latest is not None:
             self.frames_dropped += 1  # the budget: the previous one was never decoded
         self._latest = item  # latest frame wins
+        stamp = stamp_seconds(item[1].header.stamp) or self._now()
+        if stamp - self._decoded_stamp >= 0.999 / self.process_hz:
+            self._process()  # within the budget: at once (the timer takes what arrives faster than it)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9  # sim time under use_sim_time
 
     def _process(self) -> None:
         if self._latest is None:
             return
         kind, msg = self._latest
         self._latest = None
+        self._decoded_stamp = stamp_seconds(msg.header.stamp) or self._now()
         limit = self.camera_cfg.max_pixels
         try:
             if kind == "raw":
@@ -120,7 +128,7 @@ class CameraNode(Node):
             self.get_logger().warning(f"dropped a frame: {exc}")
             return
         self._check_size(frame)
-        t = self.get_clock().now().nanoseconds * 1e-9  # sim time under use_sim_time
+        t = self._now()
         t0 = time.perf_counter()
         try:
             reading = self.reader.read(frame, t)
@@ -151,15 +159,6 @@ class CameraNode(Node):
             "decoded": self.frames_decoded, "dropped": self.frames_dropped, "bad": self.frames_bad,
             "decode_ms_median": round(float(np.median(ms)), 2),
             "decode_ms_p95": round(float(np.percentile(ms, 95)), 2)})))
-
-
-def _noise_for(profile: str) -> NoiseModel:
-    """The noise a sighting reports: the profile's measured spreads where it has a fitted model."""
-    try:
-        m = DetectionModel.load(profile)
-    except ConfigError:
-        return NoiseModel()
-    return NoiseModel.measured(m.range_fraction, m.bearing_rad, m.sign_yaw_rad)
 
 
 def main(args=None) -> None:

@@ -22,12 +22,11 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import json
 import math
 import sys
 
 import numpy as np
-from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -45,17 +44,13 @@ from ..records import Pose2D
 from ..robot.config import RobotConfig
 from ..robot.stack import RobotStack
 from . import params
+from .belief_outputs import RELIABLE, BeliefOutputs
 from .conversions import (
-    belief_covariance,
     compose_odometry,
     covariance_3x3,
-    covariance_6x6,
     parse_frame,
     scan_to_robot,
-    set_yaw,
     stamp_seconds,
-    top_hypotheses,
-    weighted_resample,
     yaw_of,
 )
 from .motion import Motion, nav2_available
@@ -63,11 +58,8 @@ from .node_config import ROBOT_SKIP, NavigatorNodeConfig
 from .runner import run_node
 
 KIDNAP_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
-LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     history=HistoryPolicy.KEEP_LAST, depth=1)
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                         history=HistoryPolicy.KEEP_LAST, depth=20)
-RELIABLE = QoSProfile(depth=10)
 
 
 class NavigatorNode(Node):
@@ -80,7 +72,6 @@ class NavigatorNode(Node):
         self.robot_cfg = params.read(self, RobotConfig(), self._declared_robot)
         self.model = load_map(self.cfg.map)
         rng = np.random.default_rng(self.robot_cfg.estimator.seed)
-        self._rng = np.random.default_rng(self.robot_cfg.estimator.seed + 1)
         executor_cfg = self.robot_cfg.executor
         if executor_cfg.motion == "nav2" and not nav2_available():
             self.get_logger().warning("executor.motion nav2: nav2_msgs is not importable here; drive goals go to "
@@ -93,8 +84,6 @@ class NavigatorNode(Node):
         self._log_seen = self._events_seen = 0
         self._contradictions_seen = 0
         self._odom_history: collections.deque = collections.deque(maxlen=400)  # (t, odom pose): ~20 s at 20 Hz
-        self._own_initialposes: set[tuple[int, int]] = set()
-        self._forwarded = False
         self._camera_silent = False
         self._discoveries_seen = 0
         self._tf = _tf_buffer(self)
@@ -118,24 +107,20 @@ class NavigatorNode(Node):
         except ImportError:  # PyPI wheels: a std_msgs/Bool stand-in on the same topic
             self.create_subscription(Bool, "kidnap_status", self._guard("kidnap_status", lambda m: self._on_kidnap(
                 m.data)), qos_profile_sensor_data)
-        self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, "qrnav/pose", LATCHED)
-        self.localisation_pub = self.create_publisher(String, "qrnav/localisation", LATCHED)
-        self.belief_pub = self.create_publisher(String, "qrnav/belief", RELIABLE)
+        self.outputs = BeliefOutputs(self, self.robot_cfg.estimator.seed + 1)
         self.status_pub = self.create_publisher(String, "qrnav/status", STATUS_QOS)
-        self.particles_pub = self.create_publisher(PoseArray, "qrnav/particles", RELIABLE)
         self.discovery_pub = self.create_publisher(String, "discovery", RELIABLE)
-        self.initialpose_pub = self.create_publisher(PoseWithCovarianceStamped, "initialpose", RELIABLE)
         self.motion = Motion(self, self.stack.executor.cfg.motion, self.cfg.frame_id, self.cfg.cmd_vel_topic,
                              RELIABLE, self._on_remote_result)
-        self.markers = _markers(self)
         services = (("qrnav/start", Trigger, self._srv_start), ("qrnav/pause", Trigger, self._srv_pause),
                     ("qrnav/resume", Trigger, self._srv_resume), ("qrnav/restart", Trigger, self._srv_restart),
                     ("qrnav/reinitialize_global_localization", Empty, self._srv_global))
         for name, srv, fn in services:
             self.create_service(srv, name, fn)
         self.create_timer(1.0 / self.cfg.tick_hz, self._guard("tick", self._tick))
-        self.create_timer(1.0 / self.cfg.particles_hz, self._guard("particles", self._publish_particles))
-        self.create_timer(1.0 / self.cfg.localisation_hz, self._guard("localisation", self._publish_localisation))
+        self.create_timer(1.0 / self.cfg.particles_hz, self._guard("particles", self.outputs.publish_particles))
+        self.create_timer(1.0 / self.cfg.localisation_hz,
+                          self._guard("localisation", self.outputs.publish_localisation))
         self._last_frame_clock: float | None = None  # set at the first tick (under sim time: the first /clock)
 
     # -- helpers ---------------------------------------------------------------------------------------
@@ -202,7 +187,7 @@ class NavigatorNode(Node):
         for w in result.warnings:
             self._warn(w)
         if records:
-            self._publish_belief(result.associations[-1] if result.associations else None)
+            self.outputs.publish_belief(result.associations[-1] if result.associations else None)
         self._check_contradiction()
 
     def _on_kidnap(self, lifted: bool) -> None:
@@ -211,10 +196,10 @@ class NavigatorNode(Node):
         self.stack.kidnap(self._now(), bool(lifted))
         self.motion.stop(self.stack.belief().mean)  # stops within this callback, before the next tick
         if not lifted:
-            self._forwarded = False
+            self.outputs.forwarded = False
 
     def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
-        if (msg.header.stamp.sec, msg.header.stamp.nanosec) in self._own_initialposes:
+        if self.outputs.is_own(msg):
             return  # our own, published for Nav2's AMCL
         if msg.header.frame_id != self.cfg.frame_id:
             self._warn(f"initialpose: frame '{msg.header.frame_id}' is not the map frame '{self.cfg.frame_id}'; "
@@ -285,7 +270,7 @@ class NavigatorNode(Node):
         est = self.stack.estimator
         if est.contradictions != self._contradictions_seen:
             self._contradictions_seen = est.contradictions
-            self._forwarded = False
+            self.outputs.forwarded = False
             self._report(f"localisation: {est.last_contradiction}", warn=True)
 
     # -- lifecycle -------------------------------------------------------------------------------------------
@@ -337,7 +322,7 @@ class NavigatorNode(Node):
 
     def _srv_global(self, request, response):
         self.stack.estimator.reset_global()
-        self._forwarded = False
+        self.outputs.forwarded = False
         self._report("global relocalisation requested: the belief is uniform again")
         return response
 
@@ -356,68 +341,6 @@ class NavigatorNode(Node):
         self.stack.executor.cfg = _replace(self.stack.executor.cfg,
                                            goal_tolerance_m=robot_cfg.executor.goal_tolerance_m)
         return SetParametersResult(successful=True)
-
-    # -- outputs ----------------------------------------------------------------------------------------------
-    def _pose_msg(self, mean, cov) -> PoseWithCovarianceStamped:
-        msg = PoseWithCovarianceStamped()
-        msg.header.frame_id = self.cfg.frame_id
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.pose.pose.position.x, msg.pose.pose.position.y = float(mean[0]), float(mean[1])
-        set_yaw(msg.pose.pose.orientation, float(mean[2]))
-        msg.pose.covariance = covariance_6x6(cov)
-        return msg
-
-    def _localisation(self):
-        b = self.stack.belief()
-        threshold = self.robot_cfg.navigator.confidence_threshold
-        if self.stack.estimator.lifted:
-            return b, "LOST", "lifted: odometry is not trusted until put down"
-        if b.global_uncertainty:
-            return b, "LOST", "no sign read since the belief went global"
-        if b.probability >= threshold and b.converged:
-            return b, "LOCALISED", f"{b.node}/{b.heading} at p {b.probability:.3f} >= {threshold}"
-        return b, "LOCALISING", f"best {b.node}/{b.heading} at p {b.probability:.3f} < {threshold}"
-
-    def _publish_localisation(self) -> None:
-        b, state, reason = self._localisation()
-        poses, weights = self.stack.estimator.weighted_poses()
-        mean, cov = belief_covariance(poses, weights)
-        self.pose_pub.publish(self._pose_msg(mean, cov))
-        self.localisation_pub.publish(String(data=json.dumps({
-            "state": state, "probability": round(float(b.probability), 4), "node": b.node, "heading": b.heading,
-            "node_probability": round(b.node_probability(), 4),
-            "top": top_hypotheses(b), "reason": reason, "contradictions": self.stack.estimator.contradictions,
-            "mission": self.stack.navigator.state.value, "paused": self.paused})))
-        if state == "LOCALISED" and self.cfg.forward_to_amcl and not self._forwarded:
-            msg = self._pose_msg(b.mean, b.covariance)
-            self._own_initialposes.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
-            self.initialpose_pub.publish(msg)  # sure, and not contradicted since: Nav2's AMCL may follow
-            self._forwarded = True
-        if self.markers is not None:
-            self.markers.publish(b)
-
-    def _publish_belief(self, signs) -> None:
-        b = self.stack.belief()
-        d = b.as_dict()
-        d["state"] = self.stack.navigator.state.value
-        d["node_probability"] = round(b.node_probability(), 4)
-        if signs is not None:  # after a sighting: which sign it is (what the navigator acts on)
-            keys = [s.key for s in self.model.signs]
-            d["signs"] = {keys[k]: round(p, 4) for k, p in signs.probability.items() if p >= 1e-3}
-            d["signs_at_node"] = {keys[k]: round(p, 4) for k, p in signs.at_node.items() if p >= 1e-3}
-        self.belief_pub.publish(String(data=json.dumps(d)))
-
-    def _publish_particles(self) -> None:
-        poses, weights = self.stack.estimator.weighted_poses()
-        msg = PoseArray()
-        msg.header.frame_id = self.cfg.frame_id
-        msg.header.stamp = self.get_clock().now().to_msg()
-        for x, y, yaw in weighted_resample(poses, weights, min(500, len(poses)), self._rng):
-            pose = Pose()
-            pose.position.x, pose.position.y = float(x), float(y)
-            set_yaw(pose.orientation, float(yaw))
-            msg.poses.append(pose)
-        self.particles_pub.publish(msg)
 
 
 def _replace(cfg, **changes):
@@ -440,14 +363,6 @@ def rclpy_time_zero():
     from rclpy.time import Time  # rclpy: (only with tf2)
 
     return Time()
-
-
-def _markers(node):
-    try:
-        from .markers import Markers  # visualization_msgs: optional (ros-visualization-msgs)
-    except ImportError:
-        return None
-    return Markers(node)
 
 
 def main(args=None) -> None:

@@ -240,12 +240,28 @@ def run(args) -> int:
     start, steps = _tracking_setup(model, args.seed)
     print(f"qrnav bench estimator: map {model.name}, seed {args.seed}, {len(steps)} steps per pass, "
           f"best of {ROUNDS} interleaved rounds (a shared machine is noisy; the ratios are what to read)")
+    summary = {"map": model.name, "seed": args.seed, **_speed(model, start, steps, args.seed)}
+    summary.update(_side_costs(model, start, steps, args.seed, summary["updates_per_s_2000"]))
+    if args.tv_seeds > 0:
+        summary.update(_tv_report(args.seed, args.tv_seeds, args.tv_cell))
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def _core_filter(model, seed: int):
+    """The same filter as the per-particle loop: motion, ambiguous likelihood, systematic resampling."""
+    return make_estimator("pf", model, np.random.default_rng(seed), n_particles=2000, resampler="systematic",
+                          regularise=False, refine_factor=1, recovery_enabled=False, **{"rivals.moments": False})
+
+
+def _speed(model, start, steps, seed: int) -> dict:
+    """Full updates per second: the default filter at three sizes, its core, and the per-particle loop."""
     results = {}
-    filters = {n: make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=n)
+    filters = {n: make_estimator("pf", model, np.random.default_rng(seed), n_particles=n)
                for n in (500, 2000, 10000)}
     # the same filter as the loop below: motion, ambiguous likelihood, systematic resampling
-    core = make_estimator("pf", model, np.random.default_rng(args.seed), n_particles=2000, resampler="systematic",
-                          regularise=False, refine_factor=1, recovery_enabled=False, **{"rivals.moments": False})
+    core = _core_filter(model, seed)
     for est in (*filters.values(), core):
         _time_full_updates(est, start, steps[:3], 1)  # warm-up
     rates: dict[str, list[float]] = {}
@@ -254,7 +270,7 @@ def run(args) -> int:
             passes = max(1, 6000 // (n // 10 + len(steps)))  # ~0.2-0.4 s a round, as long as the loop's
             rates.setdefault(n, []).append(_time_full_updates(est, start, steps, passes))
         rates.setdefault("core", []).append(_time_full_updates(core, start, steps, 25))
-        rates.setdefault("loop", []).append(_loop_rate(model, start, steps, args.seed))
+        rates.setdefault("loop", []).append(_loop_rate(model, start, steps, seed))
     for n in filters:
         results[n] = max(rates[n])
         print(f"  PF (default: stratified, regularised, refined), {n:>5} particles: {results[n]:7.0f} full updates/s")
@@ -266,22 +282,33 @@ def run(args) -> int:
           f"  (vectorised core {speedup:.0f}x faster; per round "
           + " ".join(f"{r:.0f}x" for r in per_round) + ")")
 
-    resampling = _time_resamplers(core, args.seed)
+    return {
+        "updates_per_s_500": round(results[500], 1), "updates_per_s_2000": round(results[2000], 1),
+        "updates_per_s_10000": round(results[10000], 1), "core_updates_per_s_2000": round(core_rate, 1),
+        "loop_updates_per_s_2000": round(loop_rate, 2),
+        "speedup_vs_loop_2000": round(speedup, 1),
+        "speedup_vs_loop_2000_per_round": per_round,
+    }
+
+
+def _side_costs(model, start, steps, seed: int, rate_2000: float) -> dict:
+    """Resampling, the ambiguous belief's rival moments, the policy's decision, the exact grid filter."""
+    resampling = _time_resamplers(_core_filter(model, seed), seed)
     print("  resampling 2000 weights: " + ", ".join(f"{name} {us:.0f} us" for name, us in resampling.items())
           + f"  (filterpy / ours {resampling['filterpy systematic'] / resampling['systematic']:.1f}x)")
 
-    ambiguous = _ambiguous_update_us(args.seed)
+    ambiguous = _ambiguous_update_us(seed)
     print(f"  ambiguous belief (DIEM, 8 twin modes), 2000 particles: {ambiguous['rival moments']:.0f} us per full "
           f"update with rival moments, {ambiguous['without']:.0f} us without "
           f"({ambiguous['rival moments'] / ambiguous['without']:.1f}x)")
 
-    decision = _policy_decision_ms(args.seed)
-    update_ms = 1e3 / results[2000]
+    decision = _policy_decision_ms(seed)
+    update_ms = 1e3 / rate_2000
     print(f"  active policy, 2000 particles: {decision['global']:.1f} ms per decision on a global belief, "
           f"{decision['twins']:.1f} ms on eight twin modes (a full PF update: {update_ms:.2f} ms; "
           f"{max(decision.values()) / update_ms:.0f}x)")
 
-    ex = make_estimator("exact", model, np.random.default_rng(args.seed))
+    ex = make_estimator("exact", model, np.random.default_rng(seed))
     ex.set_pose(Pose2D(*start), START_COV)
     t0 = time.perf_counter()
     for odom, z in steps[:5]:
@@ -290,14 +317,23 @@ def run(args) -> int:
         ex.update(z)
     exact_ms = (time.perf_counter() - t0) / min(5, len(steps)) * 1e3
     print(f"  exact grid filter ({ex.K} headings x {len(ex.free_flat)} cells): {exact_ms:.1f} ms per full update "
-          f"({results[2000] * exact_ms / 1e3:.0f}x the PF at 2000)")
+          f"({rate_2000 * exact_ms / 1e3:.0f}x the PF at 2000)")
 
-    tv = []
-    if args.tv_seeds > 0:
-        print(f"  total variation of the (node, heading) distribution from a {args.tv_cell} m grid filter over the "
-              f"sightings of scripted drives from a global belief (PF: {args.tv_seeds} seeds, median [max] of "
-              "first / max / final)")
-        tv = _tv_sequences(args.seed, args.tv_seeds, args.tv_cell)
+    return {
+        "exact_ms_per_update": round(exact_ms, 2),
+        "resample_us": {name: round(us, 1) for name, us in resampling.items()},
+        "ambiguous_update_us": {name: round(us, 1) for name, us in ambiguous.items()},
+        "policy_decision_ms_2000": round(max(decision.values()), 2),
+        "policy_decision_ms": {name: round(ms, 2) for name, ms in decision.items()},
+    }
+
+
+def _tv_report(seed: int, tv_seeds: int, tv_cell: float) -> dict:
+    """The PF's distance (total variation) from a fine grid filter over scripted drives."""
+    print(f"  total variation of the (node, heading) distribution from a {tv_cell} m grid filter over the "
+          f"sightings of scripted drives from a global belief (PF: {tv_seeds} seeds, median [max] of "
+          "first / max / final)")
+    tv = _tv_sequences(seed, tv_seeds, tv_cell)
     for row in tv:
         pf = "/".join(f"{np.median(row['pf_' + key]):.3f}" for key in ("first", "max", "final"))
         pf_worst = "/".join(f"{max(row['pf_' + key]):.3f}" for key in ("first", "max", "final"))
@@ -312,38 +348,21 @@ def run(args) -> int:
               f"{max(pf_all['final']):.3f}; max along a drive median {np.median(pf_all['max']):.3f}, "
               f"max {max(pf_all['max']):.3f}; share of drives within 0.05 throughout "
               f"{np.mean(np.array(pf_all['max']) <= 0.05):.2f}")
-    long_drive = _tv_long_twin_drive(args.seed, args.tv_seeds, args.tv_cell) if args.tv_seeds > 0 else None
+    long_drive = _tv_long_twin_drive(seed, tv_seeds, tv_cell)
     if long_drive:
         print(f"  PF on a long twin drive (GRID3 {long_drive['start']}, {long_drive['sightings']} sightings, "
               f"exact belief ~50/50 to the end): max along the drive median {np.median(long_drive['pf_max']):.3f}, max "
               f"{max(long_drive['pf_max']):.3f}; final median {np.median(long_drive['pf_final']):.3f}, max "
               f"{max(long_drive['pf_final']):.3f}")
-    summary = {
-        "map": model.name, "seed": args.seed,
-        "updates_per_s_500": round(results[500], 1), "updates_per_s_2000": round(results[2000], 1),
-        "updates_per_s_10000": round(results[10000], 1), "core_updates_per_s_2000": round(core_rate, 1),
-        "loop_updates_per_s_2000": round(loop_rate, 2),
-        "speedup_vs_loop_2000": round(speedup, 1),
-        "speedup_vs_loop_2000_per_round": per_round,
-        "exact_ms_per_update": round(exact_ms, 2),
-        "resample_us": {name: round(us, 1) for name, us in resampling.items()},
-        "ambiguous_update_us": {name: round(us, 1) for name, us in ambiguous.items()},
-        "policy_decision_ms_2000": round(max(decision.values()), 2),
-        "policy_decision_ms": {name: round(ms, 2) for name, ms in decision.items()},
+    return {
+        "tv_reference_cell_m": tv_cell, "tv_pf_seeds": tv_seeds,
+        "tv_first_max": max(pf_all["first"]),
+        "tv_final_max": max(pf_all["final"]),
+        "tv_final_median": round(float(np.median(pf_all["final"])), 3),
+        "tv_final_p90": round(float(np.percentile(pf_all["final"], 90)), 3),
+        "tv_max": max(pf_all["max"]),
+        "tv_share_within_0.05_throughout": round(float(np.mean(np.array(pf_all["max"]) <= 0.05)), 3),
+        "fg_tv_final_max": max(r["fg_final"] for r in tv),
+        "grid_0.1_tv_final_max": max(r["grid_0.1_final"] for r in tv), "tv_sequences": tv,
+        "tv_long_twin_drive": long_drive,
     }
-    if tv:
-        summary.update({
-            "tv_reference_cell_m": args.tv_cell, "tv_pf_seeds": args.tv_seeds,
-            "tv_first_max": max(pf_all["first"]),
-            "tv_final_max": max(pf_all["final"]),
-            "tv_final_median": round(float(np.median(pf_all["final"])), 3),
-            "tv_final_p90": round(float(np.percentile(pf_all["final"], 90)), 3),
-            "tv_max": max(pf_all["max"]),
-            "tv_share_within_0.05_throughout": round(float(np.mean(np.array(pf_all["max"]) <= 0.05)), 3),
-            "fg_tv_final_max": max(r["fg_final"] for r in tv),
-            "grid_0.1_tv_final_max": max(r["grid_0.1_final"] for r in tv), "tv_sequences": tv,
-            "tv_long_twin_drive": long_drive,
-        })
-    if args.json:
-        print(json.dumps(summary))
-    return 0

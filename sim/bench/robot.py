@@ -38,7 +38,6 @@ from qrnav_prob.perception.geometry import NoiseModel
 from qrnav_prob.perception.pipeline import FrameReader
 from qrnav_prob.perception.render import CameraRenderer, degradation_for
 from qrnav_prob.profiles.camera import load_camera_profile
-from qrnav_prob.profiles.detection import DetectionModel
 from qrnav_prob.records import Pose2D
 from qrnav_prob.robot.config import RobotConfig
 from qrnav_prob.robot.stack import STAGES, RobotStack
@@ -95,9 +94,7 @@ def record_mission(model, profile, cfg: RobotConfig, seconds: float, seed: int, 
     stack = RobotStack(model, cfg.make_estimator(model, np.random.default_rng(cfg.estimator.seed)),
                        Navigator(model, cfg.navigator), Executor(cfg.executor))
     renderer = CameraRenderer.for_profile(model, profile)
-    detection = DetectionModel.load(profile.name)
-    noise = NoiseModel.measured(detection.range_fraction, detection.bearing_rad, detection.sign_yaw_rad)
-    reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, noise)
+    reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name))
     period = 1.0 / (cfg.camera.process_hz or profile.process_hz)
     events = []
 

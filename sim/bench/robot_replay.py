@@ -28,7 +28,6 @@ from qrnav_prob.perception.decode import ZxingBackend, to_grey
 from qrnav_prob.perception.geometry import NoiseModel
 from qrnav_prob.perception.pipeline import FrameReader
 from qrnav_prob.profiles.camera import load_camera_profile
-from qrnav_prob.profiles.detection import DetectionModel
 from qrnav_prob.records import Pose2D, Scan
 from qrnav_prob.robot.config import RobotConfig
 from qrnav_prob.robot.stack import STAGES, RobotStack
@@ -45,24 +44,9 @@ def replay(folder: Path) -> dict:
     cfg = override(RobotConfig(), {"camera.profile": meta["profile"]})
     est = cfg.make_estimator(model, np.random.default_rng(cfg.estimator.seed))
     stack = RobotStack(model, est, Navigator(model, cfg.navigator), Executor(cfg.executor))
-    detection = DetectionModel.load(profile.name)
-    noise = NoiseModel.measured(detection.range_fraction, detection.bearing_rad, detection.sign_yaw_rad)
-    reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, noise)
+    reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name))
     files = [folder / e["file"] for e in events if e["kind"] == "frame"]
-    calls: list = []
-    apply_motion, update = est._apply_motion, est.update
-
-    def spy_motion(rot1, trans, rot2):
-        calls.append(("motion", (rot1, trans, rot2)))
-        return apply_motion(rot1, trans, rot2)
-
-    def spy_update(z):
-        outcome = update(z)
-        if outcome.value == "used":
-            calls.append(("sighting", z))
-        return outcome
-
-    est._apply_motion, est.update = spy_motion, spy_update
+    calls = _record_calls(est)
     reader_cpu, reader_ms, decoded = 0.0, [], 0
     started = False
     for e in events:
@@ -101,6 +85,25 @@ def replay(folder: Path) -> dict:
     loop_total = (loop["estimator_predict_core_s_per_robot_s"] + loop["estimator_update_core_s_per_robot_s"]) * seconds
     out["estimator_speedup_vs_loop"] = round(loop_total / est_cpu, 1) if est_cpu > 0 else None
     return out
+
+
+def _record_calls(est) -> list:
+    """The estimator's motion steps and fused sightings, in order, as it runs (the loop filter replays them)."""
+    calls: list = []
+    apply_motion, update = est._apply_motion, est.update
+
+    def spy_motion(rot1, trans, rot2):
+        calls.append(("motion", (rot1, trans, rot2)))
+        return apply_motion(rot1, trans, rot2)
+
+    def spy_update(z):
+        outcome = update(z)
+        if outcome.value == "used":
+            calls.append(("sighting", z))
+        return outcome
+
+    est._apply_motion, est.update = spy_motion, spy_update
+    return calls
 
 
 def _loop_filter(model, est, calls, seconds: float) -> dict:

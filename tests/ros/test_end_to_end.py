@@ -105,7 +105,7 @@ def run_three(bridge_args, env, until, deadline, operator_pose=None):
     sim = ["--ros-args", "-p", "use_sim_time:=true"]
     procs = [start(["sim-bridge", "--ros-args", "-p", "speed:=3.0", "-p", f"camera_profile:={PROFILE}", *bridge_args],
                    env),
-             start(["camera", *sim, "-p", f"camera.profile:={PROFILE}"], env),
+             start(["camera", *sim, "-p", f"camera.profile:={PROFILE}", "-p", "compressed:=true"], env),
              start(["navigator", *sim, "-p", "map:=diem", "-p", f"camera.profile:={PROFILE}", "-p",
                     "mission_start:=on_pose"], env)]
     obs = Observer()
@@ -153,8 +153,12 @@ def test_kidnapped_mission_over_dds():
     assert acted, texts
     belief = acted[-1]
     truth = [d for t, d in obs.truths if t < after[0]][-1]
-    assert belief["node"] == truth["node"] == "G" and belief["node_probability"] >= 0.97, (belief, truth)
-    assert sum(p for key, p in belief["signs"].items() if key.startswith("G/")) >= 0.97, belief
+    assert belief["node"] == truth["node"], (belief, truth)
+    # a transition needs the node (its table row); a STOP needs only the sign to be sure, and may be read from afar
+    # (the robot then drives to its node)
+    transition = [s for t, s in obs.status if t == after[0] and "->" in s]
+    assert not transition or belief["node_probability"] >= 0.97, (belief, truth)
+    assert sum(p for key, p in belief["signs"].items() if key.startswith(truth["node"] + "/")) >= 0.97, belief
     # a kidnap stops the robot: no motion command while lifted (the bridge reports what it is told)
     lifted_truths = [d for t, d in obs.truths if d["phase"] == "lifted"]
     assert lifted_truths and all(d["cmd"] == [0.0, 0.0] for d in lifted_truths[2:]), lifted_truths[:5]

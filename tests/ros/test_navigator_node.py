@@ -187,14 +187,15 @@ def test_the_mission_waits_for_a_start_and_the_node_outlives_it(graph):
             return fut.result()
 
         assert call("start").success
-        assert spin(ex, 10, lambda: any(abs(w) > 0.3 for _, w in twists))  # looks around
+        moving = lambda recent: any(abs(v) > 0.01 or abs(w) > 0.3 for v, w in recent)  # noqa: E731
+        assert spin(ex, 10, lambda: moving(twists))  # looks or drives for evidence (the policy's choice)
         assert not call("start").success  # already running
         assert call("pause").success
         twists.clear()
         spin(ex, 1.0)
         assert twists and all(v == 0 and w == 0 for v, w in twists[-3:])
         assert call("resume").success
-        assert spin(ex, 10, lambda: any(abs(w) > 0.3 for _, w in twists[-20:]))
+        assert spin(ex, 10, lambda: moving(twists[-20:]))
         nav.stack.estimator.set_pose(*_pose_at(nav, "E"))
         fut = glob.call_async(Empty.Request())
         assert spin(ex, 5, fut.done) and nav.stack.belief().global_uncertainty
