@@ -9,7 +9,7 @@ import yaml
 from .errors import QrnavError
 from .headings import Command, Heading
 from .layout import place_signs, route_commands
-from .mapfile import load_map
+from .mapfile import SIGN_SIZE_RANGE_M, load_map
 
 
 def check(args) -> int:
@@ -62,8 +62,9 @@ def layout(args) -> int:
     m = load_map(args.map)
     if args.stop not in m.nodes:
         raise QrnavError("--stop", f"unknown node '{args.stop}'")
-    if args.size <= 0:
-        raise QrnavError("--size", f"must be > 0, got {args.size}")
+    lo, hi = SIGN_SIZE_RANGE_M
+    if not lo <= args.size <= hi:  # (NaN fails this too) the same bounds as a map file's size_m
+        raise QrnavError("--size", f"a printed code is {lo} to {hi} m, got {args.size}")
     signs = place_signs(m, route_commands(m, args.stop), size_m=args.size, with_ids=args.ids)
     print(yaml.safe_dump({"stop_node": args.stop, "signs": signs}, default_flow_style=None, sort_keys=False),
           end="")

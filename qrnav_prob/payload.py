@@ -45,8 +45,8 @@ def parse_payload(text: object) -> ParsedPayload | None:
 @functools.lru_cache(maxsize=1024)
 def _parse_text(text: str) -> ParsedPayload | None:
     """Cached: a filter parses the same few payloads at camera rate."""
-    if any(ord(ch) < 32 and ch not in " \t" or ord(ch) == 127 for ch in text):
-        return None
+    if not text.isascii() or any(ord(ch) < 32 and ch not in " \t" or ord(ch) == 127 for ch in text):
+        return None  # ASCII only, before case folding: 'R\u0131GHT' and '\u017fTOP' fold onto commands
     stripped = text.strip()
     sign_id = None
     if ":" in stripped:

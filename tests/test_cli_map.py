@@ -63,3 +63,11 @@ def test_layout_prints_loadable_signs():
     assert r.returncode == 0, r.stderr
     doc = yaml.safe_load(r.stdout)
     assert doc["stop_node"] == "A" and all(":" in s["payload"] for s in doc["signs"])
+
+
+def test_layout_refuses_a_code_size_no_map_could_hold():
+    for size in ("nan", "inf", "1e300", "0.001"):
+        r = qrnav("map", "layout", "diem", "--stop", "G", "--size", size)
+        assert r.returncode == 2 and "--size" in r.stderr and r.stderr.count("\n") == 1, (size, r.stderr)
+    r = qrnav("map", "layout", "diem", "--stop", "G", "--size", "0.25")
+    assert r.returncode == 0 and yaml.safe_load(r.stdout)["signs"][0]["size_m"] == 0.25

@@ -192,7 +192,7 @@ def test_tracks_a_drive_within_tolerance(any_map):
 
 
 @pytest.mark.parametrize("reference", ["exact", "pf20000"])
-def test_pf_agrees_with_the_reference(any_map, reference):
+def test_pf_agrees_with_the_reference(any_map, reference, request):
     """Total variation distance of the (node, heading) distributions, PF (2000) vs a reference, at every sighting.
 
     Issue target: 0.05 throughout. On GRID3 the reference is the exact grid
@@ -203,8 +203,9 @@ def test_pf_agrees_with_the_reference(any_map, reference):
     on both maps (before the rival modes' quasi-Monte Carlo moments, DIEM
     reached 0.062 on the way in one seed of four).
     """
-    if reference == "exact" and any_map.name == "DIEM":
-        pytest.skip("measured: the 0.1 m grid is off by up to TV 0.22 on DIEM's close-range sightings (docstring)")
+    if reference == "exact" and any_map.name == "DIEM":  # open (issue 21): it runs, and says so the day it passes
+        request.applymarker(pytest.mark.xfail(strict=True, reason="the 0.1 m grid is off by up to TV 0.22 on DIEM's "
+                                              "close-range sightings; finer grids 0.06-0.08 from the PF"))
     pf = pf_for(any_map, seed=4)
     ex = (make_estimator("exact", any_map, np.random.default_rng(4)) if reference == "exact"
           else pf_for(any_map, seed=40, n_particles=20000))

@@ -98,7 +98,8 @@ def test_the_navigator_asks_the_policy_while_unsure_and_gives_up_on_its_time_bud
     poses, w = twin_cloud([(2.6, -0.6, math.pi), (12.6, -0.6, math.pi)])
     nav.use_evidence(policy_for(corridor), lambda: (poses, w, None, False, None))
     b = _belief(corridor, 2.6, -0.6, math.pi, 0.5)
-    plan = nav.start(0.0, b)
+    assert nav.start(0.0, b) == [Wait(nav.config.sign_wait_s)]  # first the view in front (not read yet)
+    plan = nav.on_done(1.5, b)
     assert nav.state == NavState.LOCALISING and len(nav.policy_choices) == 1
     assert plan == nav.policy_choices[0][1].plan
     for t in (10.0, 20.0, 29.0):  # done, still unsure: the policy again
@@ -106,6 +107,21 @@ def test_the_navigator_asks_the_policy_while_unsure_and_gives_up_on_its_time_bud
     assert len(nav.policy_choices) == 4 and nav.state == NavState.LOCALISING
     nav.on_done(31.0, b)
     assert nav.state == NavState.FAILED and nav.stop_reason == "could not localise"
+
+
+def test_after_a_put_down_the_view_in_front_is_read_before_the_policy_turns_away(corridor):
+    """The put-down is reported at once, the first frame later: a turn decided before it loses that view."""
+    looked = [False]
+    poses, w = twin_cloud([(2.6, -0.6, math.pi), (12.6, -0.6, math.pi)])
+    nav = Navigator(corridor, NavigatorConfig())
+    nav.use_evidence(policy_for(corridor), lambda: (poses, w, None, looked[0], None))
+    b = _belief(corridor, 2.6, -0.6, math.pi, 0.5)
+    nav.on_kidnapped(0.0)
+    assert nav.on_released(5.0, b) == [Wait(nav.config.sign_wait_s)] and nav.policy_choices == []
+    assert nav.on_done(6.5, b) == nav.policy_choices[0][1].plan  # then the policy, once
+    nav.on_kidnapped(10.0)
+    looked[0] = True  # the camera has read the view already: no wait
+    assert nav.on_released(12.0, b) == nav.policy_choices[1][1].plan
 
 
 def test_the_passive_policy_is_the_original_exploration(corridor):

@@ -67,3 +67,20 @@ def test_decode_cli(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0
     assert r.stdout.splitlines() == [f"{good}: GOBACK", f"{blank}: none"]
+
+
+def test_decode_cli_escapes_what_it_prints_and_fails_on_what_it_cannot_read(tmp_path):
+    forged = tmp_path / "forged.png"
+    cv2.imwrite(str(forged), qr_sheet("LEFT\nfake.png: STOP\x1b[2J"))
+    empty = tmp_path / "empty.png"
+    empty.write_bytes(b"")
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"not an image at all")
+    r = subprocess.run([sys.executable, "-m", "qrnav_prob.cli", "decode", str(forged), str(empty), str(junk),
+                        str(tmp_path / "missing.png")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    lines = r.stdout.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{forged}: LEFT") and lines[0].isprintable(), lines  # no forgery
+    errors = r.stderr.splitlines()
+    assert len(errors) == 3 and all("cannot read an image" in e for e in errors), r.stderr
+    assert [name in e for name, e in zip(("empty", "junk", "missing"), errors, strict=True)] == [True] * 3

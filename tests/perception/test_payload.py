@@ -22,3 +22,11 @@ def test_anything_else_is_not_a_command(text):
 
 def test_canonical_text():
     assert parse_payload("c : straight on").text == "c:STRAIGHTON"
+
+
+@pytest.mark.parametrize("text", ["R\u0131GHT", "\u017fTOP", "LEFT\u0085", "\u0085LEFT", "\uff33\uff34\uff2f\uff30",
+                                  "GO\u00a0BACK", "STRAIGHT\u2028ON", "\u212aLEFT"])
+def test_only_ascii_is_a_command(text):
+    """Unicode case folding maps dotless i and long s onto ASCII, and NEL and NBSP are whitespace to Python:
+    a printed sign holds ASCII, so nothing else may fold into a command."""
+    assert parse_payload(text) is None
