@@ -306,3 +306,27 @@ def test_parameters_have_descriptors_and_live_ones_are_applied(graph):
                 {"estimator.pf.n_particles": "many"}, {"map": "nowhere.yaml"}):
         with pytest.raises(QrnavError):
             NavigatorNode(context=graph, **bad)
+
+
+def test_the_shipped_rviz_config_shows_what_the_node_publishes(graph):
+    """Every qrnav topic the RViz config displays is one the navigator publishes, under the same QoS durability."""
+    from pathlib import Path
+
+    import yaml
+
+    import qrnav_prob.ros
+
+    config = yaml.safe_load((Path(qrnav_prob.ros.__file__).parent / "rviz" / "qrnav.rviz").read_text())
+    displays = config["Visualization Manager"]["Displays"]
+    shown = {d["Topic"]["Value"]: d["Topic"] for d in displays if "Topic" in d and d.get("Enabled")}
+    ours = {t for t in shown if t.startswith("/qrnav/")}
+    assert {"/qrnav/particles", "/qrnav/pose", "/qrnav/markers/signs", "/qrnav/markers/hypotheses"} <= ours
+    with navigator_with_peer(graph, "qrnav_nav_rviz_peer", map="grid3", **SMALL) as (nav, peer, ex):
+        spin(ex, 0.5)
+        published = dict(nav.get_publisher_names_and_types_by_node(nav.get_name(), nav.get_namespace()))
+        assert ours <= set(published), ours - set(published)
+        for topic in ours:
+            info = nav.get_publishers_info_by_topic(topic)
+            latched = any(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in info)
+            # a transient-local display of a volatile topic would show nothing: the config must match the node
+            assert (shown[topic].get("Durability Policy") == "Transient Local") <= latched, topic
