@@ -236,3 +236,20 @@ def require(owner: str, field: str, value: Any, ok: bool, rule: str) -> None:
     """Raise a one-line ConfigError naming the field, its value and the rule it breaks."""
     if not ok:
         raise ConfigError(owner, f"{field}={value!r}: {rule}")
+
+
+def picture_path(flag: str, value: str) -> str:
+    """Where a --png picture goes: a .png path (one is appended to a name without a suffix), its folder made;
+    a one-line QrnavError for another suffix or a folder that cannot be made."""
+    path = Path(value)
+    if path.suffix == "":
+        path = path.with_suffix(".png")
+    elif path.suffix.lower() != ".png":
+        raise QrnavError(flag, f"'{value}': a picture is written as PNG; name it *.png")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise QrnavError(flag, f"'{value}': cannot make its folder ({exc.strerror})") from None
+    if path.is_dir():
+        raise QrnavError(flag, f"'{value}' is a folder; give a file name")
+    return str(path)

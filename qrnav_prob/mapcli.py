@@ -6,6 +6,7 @@ import math
 
 import yaml
 
+from .config import picture_path
 from .errors import QrnavError
 from .headings import Command, Heading
 from .layout import place_signs, route_commands
@@ -33,10 +34,11 @@ def show(args) -> int:
     for s in m.signs:
         print(f"{s.key:<9} {s.payload:<13} ({s.x:7.2f},{s.y:7.2f},{math.degrees(s.yaw):7.1f})  {s.size_m:.2f} m")
     if args.png:
+        out = picture_path("--png", args.png)
         from .plots import draw_map  # matplotlib: a slow import only pictures need
 
-        draw_map(m, args.png)
-        print(f"\nwrote {args.png}")
+        draw_map(m, out)
+        print(f"\nwrote {out}")
     return 0
 
 

@@ -218,7 +218,8 @@ class Belief:
         order = np.argsort(-self.distribution)[:top]
         return {
             "node": self.node, "heading": self.heading, "probability": round(float(self.probability), 4),
-            "converged": bool(self.converged), "ess": round(float(self.effective_sample_size), 1),
+            "converged": bool(self.converged),
+            "ess": round(float(ess), 1) if math.isfinite(ess := self.effective_sample_size) else None,  # exact: none
             "mean": [round(float(v), 3) for v in self.mean],
             "std": [round(float(math.sqrt(max(v, 0.0))), 3) for v in np.diag(self.covariance)],
             "top": {self.state_names[i]: round(float(self.distribution[i]), 4) for i in order

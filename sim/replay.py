@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from qrnav_prob.config import picture_path
 from qrnav_prob.errors import QrnavError
 
 PARTICLES_PER_SNAPSHOT = 300
@@ -296,5 +297,5 @@ def run(args) -> int:
     print(f"{path}: {sum(counts.values())} messages, {min(times):.1f}-{max(times):.1f} s simulated; "
           + ", ".join(f"{k} {v}" for k, v in counts.items()))
     if args.png:
-        print(f"  wrote {draw_replay(path, args.png)}")
+        print(f"  wrote {draw_replay(path, picture_path('--png', args.png))}")
     return 0

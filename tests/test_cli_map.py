@@ -71,3 +71,13 @@ def test_layout_refuses_a_code_size_no_map_could_hold():
         assert r.returncode == 2 and "--size" in r.stderr and r.stderr.count("\n") == 1, (size, r.stderr)
     r = qrnav("map", "layout", "diem", "--stop", "G", "--size", "0.25")
     assert r.returncode == 0 and yaml.safe_load(r.stdout)["signs"][0]["size_m"] == 0.25
+
+
+def test_map_show_png_names_what_it_wrote_and_refuses_what_it_cannot(tmp_path):
+    r = qrnav("map", "show", "diem", "--png", str(tmp_path / "pictures" / "diem"))  # no suffix, no folder yet
+    assert r.returncode == 0 and r.stdout.splitlines()[-1] == f"wrote {tmp_path / 'pictures' / 'diem.png'}"
+    assert (tmp_path / "pictures" / "diem.png").read_bytes()[:4] == b"\x89PNG"
+    (tmp_path / "taken.png").mkdir()
+    for bad in (str(tmp_path / "diem.bmpx"), str(tmp_path / "taken.png")):
+        r = qrnav("map", "show", "diem", "--png", bad)
+        assert r.returncode == 2 and "--png" in r.stderr and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr

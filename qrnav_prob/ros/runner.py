@@ -11,6 +11,7 @@ import signal
 import sys
 
 import rclpy
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.executors import ExternalShutdownException
 
 from ..errors import QrnavError
@@ -37,6 +38,11 @@ def run_node(make_node, args=None) -> int:
         rclpy.spin(node)
     except QrnavError as exc:
         print(f"qrnav: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except InvalidTopicNameException as exc:  # a topic parameter (image_topic, cmd_vel_topic) that ROS refuses
+        name = str(exc).splitlines()[-2].strip() if len(str(exc).splitlines()) >= 2 else ""
+        print(f"qrnav: parameter value {name or str(exc).splitlines()[0]}: not a valid ROS topic name (letters, "
+              "digits, '_', '/', '~', '{}'; not starting with a digit)", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (KeyboardInterrupt, ExternalShutdownException, _Stop):  # Ctrl-C, SIGTERM
         pass

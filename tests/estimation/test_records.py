@@ -1,5 +1,6 @@
 import math
 
+import numpy as np
 import pytest
 
 from qrnav_prob.errors import InputError
@@ -45,3 +46,14 @@ def test_bad_sightings_refused(field, value, msg):
     kw[field] = value
     with pytest.raises(InputError, match=msg):
         Sighting(**kw)
+
+
+@pytest.mark.parametrize("name", ["pf", "fg", "exact"])
+def test_every_estimators_belief_is_strict_json(grid3, name):
+    """The exact filter has no sample size (it was "ess": Infinity, which strict JSON parsers refuse)."""
+    import json
+
+    from qrnav_prob.estimation import make_estimator
+
+    d = make_estimator(name, grid3, np.random.default_rng(0)).belief().as_dict()
+    assert json.loads(json.dumps(d, allow_nan=False)) == d

@@ -214,6 +214,8 @@ def test_a_bad_start_parameter_is_one_line_and_exit_2():
     for args in (["navigator", "--ros-args", "-p", "tick_hz:=0.0"], ["navigator", "--ros-args", "-p",
                                                                       "estimator.pf.n_particles:=many"],
                  ["camera", "--ros-args", "-p", "camera.process_hz:=-3.0"],
+                 ["camera", "--ros-args", "-p", "image_topic:=not a topic!"],
+                 ["navigator", "--ros-args", "-p", "cmd_vel_topic:=9cmd"],
                  ["sim-bridge", "--ros-args", "-p", "start_node:=Z"], ["sim-bridge", "--ros-args", "-p",
                                                                       "start_heading:=UP"]):
         p = start(args, env)
