@@ -1,0 +1,229 @@
+"""Named one-line mutants of the core, each run against the tests that should kill it.
+
+    python tools/mutants.py            # every mutant: killed or survived, and a summary
+    python tools/mutants.py --list     # what each one changes
+    python tools/mutants.py --only NAME [NAME ...]
+
+A mutant replaces one exact, unique piece of source (the check refuses a mutant whose text is gone or not
+unique, so the list follows the code), in a copy of the working tree (git ls-files) made for the run and
+first on the tests' PYTHONPATH: the tree itself, and anything running from it, never sees a mutant. A mutant is killed
+when its tests fail. The unmutated tests run first: a red baseline stops the run. Exit 1 if more than
+ALLOWED_SURVIVORS survive.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+ALLOWED_SURVIVORS = 2
+TIMEOUT_S = 600
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: tuple[str, ...]
+
+
+E, N, S, P = "tests/estimation", "tests/navigation", "tests/sim", "tests/perception"
+MUTANTS = [
+    # -- estimators ---------------------------------------------------------------------------------------
+    Mutant("systematic-resample-biased", "qrnav_prob/estimation/resampling.py",
+           "positions = (rng.random() + np.arange(n)) * (total / n)",
+           "positions = (rng.random() + np.arange(n)) * (total / (n + 1))", (f"{E}/test_resampling.py",)),
+    Mutant("stratified-resample-ignores-weights", "qrnav_prob/estimation/resampling.py",
+           "pos = before[gid] + (j + rng.random()) / alloc[gid] * mass[gid]",
+           "pos = before[gid] + (j + rng.random()) / alloc[gid] * 0.0",
+           (f"{E}/test_resampling.py",)),
+    Mutant("likelihood-without-floor", "qrnav_prob/estimation/likelihood.py",
+           "            return self.floor(z) + lik\n", "            return lik\n", (f"{E}/test_models.py",)),
+    Mutant("motion-no-translation-noise", "qrnav_prob/estimation/motion.py",
+           "self.alpha3 * trans**2 + self.alpha4 * (rot1**2 + rot2**2)", "self.alpha4 * (rot1**2 + rot2**2)",
+           (f"{E}/test_particle_filter.py", f"{E}/test_grid_filter.py")),
+    Mutant("put-down-history-ignores-walls", "qrnav_prob/estimation/motion.py",
+           "            weight *= free.contains(p[:, 0], p[:, 1])\n", "            pass\n",
+           (f"{E}/test_particle_filter.py",)),
+    Mutant("grid-no-position-blur", "qrnav_prob/estimation/grid_filter.py",
+           "grid[k] = cv2.GaussianBlur(grid[k], (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)",
+           "grid[k] = grid[k]", (f"{E}/test_grid_filter.py",)),
+    Mutant("grid-no-heading-blur", "qrnav_prob/estimation/grid_filter.py",
+           "grid[:] = _circular_blur(grid, math.sqrt(self._var_h) / self.dtheta)", "grid[:] = grid",
+           (f"{E}/test_grid_filter.py",)),
+    Mutant("association-radius-ignored", "qrnav_prob/estimation/base.py",
+           "            <= self.map.node_radius_m\n        p, p_near", "            <= 1e9\n        p, p_near",
+           (f"{E}/test_sign_association.py",)),
+    Mutant("put-down-not-global", "qrnav_prob/estimation/base.py",
+           "        self._go_global(self.lift_pose if self.config.kidnap_prior_mass > 0 else None)\n",
+           "        pass\n", (f"{E}/test_particle_filter.py", f"{E}/test_factor_graph.py")),
+    Mutant("looked-here-always", "qrnav_prob/estimation/unseen.py",
+           "return self._frames >= self.cfg.min_frames or self._since == (0.0, 0.0)", "return True",
+           (f"{E}/test_unseen.py",)),
+    Mutant("ess-infinite-in-json", "qrnav_prob/records.py",
+           "round(float(ess), 1) if math.isfinite(ess := self.effective_sample_size) else None",
+           "round(float(self.effective_sample_size), 1)", (f"{E}/test_records.py",)),
+    # -- navigator, evidence, executor ----------------------------------------------------------------------
+    Mutant("sure-reading-any-mass", "qrnav_prob/navigation/decisions.py",
+           "    if mass[key][0] < threshold:\n", "    if mass[key][0] < 0.3:\n", (N,)),
+    Mutant("sure-reading-any-command", "qrnav_prob/navigation/decisions.py",
+           "        if sign.command != command:\n            continue\n", "", (N,)),
+    Mutant("confident-at-half", "qrnav_prob/navigation/navigator.py",
+           "return belief.probability >= self.config.confidence_threshold and not belief.global_uncertainty",
+           "return belief.probability >= 0.5 and not belief.global_uncertainty", (N,)),
+    Mutant("at-node-anywhere-near", "qrnav_prob/navigation/navigator.py",
+           "return math.hypot(belief.mean[0] - cx, belief.mean[1] - cy) <= self.map.node_radius_m",
+           "return math.hypot(belief.mean[0] - cx, belief.mean[1] - cy) <= 4 * self.map.node_radius_m", (N,)),
+    Mutant("remembered-command-any-node", "qrnav_prob/navigation/navigator.py",
+           "t - pending[0] <= self.config.command_memory_s and pending[1].node == belief.node",
+           "t - pending[0] <= self.config.command_memory_s", (N,)),
+    Mutant("no-look-first", "qrnav_prob/navigation/navigator.py",
+           "if look_first and not looked_here:", "if False:", (N,)),
+    Mutant("policy-ignores-time", "qrnav_prob/navigation/evidence.py",
+           "        score = gains / seconds\n", "        score = gains + 0 * seconds\n", (N,)),
+    Mutant("policy-forgets-seen-views", "qrnav_prob/navigation/evidence.py",
+           "return np.where(((d < cfg.spacing_m) & (turn < cfg.spacing_rad)).any(1), 0.0, 1.0)",
+           "return np.ones(len(relative))", (N,)),
+    Mutant("goal-tolerance-loose", "qrnav_prob/navigation/executor.py",
+           "if dist < (self.cfg.goal_tolerance_m if last else self.cfg.waypoint_tolerance_m):",
+           "if dist < (10 * self.cfg.goal_tolerance_m if last else self.cfg.waypoint_tolerance_m):", (N,)),
+    # -- the experiments' scorer ------------------------------------------------------------------------------
+    Mutant("scorer-no-wrong-transitions", "sim/scorer.py",
+           "            self.wrong_transitions += not right\n", "            self.wrong_transitions += 0\n",
+           (f"{S}/test_mission.py",)),
+    Mutant("scorer-node-only", "sim/scorer.py",
+           "return sign_outcome(self.model, believed) == sign_outcome(self.model, self.model.signs[true_sign]), "
+           "right_node", "return right_node, right_node", (f"{S}/test_mission.py",)),
+    Mutant("success-stop-anywhere", "sim/mission.py",
+           "res.success = bool(stopped and scorer.stop[1] and at_end and scorer.wrong_transitions == 0)",
+           "res.success = bool(stopped and scorer.wrong_transitions == 0)", (f"{S}/test_mission.py",)),
+    # -- perception, payloads, input -------------------------------------------------------------------------
+    Mutant("debounce-no-repeat-window", "qrnav_prob/perception/debounce.py",
+           "if text == self._published and t - self._published_at < self.cfg.repeat_window_s:", "if False:",
+           (P,)),
+    Mutant("debounce-no-consensus", "qrnav_prob/perception/debounce.py",
+           "return payload if payload is not None and self._count >= self.frames else None", "return payload",
+           (P,)),
+    Mutant("payload-unicode-folds", "qrnav_prob/payload.py",
+           "if not text.isascii() or any(", "if any(", (f"{P}/test_payload.py",)),
+    Mutant("payload-no-separators", "qrnav_prob/payload.py",
+           'word = _SEPARATORS.sub("", stripped).upper()', "word = stripped.upper()", (f"{P}/test_payload.py",)),
+    Mutant("frame-size-unchecked", "qrnav_prob/ros/images.py",
+           "    if width * height > max_pixels:\n", "    if False:\n", ("tests/ros/test_images.py",)),
+    Mutant("map-sign-size-unbounded", "qrnav_prob/mapfile.py",
+           "SIGN_SIZE_RANGE_M = (0.02, 2.0)", "SIGN_SIZE_RANGE_M = (0.0, 1e308)",
+           ("tests/test_mapmodel.py", "tests/test_cli_map.py")),
+    Mutant("decode-cli-exit-0", "qrnav_prob/perception/cli.py",
+           "    return 2 if failed else 0\n", "    return 0\n", (f"{P}/test_decode.py",)),
+    Mutant("png-any-suffix", "qrnav_prob/config.py",
+           '    elif path.suffix.lower() != ".png":\n', "    elif False:\n", ("tests/test_cli_map.py",)),
+    Mutant("kernel-segment-skips-its-end", "qrnav_prob/kernels.py",
+           "t = 1.0 if k == samples - 1 else k * dt", "t = k * dt * 0.5", ("tests/test_kernels.py",)),
+]
+
+
+def copy_tree(to: Path) -> Path:
+    """The working tree's files (tracked and new, not ignored) copied under ``to``."""
+    listed = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=REPO, capture_output=True,
+                            text=True, check=True).stdout.splitlines()
+    for name in listed:
+        src = REPO / name
+        if src.is_file():
+            (to / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, to / name)
+    return to
+
+
+def _env(tree: Path) -> dict:
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_LOCALHOST_ONLY="1",
+               ROS_DOMAIN_ID=env.get("ROS_DOMAIN_ID", "97"), PYTHONPATH=str(tree))
+    return env
+
+
+def _pytest(tree: Path, tests: tuple[str, ...]) -> tuple[bool, float]:
+    t0 = time.monotonic()
+    try:
+        r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
+                           cwd=tree, env=_env(tree), capture_output=True, text=True, timeout=TIMEOUT_S)
+        ok = r.returncode == 0
+    except subprocess.TimeoutExpired:
+        ok = False  # a mutant that hangs the tests is caught by them
+    return ok, time.monotonic() - t0
+
+
+def check(m: Mutant, tree: Path = REPO) -> str | None:
+    """Why a mutant cannot be applied (its text is gone or not unique), or None."""
+    text = (tree / m.path).read_text()
+    n = text.count(m.old)
+    if n != 1:
+        return f"{m.path}: the text to replace occurs {n} times (the code moved: update the mutant)"
+    try:
+        compile(text.replace(m.old, m.new), m.path, "exec")
+    except SyntaxError as exc:
+        return f"{m.path}: the mutant does not compile ({exc.msg})"
+    return None
+
+
+def run(tree: Path, m: Mutant) -> tuple[bool, float]:
+    """(killed, seconds): the copy's file mutated for the length of its tests, then restored."""
+    path = tree / m.path
+    original = path.read_text()
+    try:
+        path.write_text(original.replace(m.old, m.new))
+        shutil.rmtree(path.parent / "__pycache__", ignore_errors=True)
+        passed, seconds = _pytest(tree, m.tests)
+    finally:
+        path.write_text(original)
+    return not passed, seconds
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--list", action="store_true", help="print the mutants and exit")
+    ap.add_argument("--only", nargs="+", metavar="NAME", help="run these mutants only")
+    args = ap.parse_args(argv)
+    chosen = [m for m in MUTANTS if not args.only or m.name in args.only]
+    unknown = set(args.only or ()) - {m.name for m in MUTANTS}
+    if unknown:
+        print(f"mutants: unknown {', '.join(sorted(unknown))}", file=sys.stderr)
+        return 2
+    if args.list:
+        for m in chosen:
+            print(f"{m.name:<36} {m.path}: {m.old.strip()[:60]!r} -> {m.new.strip()[:40]!r}")
+        return 0
+    problems = [p for m in chosen if (p := check(m))]
+    if problems:
+        print("\n".join(f"mutants: {p}" for p in problems), file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory(prefix="qrnav-mutants-") as tmp:
+        tree = copy_tree(Path(tmp))
+        tests = tuple(sorted({t for m in chosen for t in m.tests}))
+        ok, seconds = _pytest(tree, tests)
+        print(f"baseline: {'green' if ok else 'RED'} ({len(tests)} test paths, {seconds:.0f} s, in {tree})",
+              flush=True)
+        if not ok:
+            return 2
+        survivors = []
+        for m in chosen:
+            killed, seconds = run(tree, m)
+            print(f"  {'killed  ' if killed else 'SURVIVED'} {m.name:<36} {seconds:5.0f} s", flush=True)
+            if not killed:
+                survivors.append(m.name)
+    print(f"{len(chosen) - len(survivors)} of {len(chosen)} mutants killed; survivors: "
+          f"{', '.join(survivors) or 'none'}")
+    return 1 if len(survivors) > ALLOWED_SURVIVORS else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
