@@ -31,7 +31,7 @@ from .headings import MOVE_COMMANDS, Command, Heading
 from .mapindex import MapIndex
 
 SIGN_FACING_CHECK_M = 0.3  # a sign must have this much free space in front of it
-LABEL_CHUNK_CELLS = 200_000  # free cells labelled per block: bounds the (cells x nodes) distance table
+LABEL_CHUNK_CELLS = 20_000  # free cells labelled per block: bounds the (cells x nodes, cells x edges) tables
 
 
 @dataclass(frozen=True)
