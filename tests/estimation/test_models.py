@@ -108,3 +108,23 @@ def test_twin_signs_get_congruent_proposal_draws_that_move_alike(grid3):
     moved = sample_motion(draws, 0.3, 1.0, -0.2, MotionModelConfig(), np.random.default_rng(4), strata)
     assert np.abs(moved[1::4, :2] - moved[0::4, :2] - offset).max() < 1e-6
     assert np.std(moved[0::4, 0] - draws[0::4, 0]) > 0.005  # noise there is, just common
+
+
+def test_the_one_sign_every_pose_fast_path_is_the_model_too(diem):
+    """One candidate sign seen from every pose (the filter tracking in front of a sign): the compiled gates
+    return one pair per pose in order and the likelihood skips the scatter; it still is floor + the pair's term."""
+    sensor = SightingModel(diem)
+    sign = next(s for s in diem.signs if s.key == "C/DOWN")
+    k = np.array([sensor.sign_index(sign)])
+    rng = np.random.default_rng(8)
+    psi = sign.yaw + rng.uniform(-0.3, 0.3, 500)
+    dist = rng.uniform(1.5, 2.5, 500)
+    poses = np.column_stack([sign.x + dist * np.cos(psi), sign.y + dist * np.sin(psi),
+                             psi + math.pi + rng.uniform(-0.2, 0.2, 500)])
+    poses = poses[sensor.expected(poses, k)[3][:, 0]]
+    assert len(poses) > 300
+    z = Sighting(sign.payload, 2.0, 0.05, 0.03, 0.01, 0.1, 0.05, yaw_ambiguous=False)
+    x, y, t = (poses[:, i].astype(np.float32) for i in range(3))
+    assert sensor.visibility.gated_pairs(x, y, t, k).every_pair  # the path this test is about
+    np.testing.assert_allclose(sensor.likelihood(poses, z, k), _reference_likelihood(sensor, poses, z, k), rtol=2e-4,
+                               atol=sensor.floor(z) * 1e-4)

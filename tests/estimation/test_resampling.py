@@ -51,3 +51,17 @@ def test_state_stratified_keeps_every_state_mass():
 def test_ess():
     assert effective_sample_size(np.ones(10)) == pytest.approx(10)
     assert effective_sample_size(np.array([1.0, 0, 0, 0])) == pytest.approx(1)
+
+
+def test_state_stratified_selection_within_a_state_follows_the_weights():
+    """Inside a state, particles are drawn in proportion to their weights (not one per state, nor uniformly)."""
+    rng = np.random.default_rng(3)
+    states = np.array([0, 0, 0, 1, 1])
+    w = np.array([0.45, 0.05, 0.0, 0.25, 0.25])  # state 0: 9 to 1 to 0 inside it
+    counts = np.zeros(5)
+    for _ in range(200):
+        idx, _ = state_stratified_resample(w, states, rng, n=100)
+        counts += np.bincount(idx, minlength=5)
+    share = counts / counts.sum()
+    assert share[2] == 0.0  # a zero weight is never drawn
+    np.testing.assert_allclose(share, w, atol=0.01)
