@@ -51,7 +51,7 @@ MUTANTS = [
            "            return self.floor(z) + lik\n", "            return lik\n", (f"{E}/test_models.py",)),
     Mutant("motion-no-translation-noise", "qrnav_prob/estimation/motion.py",
            "self.alpha3 * trans**2 + self.alpha4 * (rot1**2 + rot2**2)", "self.alpha4 * (rot1**2 + rot2**2)",
-           (f"{E}/test_particle_filter.py", f"{E}/test_grid_filter.py")),
+           (f"{E}/test_motion.py", f"{E}/test_particle_filter.py", f"{E}/test_grid_filter.py")),
     Mutant("put-down-history-ignores-walls", "qrnav_prob/estimation/motion.py",
            "            weight *= free.contains(p[:, 0], p[:, 1])\n", "            pass\n",
            (f"{E}/test_particle_filter.py",)),

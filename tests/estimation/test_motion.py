@@ -1,0 +1,25 @@
+"""The odometry motion model: its samples spread as its configuration says (Probabilistic Robotics, Table 5.6)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from qrnav_prob.estimation.motion import MotionModelConfig, sample_motion
+
+
+@pytest.mark.parametrize("rot1, trans, rot2", [(0.0, 0.5, 0.0), (0.3, 0.2, -0.1), (0.0, 0.0, 0.8)])
+def test_sampled_odometry_spreads_as_configured(rot1, trans, rot2):
+    cfg = MotionModelConfig(alpha1=0.02, alpha2=0.004, alpha3=0.01, alpha4=0.001)
+    n = 200_000
+    out = sample_motion(np.zeros((n, 3)), rot1, trans, rot2, cfg, np.random.default_rng(1))
+    # written out from the alphas, not from cfg.variances
+    var_rot1 = cfg.alpha1 * rot1**2 + cfg.alpha2 * trans**2
+    var_trans = cfg.alpha3 * trans**2 + cfg.alpha4 * (rot1**2 + rot2**2)
+    var_rot2 = cfg.alpha1 * rot2**2 + cfg.alpha2 * trans**2
+    along = out[:, 0] * math.cos(rot1) + out[:, 1] * math.sin(rot1)  # distance along the first turn's heading
+    if trans > 0:
+        assert np.std(along) == pytest.approx(math.sqrt(var_trans), rel=0.03)
+        assert np.mean(along) == pytest.approx(trans, abs=3 * math.sqrt(var_trans / n) + 1e-3)
+    heading = np.angle(np.exp(1j * (out[:, 2] - rot1 - rot2)))
+    assert np.std(heading) == pytest.approx(math.sqrt(var_rot1 + var_rot2), rel=0.03)
