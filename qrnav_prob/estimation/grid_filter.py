@@ -1,14 +1,17 @@
 """The exact reference: a histogram (grid Bayes) filter, Markov localisation without sampling.
 
 State: a probability per (heading bin, cell) over the free space, 0.1 m cells
-and 5 degree bins by default. The same motion and sighting models as the
-particle filter, evaluated on the grid:
+and 76 heading bins (4.7 degrees, the four headings on bin centres) by default.
+The same motion and sighting models as the particle filter, on the grid:
 
 - motion shifts each heading slice by its own translation. Sub-cell remainders
   are carried per slice (and the rotation remainder globally) instead of being
   interpolated, so repeated small steps do not smear the belief; the motion
-  noise is applied as Gaussian blur once its accumulated variance is worth half
-  a cell (or half a bin);
+  noise is applied as a Gaussian blur along and across each slice's step (the
+  odometry model's spreads) once its accumulated variance is worth half a cell,
+  and in heading once worth half a bin (the heading resolution is its error:
+  at 76 bins the cross-track spread grows late, ~half the sampled one after a
+  4 m drive; at 148 bins within 20%, tests/estimation/test_grid_filter.py);
 - a sighting multiplies every state by the likelihood averaged over each cell
   and bin (Gaussian terms widened by the cell's spread, visibility gates by the
   share of the cell that passes them), computed only near the candidate signs
@@ -38,10 +41,13 @@ from .base import Estimator, EstimatorConfig, weighted_pose_stats
 @dataclass(frozen=True)
 class GridFilterConfig(Settings):
     cell_m: float = param(0.1, "grid cell side", unit="m", lo=0.02, hi=1.0)
-    heading_bins: int = param(72, "heading bins (a multiple of 4)", lo=8)
+    heading_bins: int = param(76, "heading bins (4 more than a multiple of 8: the four headings on bin centres, "
+                                  "45 degrees on bin edges)", lo=12)
 
     def check(self):
-        require("grid_filter", "heading_bins", self.heading_bins, self.heading_bins % 4 == 0, "must be a multiple of 4")
+        require("grid_filter", "heading_bins", self.heading_bins, self.heading_bins % 8 == 4,
+                "must be 4 more than a multiple of 8 (12, 20, ..., 76): the four headings on bin centres and the "
+                "45 degree boundaries between them on bin edges")
 
 
 class GridBayesFilter(Estimator):
@@ -63,7 +69,7 @@ class GridBayesFilter(Estimator):
         self.free_flat = np.nonzero(self.free_mask.ravel())[0]
         self.offsets = np.zeros((self.K, 2))  # sub-cell position of each slice [m]
         self.heading_offset = 0.0
-        self._var_xy = 0.0  # accumulated, not yet applied, motion variance [m^2]
+        self._var_xy = np.zeros(2)  # accumulated, not yet applied, motion variance [m^2]: along, across the step
         self._var_h = 0.0  # [rad^2]
         # cells near each sign (where its likelihood can be non-zero)
         rad = self.config.sighting.max_range_m + c
@@ -80,8 +86,9 @@ class GridBayesFilter(Estimator):
 
     # -- helpers -----------------------------------------------------------------------------
     def headings(self) -> np.ndarray:
-        """Bin centres, half a bin off the cardinal directions so that no bin straddles a 45 degree boundary."""
-        return ((np.arange(self.K) + 0.5) * self.dtheta + self.heading_offset + np.pi) % (2 * np.pi) - np.pi
+        """Bin centres: the four headings on centres (a robot driving along a corridor is one bin, not two
+        diverging at +-half a bin), so the 45 degree boundaries between headings fall on bin edges."""
+        return (np.arange(self.K) * self.dtheta + self.heading_offset + np.pi) % (2 * np.pi) - np.pi
 
     def _normalise(self):
         total = self.P.sum()
@@ -142,13 +149,15 @@ class GridBayesFilter(Estimator):
             grid[:] = np.roll(grid, roll, axis=0)
             self.offsets = np.roll(self.offsets, roll, axis=0)
             self.heading_offset -= roll * self.dtheta
-        self._var_xy += var_trans + trans**2 * var_rot1
+        # the odometry model's spread, in each slice's own frame: along the step (the translation's noise) and
+        # across it (the first turn's noise over the step), as the particle filter samples it
+        self._var_xy += (var_trans, trans**2 * var_rot1)
         self._var_h += var_rot1 + var_rot2
-        if self._var_xy >= (0.5 * c) ** 2:
-            sigma = math.sqrt(self._var_xy) / c
+        if self._var_xy.max() >= (0.5 * c) ** 2:
             for k in range(self.K):
-                grid[k] = cv2.GaussianBlur(grid[k], (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
-            self._var_xy = 0.0
+                kernel = _oriented_gaussian(th[k], self._var_xy[0] / c**2, self._var_xy[1] / c**2)
+                grid[k] = cv2.filter2D(grid[k], -1, kernel, borderType=cv2.BORDER_CONSTANT)
+            self._var_xy[:] = 0.0
         if self._var_h >= (0.5 * self.dtheta) ** 2:
             grid[:] = _circular_blur(grid, math.sqrt(self._var_h) / self.dtheta)
             self._var_h = 0.0
@@ -258,6 +267,20 @@ def _shifted(a: np.ndarray, dx: int, dy: int) -> np.ndarray:
     dst_y = slice(max(0, dy), h - max(0, -dy))
     out[dst_y, dst_x] = a[src_y, src_x]
     return out
+
+
+def _oriented_gaussian(direction: float, var_along: float, var_across: float) -> np.ndarray:
+    """A normalised Gaussian kernel (cells; rows y, columns x) with these variances along and across
+    ``direction``."""
+    c, s = math.cos(direction), math.sin(direction)
+    rot = np.array([[c, -s], [s, c]])
+    cov = rot @ np.diag([max(var_along, 1e-3), max(var_across, 1e-3)]) @ rot.T
+    half = max(1, int(math.ceil(3.0 * math.sqrt(max(var_along, var_across)))))
+    off = np.arange(-half, half + 1)
+    dx, dy = np.meshgrid(off, off)  # kernel[row = dy, column = dx]
+    d = np.stack([dx, dy], -1).astype(float)
+    kernel = np.exp(-0.5 * np.einsum("...i,ij,...j->...", d, np.linalg.inv(cov), d))
+    return kernel / kernel.sum()
 
 
 def _circular_blur(grid: np.ndarray, sigma_bins: float) -> np.ndarray:

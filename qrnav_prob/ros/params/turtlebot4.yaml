@@ -98,7 +98,7 @@
 # qrnav_navigator estimator.fg.region_credit: a hypothesis this much inside a region counts as in it
 # qrnav_navigator estimator.fg.proposal_samples: draws of the sighting noise per proposal
 # qrnav_navigator estimator.exact.cell_m: grid cell side [m]
-# qrnav_navigator estimator.exact.heading_bins: heading bins (a multiple of 4)
+# qrnav_navigator estimator.exact.heading_bins: heading bins (4 more than a multiple of 8: the four headings on bin centres, 45 degrees on bin edges)
 # qrnav_navigator navigator.confidence_threshold: act on the belief only at or above this probability (live)
 # qrnav_navigator navigator.sign_wait_s: at an intersection, wait this long for its sign before discovery [s]
 # qrnav_navigator navigator.max_discoveries: discovery routines at one intersection before moving on
@@ -250,7 +250,7 @@ qrnav_navigator:
         proposal_samples: 256
       exact:
         cell_m: 0.1
-        heading_bins: 72
+        heading_bins: 76
     navigator:
       confidence_threshold: 0.97
       sign_wait_s: 1.5
