@@ -80,7 +80,7 @@ def test_a_map_file_loads_or_is_refused_in_one_line(tmp_path_factory, text):
             _one_line(exc)
             return
     assert model.nodes and model.signs  # what loads is a whole map
-    assert model.stop_node in model.nodes
+    assert model.stop_node is None or model.stop_node in model.nodes  # (optional: the signs say where STOP is)
 
 
 @FUZZ
