@@ -276,9 +276,8 @@ def _finish(res, model, world, stack, scorer, scenario, tracking_err, start_pose
     res.oracle_node = scorer.put_downs[-1].oracle_node if scorer.put_downs else oracle_route(model, start_pose)[0]
     res.kidnapped = res.kidnaps > 0
     stopped = nav.state.name == "STOPPED" and "STOP" in nav.stop_reason and scorer.stop is not None
-    at_end = stopped and math.dist(world.pose[:2], model.nodes[scorer.stop[0]].centre) <= model.node_radius_m
     res.score = scorer.row()
-    res.success = bool(stopped and scorer.stop[1] and at_end and scorer.wrong_transitions == 0)
+    res.success = scorer.success(stopped, world.pose)
     res.outcome = ("success" if res.success else "wrong transition" if scorer.wrong_transitions else
                    "stopped at wrong place" if stopped else nav.stop_reason or
                    ("timeout" if world.t >= scenario.max_time_s else nav.state.name.lower()))

@@ -181,6 +181,15 @@ class Scorer:
                     rec.relocalise_m = round(distance - rec.distance0, 2)
         self._seen_decisions = len(getattr(nav, "decisions", []))
 
+    def success(self, stopped_at_a_stop: bool, end_pose) -> bool:
+        """A mission succeeds when the navigator executed a STOP that truly was a STOP sign's reading, ended
+        within that node's radius, and made no wrong transition on the way."""
+        if not stopped_at_a_stop or self.stop is None:
+            return False
+        node, right = self.stop
+        at_end = math.dist(end_pose[:2], self.model.nodes[node].centre) <= self.model.node_radius_m
+        return bool(right and at_end and self.wrong_transitions == 0)
+
     # -- truth ----------------------------------------------------------------------------------------
     def _true_sign(self, sign_key: str | None, read_at: float | None, command: str) -> int | None:
         """The map sign truly read by the sighting that decided (its stamp), or the latest with that command."""

@@ -23,3 +23,17 @@ def test_sampled_odometry_spreads_as_configured(rot1, trans, rot2):
         assert np.mean(along) == pytest.approx(trans, abs=3 * math.sqrt(var_trans / n) + 1e-3)
     heading = np.angle(np.exp(1j * (out[:, 2] - rot1 - rot2)))
     assert np.std(heading) == pytest.approx(math.sqrt(var_rot1 + var_rot2), rel=0.03)
+
+
+def test_a_put_down_pose_whose_drive_since_runs_through_a_wall_is_not_where_the_robot_was(grid3):
+    """survives_history drives each proposed pose back along the odometry since the put-down: a pose from which
+    that drive leaves free space gets factor 0, one from which it stays free keeps 1 (noise-free model here)."""
+    from qrnav_prob.estimation.motion import survives_history
+
+    still = MotionModelConfig(alpha1=0.0, alpha2=0.0, alpha3=0.0, alpha4=0.0)
+    history = [(0.0, 0.5, 0.0)] * 4  # 2 m straight ahead since the put-down
+    poses = np.array([[10.0, 5.0, math.pi / 2],  # in the middle column, 2 m north of a free point
+                      [12.5, 10.0, math.pi / 2],  # in the middle row: 2 m back south is inside the block
+                      [15.0, 10.0, 0.0]])  # in the middle row heading east: 2 m back west is still the row
+    factor = survives_history(poses, history, still, grid3.free, np.random.default_rng(0))
+    assert factor.tolist() == [1.0, 0.0, 1.0]

@@ -67,3 +67,26 @@ def test_garbage_unknown_and_lifted_associate_with_nothing(diem):
         assert est.sign_probabilities(Sighting(payload, 2.0, 0.0, 0.02, 0.01)).probability == {}
     est.kidnapped()
     assert est.sign_probabilities(Sighting("STOP", 2.0, 0.0, 0.02, 0.01)).probability == {}
+
+
+@pytest.mark.parametrize("name", ["pf", "exact"])
+def test_read_at_its_node_only_counts_within_the_node_radius(grid3, name):
+    """at_node: the share of a sign's probability from poses within its node's radius (a sign read from afar
+    is sure of the sign, not of being at the node: the navigator drives up before acting on the node)."""
+    sign = next(s for s in grid3.signs if s.key == "E/S")
+    centre = np.array(grid3.nodes["E"].centre)
+    normal = np.array([np.cos(sign.yaw), np.sin(sign.yaw)])
+    for distance, near in ((3.2, False), (1.0, True)):  # node radius 1.8 m: from the sign, along its normal
+        x, y = np.array([sign.x, sign.y]) + distance * normal
+        assert (np.hypot(x - centre[0], y - centre[1]) <= grid3.node_radius_m) == near
+        est = make_estimator(name, grid3, np.random.default_rng(4))
+        pose = np.array([[x, y, sign.yaw + np.pi]])
+        est.set_pose(Pose2D(*pose[0]), np.diag([0.02**2, 0.02**2, 0.01**2]))
+        r, b, rel, vis = est.sensor.expected(pose, np.array([est.sensor.sign_index(sign)]))
+        assert vis[0, 0]
+        z = Sighting(sign.payload, float(r[0, 0]), float(b[0, 0]), 0.03, 0.01, float(rel[0, 0]), 0.05,
+                     yaw_ambiguous=False)
+        a = est.sign_probabilities(z)
+        p, at = keyed(grid3, a.probability)["E/S"], keyed(grid3, a.at_node).get("E/S", 0.0)
+        assert p >= 0.9, (distance, p)
+        assert (at >= 0.9 * p) if near else (at <= 0.05), (distance, p, at)

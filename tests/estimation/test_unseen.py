@@ -196,3 +196,17 @@ def test_a_view_seen_once_is_not_counted_again(corridor):
     est.kidnapped()
     est.released()
     assert est.seen_views().shape == (0, 3)  # a put-down forgets the views
+
+
+def test_the_policy_is_told_whether_the_view_here_was_read(corridor):
+    """looked_here: False after a new prior and after a move (the view has not been read yet), True once min_frames
+    frames were read where the robot stands (the policy then does not wait to look there again)."""
+    est = make_estimator("pf", corridor, np.random.default_rng(2))
+    est.set_pose(Pose2D(16.6, -0.6, 0.0), np.diag([0.01, 0.01, 0.001]))
+    assert not est.looked_here
+    for _ in range(est.views.cfg.min_frames):
+        est.camera_frame([], 0.0)
+    assert est.looked_here
+    est.predict(OdometryIncrement(Pose2D(0.0, 0.0, 0.0), Pose2D(0.6, 0.0, 0.0), 0.0, 1.0))
+    est._flush_motion()
+    assert not est.looked_here

@@ -218,3 +218,23 @@ def test_localised_past_its_sign_goes_back_to_the_approach_to_read_it(diem):
     for _ in range(nav.config.max_discoveries):
         plan = nav.on_done(50.0, there)
     assert nav.state == NavState.LOCALISING and isinstance(plan[0], (DriveForward, DriveTo))
+
+
+def test_a_command_read_on_the_way_in_is_used_only_at_its_node(diem):
+    """A sure sign of E read while driving to E is kept for the arrival; when the leg fails and the robot ends up
+    driving to another node within the memory window, that command is not executed there."""
+    nav, b, pose = at_approach(diem, "C", Heading.NORTH)
+    nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", pose), b, reading(diem, ("C/DOWN", 0.99)))
+    assert nav.state == NavState.DRIVING and nav._leg.node == "E"
+    ex, ey = diem.approach_point("E", Heading.NORTH)
+    on_the_way = belief_at(diem, ex - 2.5, ey, 0.0)
+    nav.on_sighting(1.0, sighting_of(diem, "E/DOWN", (ex - 2.5, ey, 0.0)), on_the_way,
+                    reading(diem, ("E/DOWN", 0.99), near=False))  # read from afar on the way in: kept
+    nav.on_goal_failed(1.5, on_the_way)  # the leg fails (a person in the way): the robot localises again
+    fx, fy = diem.approach_point("F", Heading.NORTH)
+    towards_f = belief_at(diem, fx - 3.0, fy, 0.0)  # sure, in the corridor leading to F
+    plan = nav.on_done(2.0, towards_f)
+    assert nav.state == NavState.DRIVING and nav._leg.node == "F", plan
+    nav.on_done(4.0, belief_at(diem, fx, fy, 0.0))  # arrived at F within command_memory_s of the E reading
+    assert [t.node for t in nav.transitions] == ["C"]  # E's STRAIGHTON was not executed at F
+    assert nav.state == NavState.READING_SIGN

@@ -224,3 +224,19 @@ def test_plans_depend_on_seed_and_index_only(diem):
     c = plan_trial(diem, scenario, 9, 4)
     assert isinstance(a, TrialPlan) and vars(a) == vars(b) and vars(a) != vars(c)
     assert a.start[0] != diem.stop_node  # a route to drive, so that a lift can come during it
+
+
+def test_success_needs_the_stop_read_right_at_its_node_and_no_wrong_transition(grid3):
+    """The verdict on hand-made endings: each missing part fails the trial."""
+    c = grid3.nodes["C"].centre
+    at_c, away = np.array([c[0], c[1] + 0.3, 0.0]), np.array([c[0] - 5.0, c[1], 0.0])
+    scorer = Scorer(grid3, 0.97)
+    assert not scorer.success(True, at_c)  # no STOP executed
+    scorer.stop = ("C", True)
+    assert scorer.success(True, at_c)
+    assert not scorer.success(False, at_c)  # the navigator did not stop on a STOP (it failed, or timed out)
+    assert not scorer.success(True, away)  # stopped, but not at the STOP's node
+    scorer.stop = ("C", False)
+    assert not scorer.success(True, at_c)  # the STOP executed was not what the camera truly read
+    scorer.stop, scorer.wrong_transitions = ("C", True), 1
+    assert not scorer.success(True, at_c)  # a wrong turn on the way
