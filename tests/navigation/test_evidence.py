@@ -42,6 +42,23 @@ def test_twins_that_one_drive_tells_apart_get_that_drive(corridor):
     assert isinstance(choice.plan[0], Rotate) and isinstance(choice.plan[-1], DriveForward | Rotate)
 
 
+def test_the_choice_is_information_per_second_not_information(corridor):
+    """An approach that gains a hair more (0.615 vs 0.61 bits) but takes 35 s instead of 14 loses to the drive:
+    the policy maximises expected bits per second."""
+    policy = policy_for(corridor)
+    poses, w = twin_cloud([(2.6, -0.6, math.pi), (12.6, -0.6, math.pi)])
+    choice = policy.choose(poses, w, None, np.random.default_rng(1), FALLBACK)
+    assert choice.candidate.label.startswith("drive") and choice.seconds < 20.0, choice.candidate.label
+    rate = choice.gain_bits / choice.seconds
+    hyp = policy._draw(poses, w, np.random.default_rng(1))
+    states = corridor.state_index(hyp[:, 0], hyp[:, 1], hyp[:, 2])
+    candidates, signatures, seconds = policy._evaluate(hyp, None)
+    entropy = choice.entropy_bits
+    gains = np.array([entropy - policy._posterior_entropy(sig, states) for sig in signatures])
+    assert gains.max() > choice.gain_bits  # a candidate gains more ...
+    assert (gains / seconds).max() == pytest.approx(rate, rel=1e-9)  # ... but none gains faster
+
+
 def test_a_sure_belief_has_nothing_to_gain_and_falls_back(corridor):
     policy = policy_for(corridor)
     poses, w = twin_cloud([(2.6, -0.6, math.pi)])
