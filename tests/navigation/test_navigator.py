@@ -222,7 +222,8 @@ def test_localised_past_its_sign_goes_back_to_the_approach_to_read_it(diem):
 
 def test_a_command_read_on_the_way_in_is_used_only_at_its_node(diem):
     """A sure sign of E read while driving to E is kept for the arrival; when the leg fails and the robot ends up
-    driving to another node within the memory window, that command is not executed there."""
+    driving to another node within the memory window, that command is not executed there (a new leg forgets
+    it, and the arrival checks its node too)."""
     nav, b, pose = at_approach(diem, "C", Heading.NORTH)
     nav.on_sighting(0.5, sighting_of(diem, "C/DOWN", pose), b, reading(diem, ("C/DOWN", 0.99)))
     assert nav.state == NavState.DRIVING and nav._leg.node == "E"
