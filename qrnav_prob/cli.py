@@ -116,8 +116,17 @@ def _main(argv: list[str] | None = None) -> int:
 
 
 def _ros_main(module: str, args) -> int:
-    """A ROS node's main: imported only when asked for (rclpy is optional: the 'ros' extra or a sourced ROS)."""
-    importlib.import_module(f"qrnav_prob.ros.{module}").main(["qrnav", *args.ros_args])
+    """A ROS node's main: imported only when asked for (rclpy is optional: the 'ros' extra or a sourced ROS).
+
+    Ctrl-C and SIGTERM are held during the import (a signal inside a compiled extension's start-up ended the
+    process with -SIGINT and no word) and delivered right after it: an orderly stop."""
+    stops = {signal.SIGINT, signal.SIGTERM}
+    signal.pthread_sigmask(signal.SIG_BLOCK, stops)
+    try:
+        node_module = importlib.import_module(f"qrnav_prob.ros.{module}")
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
+    node_module.main(["qrnav", *args.ros_args])
     return 0
 
 

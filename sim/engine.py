@@ -111,6 +111,8 @@ def run_batch(name: str, cell: Cell, seed: int, indices: list[int], record: set,
     t0 = time.perf_counter()
     rows = []
     for i in indices:
+        if STOP.is_set():
+            raise KeyboardInterrupt
         for row in trial_rows(cell, seed, i, record=i in record, replay=replays != "none"):
             row["cell"] = name
             if replays == "failures" and row.get("success"):
@@ -180,6 +182,8 @@ def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, 
     batches = _batches(todo, workers if scheduler is None else max(workers, 2))
     main = threading.current_thread() is threading.main_thread()  # (signal handlers live in the main thread)
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if main else None
+    previous_int = signal.signal(signal.SIGINT, _on_sigint) if main else None
+    STOP.clear()
     try:
         if scheduler is None and workers == 1:
             _run_here(cells, seed, batches, record, out, stats, len(wanted), len(wanted) - len(todo), progress,
@@ -192,6 +196,7 @@ def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, 
     finally:
         if main:
             signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, previous_int)
         if progress:
             print(file=sys.stderr, flush=True)
     done = read_parts(out)
@@ -199,7 +204,16 @@ def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, 
 
 
 def _on_sigterm(signum, frame):
+    STOP.set()
     raise _Terminate()
+
+
+def _on_sigint(signum, frame):
+    STOP.set()  # remembered: a KeyboardInterrupt raised inside a library may come back as another error, which a
+    raise KeyboardInterrupt  # trial records as its outcome; the run checks this after every trial
+
+
+STOP = threading.Event()  # Ctrl-C or SIGTERM asked for: no further trial starts
 
 
 def _record_done(out, name, indices, rows, compute, overhead, stats, total, finished, t0, progress, cells) -> int:
@@ -220,6 +234,8 @@ def _run_here(cells, seed, batches, record, out, stats, total, finished, progres
     t0 = time.time()
     for name, indices in batches:
         rows, compute = run_batch(name, cells[name], seed, indices, record, replays)
+        if STOP.is_set():  # the batch ran to its end with the interrupt swallowed: its rows are not trusted
+            raise KeyboardInterrupt
         finished = _record_done(out, name, indices, rows, compute, 0.0, stats, total, finished, t0, progress, cells)
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass
 
@@ -44,7 +43,7 @@ from qrnav_prob.profiles.camera import load_camera_profile
 from qrnav_prob.records import Pose2D
 from qrnav_prob.ros import params
 from qrnav_prob.ros.conversions import set_yaw, yaw_of
-from qrnav_prob.ros.runner import run_node
+from qrnav_prob.ros.runner import exit_node, run_node
 from qrnav_prob.settings import Settings, param
 
 from .world import SimWorld, WorldConfig
@@ -245,4 +244,4 @@ class SimBridge(Node):
 
 
 def main(args=None) -> None:
-    sys.exit(run_node(SimBridge, args))
+    exit_node(run_node(SimBridge, args))

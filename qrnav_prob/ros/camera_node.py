@@ -16,7 +16,6 @@ Published:
 from __future__ import annotations
 
 import json
-import sys
 import time
 
 import numpy as np
@@ -37,7 +36,7 @@ from . import params
 from .conversions import sightings_json, stamp_seconds
 from .images import compressed_to_bgr, image_to_bgr
 from .node_config import CameraNodeConfig
-from .runner import run_node
+from .runner import exit_node, run_node
 
 
 class CameraNode(Node):
@@ -162,4 +161,4 @@ class CameraNode(Node):
 
 
 def main(args=None) -> None:
-    sys.exit(run_node(CameraNode, args))
+    exit_node(run_node(CameraNode, args))

@@ -23,7 +23,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
-import sys
 
 import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -55,7 +54,7 @@ from .conversions import (
 )
 from .motion import Motion, nav2_available
 from .node_config import ROBOT_SKIP, NavigatorNodeConfig
-from .runner import run_node
+from .runner import exit_node, run_node
 
 KIDNAP_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -366,4 +365,4 @@ def rclpy_time_zero():
 
 
 def main(args=None) -> None:
-    sys.exit(run_node(NavigatorNode, args))
+    exit_node(run_node(NavigatorNode, args))

@@ -7,6 +7,7 @@ the context goes down are guarded by the nodes themselves.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -27,14 +28,27 @@ def _raise_stop(signum, frame):
     raise _Stop()
 
 
+def exit_node(code: int) -> None:
+    """End a node's process with ``code``: streams flushed, no interpreter finalisation (where a signal that rclpy
+    passes on a moment late could still end it with -SIGINT instead of this status)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def run_node(make_node, args=None) -> int:
-    # until rclpy installs its own handlers a signal is an orderly stop; then rclpy's shut the context down
-    # (while the node is still being built, too), which ends spin with ExternalShutdownException
+    # a signal is an orderly stop at any moment: a _Stop or KeyboardInterrupt here, or rclpy's handlers shutting
+    # the context down, which ends spin with ExternalShutdownException
     signal.signal(signal.SIGTERM, _raise_stop)
     node = None
+    stops = {signal.SIGINT, signal.SIGTERM}
+    # held while the node is built (rclpy, DDS and the compiled kernels start up; the threads they start inherit
+    # the mask, so later signals come to this thread) and delivered the moment it spins: an orderly stop then
+    signal.pthread_sigmask(signal.SIG_BLOCK, stops)
     try:
         rclpy.init(args=args)
         node = make_node()
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
         rclpy.spin(node)
     except QrnavError as exc:
         print(f"qrnav: {exc}", file=sys.stderr)
@@ -51,6 +65,11 @@ def run_node(make_node, args=None) -> int:
             raise
         del exc
     finally:
+        # stopping: a second signal, or rclpy's handler chaining to ours a moment late, must not interrupt the
+        # clean-up
+        for stop_signal in stops:
+            signal.signal(stop_signal, signal.SIG_IGN)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
         if node is not None:
             try:
                 node.destroy_node()

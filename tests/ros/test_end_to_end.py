@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -203,10 +204,27 @@ def test_a_signal_at_any_moment_ends_a_node_cleanly(node, delay, sig):
             "camera": ["camera"], "sim-bridge": ["sim-bridge", "--ros-args", "-p", "wait_for_subscribers:=false",
                                                  "-p", "speed:=10.0"]}[node]
     p = start(args, env)
-    time.sleep(delay)
+    assert _running_main(p, 60), f"the {node} process never reached its main"
+    time.sleep(delay)  # from the moment the program runs (a loaded machine spends seconds starting Python)
     out = stop(p, sig)
     assert p.returncode == 0, out[-2000:]
     assert "Traceback" not in out and "RCLError" not in out, out[-2000:]
+
+
+def _running_main(p, seconds) -> bool:
+    """Wait until process p catches SIGINT and SIGTERM (Linux: SigCgt in /proc/PID/status): the command line's
+    main() installs the SIGTERM handler first thing; before that the interpreter is still starting."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and p.poll() is None:
+        try:
+            status = Path(f"/proc/{p.pid}/status").read_text()
+        except OSError:
+            return False
+        caught = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
+        if all(caught & (1 << (int(s) - 1)) for s in (signal.SIGINT, signal.SIGTERM)):
+            return True
+        time.sleep(0.01)
+    return False
 
 
 def test_a_bad_start_parameter_is_one_line_and_exit_2():
