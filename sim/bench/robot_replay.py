@@ -70,7 +70,7 @@ def replay(folder: Path) -> dict:
             stack.frame(t, reading.sightings, reading.payloads)
         elif e["kind"] == "tick":
             stack.tick(t)
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    peak_mb = peak_resident_mb()
     seconds = meta["robot_s"]
     stage_cpu = {"reader": reader_cpu, **{s: stack.cpu_s[s] for s in STAGES}}
     out = {"frames": len(files), "frames_decoded": decoded, "peak_rss_mb": round(peak_mb, 1),
@@ -85,6 +85,19 @@ def replay(folder: Path) -> dict:
     loop_total = (loop["estimator_predict_core_s_per_robot_s"] + loop["estimator_update_core_s_per_robot_s"]) * seconds
     out["estimator_speedup_vs_loop"] = round(loop_total / est_cpu, 1) if est_cpu > 0 else None
     return out
+
+
+def peak_resident_mb() -> float:
+    """This process's peak resident memory since its exec: VmHWM (Linux). Not ru_maxrss, which keeps the peak of
+    the process image exec replaced: a child forked from the 300 MB bench process reported the bench's size."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def _record_calls(est) -> list:
