@@ -53,7 +53,7 @@ def test_tracks_a_drive_within_tolerance(any_map):
     errors = []
     run([fg], robot.drive_to(*any_map.nodes[node].centre), on_sighting=lambda: errors.append(
         np.hypot(*(fg.belief().mean[:2] - robot.pose[:2]))))
-    assert errors and max(errors) < 0.3
+    assert errors and max(errors) < 0.15
     b = fg.belief()
     assert (b.node, b.heading) == tuple(v if isinstance(v, str) else v.name for v in true_state(any_map, robot.pose))
 

@@ -188,7 +188,7 @@ def test_tracks_a_drive_within_tolerance(any_map):
     errors = []
     run([pf], robot.drive_to(*any_map.nodes[node].centre), on_sighting=lambda: errors.append(
         np.hypot(*(pf.belief().mean[:2] - robot.pose[:2]))))
-    assert errors and max(errors) < 0.4
+    assert errors and max(errors) < 0.1  # measured 0.008 (DIEM) and 0.014 m (GRID3)
 
 
 @pytest.mark.parametrize("reference", ["exact", "pf20000"])
