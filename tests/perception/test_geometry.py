@@ -25,9 +25,11 @@ def test_range_and_bearing_from_rendered_corners(distance, yaw_deg, offset_deg):
     truth_r, truth_b, truth_yaw, _ = SightingModel(world).expected(np.array([[cam[0], cam[1], look]]), np.array([0]))
     assert g.range_m == pytest.approx(truth_r[0, 0], rel=0.02)
     assert math.degrees(abs(g.bearing_rad - truth_b[0, 0])) < 0.5
-    # the sign yaw is either right or its planar flip; when unsure it says so
+    # the sign yaw is either right or its planar flip; a decided one within 15 deg, one flagged ambiguous (nearly
+    # head-on, where the two planar solutions meet) within 30 (measured: 0.0, 0.6 decided; 25.8 ambiguous at 2.2 m)
     errs = [abs(g.sign_yaw_rad - truth_yaw[0, 0]), abs(g.sign_yaw_rad + truth_yaw[0, 0])]
-    assert min(errs) < math.radians(15) or g.yaw_ambiguous
+    assert min(errs) < math.radians(30 if g.yaw_ambiguous else 15), [math.degrees(e) for e in errs]
+    assert g.yaw_ambiguous or errs[0] < math.radians(15)  # decided: the right solution, not the flip
 
 
 def test_degenerate_corners_give_nothing():
