@@ -39,11 +39,13 @@ def test_accepts_bgr_rgb_and_grey(layout):
 
 
 def test_reaches_farther_than_the_raw_backends():
-    far = [frame_at("STRAIGHTON", 2.6, 10, REALISTIC, seed=s) for s in range(4)]
+    """Against the best raw backend too (zxing on a 2x upscale): measured at 2.6 m, 6 frames: ours 6, zxing 2x 2,
+    zxing 0, OpenCV 0."""
+    far = [frame_at("STRAIGHTON", 2.6, 10, REALISTIC, seed=s) for s in range(6)]
     ours = sum(any(d.text == "STRAIGHTON" for d in SignReader().decode(f)) for f in far)
-    zx = sum(any(d.text == "STRAIGHTON" for d in ZxingBackend().decode(to_grey(f))) for f in far)
-    cv = sum(any(d.text == "STRAIGHTON" for d in OpenCVBackend().decode(to_grey(f))) for f in far)
-    assert ours >= 3 and ours > zx and ours > cv
+    raw = {b.name: sum(any(d.text == "STRAIGHTON" for d in b.decode(to_grey(f))) for f in far)
+           for b in (ZxingBackend(), ZxingBackend(upscale=2.0), OpenCVBackend())}
+    assert ours >= 5 and all(ours > n for n in raw.values()), (ours, raw)
 
 
 def test_several_codes_in_one_frame():
