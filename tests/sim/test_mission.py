@@ -23,8 +23,8 @@ def test_a_kidnapped_mission_ends_where_the_signs_lead(request, name):
     plan = plan_trial(model, scenario, 3, 0)
     ours = run_trial(model, scenario, plan)
     row = ours.row()
-    assert ours.kidnapped and ours.oracle_node == oracle_route(model, row["put_downs"][0]["pose"])[0]
-    assert ours.success, row
+    assert ours.kidnapped and ours.success, row
+    assert ours.end_node == ours.oracle_node  # it ends where following the signs from the put-down leads
     assert row["wrong_transitions"] == 0 and row["relocalise_s"] is not None
 
 
