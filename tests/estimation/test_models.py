@@ -128,3 +128,32 @@ def test_the_one_sign_every_pose_fast_path_is_the_model_too(diem):
     assert sensor.visibility.gated_pairs(x, y, t, k).every_pair  # the path this test is about
     np.testing.assert_allclose(sensor.likelihood(poses, z, k), _reference_likelihood(sensor, poses, z, k), rtol=2e-4,
                                atol=sensor.floor(z) * 1e-4)
+
+
+def test_a_wall_between_the_camera_and_a_sign_hides_it_in_the_model_itself(corridor):
+    """The filters' own sighting model (the simulator has its own): from a parallel corridor behind 0.8 m of wall,
+    3.8 m from B's sign and within its readable angle, a sighting that fits range and bearing exactly is
+    explained no better than the floor; the same from a pose in the sign's own corridor is."""
+    import copy
+
+    from conftest import CORRIDOR
+
+    from qrnav_prob.mapfile import parse_map
+
+    data = copy.deepcopy(CORRIDOR)
+    data["corridors"].append({"name": "parallel", "polygon": [[-2.2, 2.0], [22.2, 2.0], [22.2, 4.4], [-2.2, 4.4]]})
+    model = parse_map(data, "corridor with a parallel corridor behind a wall (test map)")
+    sensor = SightingModel(model)
+    sign = next(s for s in model.signs if s.key == "B/N")
+    k = np.array([sensor.sign_index(sign)])
+    for (x, y), behind_a_wall in (((12.4, 2.4), True), ((13.3, 0.9), False)):
+        assert model.free.contains(np.array([x]), np.array([y]))[0]
+        dx, dy = x - sign.x, y - sign.y
+        assert math.hypot(dx, dy) < 4.0 and abs(math.atan2(dy, dx) - sign.yaw) < math.radians(65)
+        pose = np.array([[x, y, math.atan2(-dy, -dx)]])  # facing the sign: bearing 0
+        z = Sighting(sign.payload, math.hypot(dx, dy), 0.0, 0.03, 0.01, None, 0.05)
+        lik = sensor.likelihood(pose, z, k)[0]
+        if behind_a_wall:
+            assert lik == pytest.approx(sensor.floor(z), rel=1e-6)
+        else:
+            assert lik > 100 * sensor.floor(z)
