@@ -132,7 +132,7 @@ def test_the_one_sign_every_pose_fast_path_is_the_model_too(diem):
 
 def test_a_wall_between_the_camera_and_a_sign_hides_it_in_the_model_itself(corridor):
     """The filters' own sighting model (the simulator has its own): from a parallel corridor behind 0.8 m of wall,
-    3.8 m from B's sign and within its readable angle, a sighting that fits range and bearing exactly is
+    3.5 m from B's sign and within its readable angle, a sighting that fits range and bearing exactly is
     explained no better than the floor; the same from a pose in the sign's own corridor is."""
     import copy
 
