@@ -58,6 +58,14 @@ CORRIDOR = {
 }
 
 
+@pytest.fixture
+def corridor_data():
+    """The corridor test map as a plain dict, for tests that change it."""
+    import copy
+
+    return copy.deepcopy(CORRIDOR)
+
+
 @pytest.fixture(scope="session")
 def corridor():
     return parse_map(CORRIDOR, "corridor (test map)")

@@ -7,6 +7,7 @@ import pytest
 
 from qrnav_prob.estimation import Sighting, make_estimator
 from qrnav_prob.estimation.likelihood import SightingModel
+from qrnav_prob.mapfile import parse_map
 from qrnav_prob.payload import parse_payload
 
 
@@ -130,17 +131,11 @@ def test_the_one_sign_every_pose_fast_path_is_the_model_too(diem):
                                atol=sensor.floor(z) * 1e-4)
 
 
-def test_a_wall_between_the_camera_and_a_sign_hides_it_in_the_model_itself(corridor):
+def test_a_wall_between_the_camera_and_a_sign_hides_it_in_the_model_itself(corridor_data):
     """The filters' own sighting model (the simulator has its own): from a parallel corridor behind 0.8 m of wall,
     3.5 m from B's sign and within its readable angle, a sighting that fits range and bearing exactly is
     explained no better than the floor; the same from a pose in the sign's own corridor is."""
-    import copy
-
-    from conftest import CORRIDOR
-
-    from qrnav_prob.mapfile import parse_map
-
-    data = copy.deepcopy(CORRIDOR)
+    data = corridor_data
     data["corridors"].append({"name": "parallel", "polygon": [[-2.2, 2.0], [22.2, 2.0], [22.2, 4.4], [-2.2, 4.4]]})
     model = parse_map(data, "corridor with a parallel corridor behind a wall (test map)")
     sensor = SightingModel(model)
