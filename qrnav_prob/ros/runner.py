@@ -13,7 +13,7 @@ import sys
 
 import rclpy
 from rclpy.exceptions import InvalidTopicNameException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 from ..errors import QrnavError
 
@@ -45,11 +45,14 @@ def run_node(make_node, args=None) -> int:
     # held while the node is built (rclpy, DDS and the compiled kernels start up; the threads they start inherit
     # the mask, so later signals come to this thread) and delivered the moment it spins: an orderly stop then
     signal.pthread_sigmask(signal.SIG_BLOCK, stops)
+    executor = None
     try:
         rclpy.init(args=args)
         node = make_node()
+        executor = SingleThreadedExecutor()  # built here, signals held: one half-built by a Ctrl-C printed tracebacks
+        executor.add_node(node)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
-        rclpy.spin(node)
+        executor.spin()
     except QrnavError as exc:
         print(f"qrnav: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -70,6 +73,11 @@ def run_node(make_node, args=None) -> int:
         for stop_signal in stops:
             signal.signal(stop_signal, signal.SIG_IGN)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
+        if executor is not None:
+            try:
+                executor.shutdown(timeout_sec=1.0)
+            except Exception:  # noqa: BLE001 (already gone with the context)
+                pass
         if node is not None:
             try:
                 node.destroy_node()
