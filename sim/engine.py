@@ -158,7 +158,7 @@ def _batches(todo: list[tuple[str, int]], workers: int) -> list[tuple[str, list[
     return out
 
 
-class _Terminate(Exception):
+class _Terminate(BaseException):  # (as KeyboardInterrupt: a trial catching Exception must not swallow it)
     """A SIGTERM, turned into an orderly stop (workers closed, finished rows kept)."""
 
 

@@ -134,6 +134,8 @@ class NavigatorNode(Node):
             except InputError as exc:
                 self._warn(f"{exc}; dropped")
             except Exception as exc:  # noqa: BLE001 (one bad message must not stop the robot)
+                if not self.context.ok():
+                    return None  # the node is stopping (a signal shut the context down): nothing to say
                 self._warn(f"{topic}: {type(exc).__name__}: {str(exc)[:200]}; dropped")
             return None
         return wrapped

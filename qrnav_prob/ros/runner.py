@@ -20,7 +20,7 @@ from ..errors import QrnavError
 EXIT_BAD_INPUT = 2
 
 
-class _Stop(Exception):
+class _Stop(BaseException):  # (as KeyboardInterrupt: no callback guard that catches Exception may swallow it)
     pass
 
 
