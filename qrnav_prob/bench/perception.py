@@ -181,7 +181,8 @@ class _Tally:
                   f"bearing error p95 {math.degrees(np.percentile(errors['bearing'], 95)):.3f} deg, sign yaw error "
                   f"68% {math.degrees(np.percentile(errors['yaw'], 68.3)):.1f} deg, ambiguous "
                   f"{np.mean(errors['ambiguous']):.2f}")
-        median, p95 = (round(float(f(latency["qrnav"], *q)), 3) for f, q in ((np.median, ()), (np.percentile, (95,))))
+        median = round(float(np.median(latency["qrnav"])), 3)
+        p95 = round(float(np.percentile(latency["qrnav"], 95)), 3)
         return {
             "profile": profile.name, "width": profile.width, "height": profile.height, "hfov_deg": profile.hfov_deg,
             "seed": seed, "frames_per_cell": self.per_cell, "nearest_fit_m": round(self.nearest, 3),
