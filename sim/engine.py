@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -41,7 +42,7 @@ SPEC_FILE = "experiment.json"
 PARTS = "parts"
 REPLAYS = "replays"
 REPLAY_CHOICES = ("none", "failures", "all")
-TARGET_TASKS_PER_WORKER = 6  # batches per worker over a run: small enough to balance, large enough to amortise
+BATCH_SHARE = 3  # a batch takes 1/(workers * BATCH_SHARE) of what is left: big first, single trials last
 
 
 @dataclass
@@ -146,15 +147,16 @@ def _write_part(out: Path, name: str, indices: list[int], rows: list[dict]) -> N
 
 
 def _batches(todo: list[tuple[str, int]], workers: int) -> list[tuple[str, list[int]]]:
-    size = max(1, min(16, math.ceil(len(todo) / max(1, workers * TARGET_TASKS_PER_WORKER))))
-    out, current = [], []
-    for name, i in todo:
-        if current and (current[0][0] != name or len(current) == size):
-            out.append((current[0][0], [j for _, j in current]))
-            current = []
-        current.append((name, i))
-    if current:
-        out.append((current[0][0], [j for _, j in current]))
+    """Guided self-scheduling: each batch a 1/(workers * BATCH_SHARE) share of the trials still unassigned (at most
+    16, at least 1, within one cell), so that the first batches amortise the scheduler and the last ones are
+    single trials: a worker does not sit idle while the other runs a long batch at the end (trials vary 3x)."""
+    out, start = [], 0
+    while start < len(todo):
+        size = max(1, min(16, math.ceil((len(todo) - start) / max(1, workers * BATCH_SHARE))))
+        name = todo[start][0]
+        chunk = [i for _, i in itertools.takewhile(lambda key, cell=name: key[0] == cell, todo[start:start + size])]
+        out.append((name, chunk))  # (within one cell)
+        start += len(chunk)
     return out
 
 

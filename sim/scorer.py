@@ -108,7 +108,7 @@ class Scorer:
     model: MapModel
     threshold: float
     put_downs: list[PutDownRecord] = field(default_factory=list)
-    readings: dict = field(default_factory=dict)  # stamp -> [(payload, true sign index)]
+    readings: dict = field(default_factory=dict)  # stamp -> [(payload, true sign index, bearing)]
     transitions: int = 0
     wrong_transitions: int = 0
     wrong_node_transitions: int = 0
@@ -131,7 +131,7 @@ class Scorer:
 
     def frame(self, t: float, readings) -> None:
         if readings:
-            self.readings[t] = [(r.sighting.payload, r.sign) for r in readings]
+            self.readings[t] = [(r.sighting.payload, r.sign, r.sighting.bearing_rad) for r in readings]
             if len(self.readings) > 4000:  # keep the recent ones: decisions refer to the last seconds
                 for key in list(self.readings)[:2000]:
                     del self.readings[key]
@@ -191,17 +191,19 @@ class Scorer:
         return bool(right and at_end and self.wrong_transitions == 0)
 
     # -- truth ----------------------------------------------------------------------------------------
-    def _true_sign(self, sign_key: str | None, read_at: float | None, command: str) -> int | None:
-        """The map sign truly read by the sighting that decided (its stamp), or the latest with that command."""
+    def _true_sign(self, read_at: float | None, bearing: float | None, command: str) -> int | None:
+        """The map sign truly read by the sighting that decided: at its stamp, the reading of that command
+        nearest its bearing (a frame can hold two signs with one payload); else the latest with that command."""
         payloads = [s.payload for s in self.model.signs]
         if read_at is not None and read_at in self.readings:
-            for _, sign in self.readings[read_at]:
-                if self.model.signs[sign].command.value == command:
-                    return sign
+            same = [(abs(b - bearing) if bearing is not None else 0.0, sign)
+                    for _, sign, b in self.readings[read_at] if self.model.signs[sign].command.value == command]
+            if same:
+                return min(same)[1]
         for stamp in sorted(self.readings, reverse=True):
             if read_at is not None and stamp > read_at:
                 continue
-            for payload, sign in self.readings[stamp]:
+            for payload, sign, _ in self.readings[stamp]:
                 if payload in payloads and self.model.signs[sign].command.value == command:
                     return sign
         return None
@@ -210,7 +212,7 @@ class Scorer:
         truth = true_state(self.model, pose)
         right_node = truth is not None and truth[0] == tr.node
         believed = next((s for s in self.model.signs if s.key == tr.sign), None)
-        true_sign = self._true_sign(tr.sign, tr.reading_t, tr.command)
+        true_sign = self._true_sign(tr.reading_t, tr.reading_bearing, tr.command)
         if believed is None or true_sign is None:  # nothing to compare the sign with: the node decides
             return right_node, right_node
         return sign_outcome(self.model, believed) == sign_outcome(self.model, self.model.signs[true_sign]), right_node
@@ -220,7 +222,7 @@ class Scorer:
         if d.kind in ("transition", "approach"):
             believed = next((s for s in self.model.signs if s.key == d.sign), None)
             command = believed.command.value if believed is not None else ""
-            true_sign = self._true_sign(d.sign, d.reading_t, command)
+            true_sign = self._true_sign(d.reading_t, d.reading_bearing, command)
             if believed is not None and true_sign is not None:
                 return sign_outcome(self.model, believed) == sign_outcome(self.model, self.model.signs[true_sign])
             return truth is not None and truth[0] == d.node

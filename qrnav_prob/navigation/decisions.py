@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from ..headings import Command
 from ..mapmodel import MapModel, Sign
@@ -59,6 +60,13 @@ class NavigatorConfig(Settings):
     evidence: EvidencePolicyConfig = section(EvidencePolicyConfig, "the active evidence policy")
 
 
+class Reading(NamedTuple):
+    """The sighting a decision rests on: when it was read and its bearing (a frame can hold two equal payloads)."""
+
+    t: float
+    bearing_rad: float
+
+
 @dataclass
 class Transition:
     """A sign's command executed: at ``node`` arriving ``heading`` (the side of the sign acted on)."""
@@ -72,6 +80,7 @@ class Transition:
     probability: float
     sign: str | None = None  # the map sign acted on (its key)
     reading_t: float | None = None  # when the sighting that decided it was read
+    reading_bearing: float | None = None  # and where it was in the frame (rad, left positive)
 
 
 @dataclass
@@ -89,6 +98,7 @@ class Decision:
     sign: str | None
     probability: float
     reading_t: float | None = None
+    reading_bearing: float | None = None
 
 
 def outcome(model: MapModel, sign: Sign) -> tuple:

@@ -32,7 +32,7 @@ from ..mapmodel import MapModel, Sign
 from ..payload import parse_payload
 from ..records import Belief, Sighting, SignAssociation
 from .actions import Action, DriveForward, DriveTo, Rotate, Wait
-from .decisions import Decision, NavigatorConfig, NavState, Transition, sure_reading
+from .decisions import Decision, NavigatorConfig, NavState, Reading, Transition, sure_reading
 from .discovery import discovery_sequence
 from .evidence import EvidencePolicy, PolicyChoice
 
@@ -52,8 +52,9 @@ class Navigator:
     def __post_init__(self):
         self._discoveries = 0
         self._explorations = 0
-        self._pending: tuple[float, Sign, Command, float] | None = None  # (t, sign, command, probability)
-        self._approached: tuple[Sign, Command, float, float] | None = None  # the sure sign an approach drives to
+        self._pending: tuple[Reading, Sign, Command, float] | None = None  # (reading, sign, command, probability)
+        self._approached: tuple[Sign, Command, float, Reading] | None = None  # the sure sign an approach drives to
+        self._arrived_heading: str | None = None  # after a leg: the heading whose sign the tables apply to
         self._leg: DriveTo | None = None
         self._reapproached: str | None = None  # the node last re-approached after a failed discovery
         self._gave_up_at: str | None = None  # a node where no sign could be read: leaving it, not waiting there
@@ -94,28 +95,31 @@ class Navigator:
         if read is None:
             return None
         sign, p, p_near = read
+        reading = Reading(t, z.bearing_rad)
         if self.state == NavState.DRIVING:
-            if self._leg is not None and sign.node == self._leg.node:
-                self._pending = (t, sign, parsed.command, p)  # read on the way in: used on arrival
+            if self._leg is not None and sign.node == self._leg.node and self._meant_for(sign, self._leg.heading):
+                self._pending = (reading, sign, parsed.command, p)  # read on the way in: used on arrival
             return None
         if self.state not in (NavState.READING_SIGN, NavState.DISCOVERY, NavState.LOCALISING,
                               NavState.APPROACHING):
             return None
+        if self.state == NavState.READING_SIGN and not self._meant_for(sign, self._arrived_heading):
+            return None  # another side's sign, read askew: the tables apply to the heading the leg arrived with
         if p_near >= self.config.confidence_threshold:
-            return self._execute(t, sign, parsed.command, p_near, t)
+            return self._execute(t, sign, parsed.command, p_near, reading)
         if self._approaches >= self.config.max_approaches:  # as near as it gets: the sign is sure
             if parsed.command == Command.STOP:  # ... but a mission ends at its node: go there on the map
                 self._say(t, f"STOP of {sign.node} read from {z.range_m:.1f} m after {self._approaches} approaches: "
                              f"driving to its approach")
                 return self._drive(t, sign.node, self.map.heading_of_side(sign.side), via=None)
-            return self._execute(t, sign, parsed.command, p, t)
+            return self._execute(t, sign, parsed.command, p, reading)
         if self.state == NavState.APPROACHING:
             return None
         # sure which sign, not that it is read from its node: turn to it and drive up to it
         self._approaches += 1
-        self._approached = (sign, parsed.command, p, t)
+        self._approached = (sign, parsed.command, p, reading)
         self.state = NavState.APPROACHING
-        self._decide(t, "approach", sign.node, self.map.heading_of_side(sign.side).name, sign.key, p, t)
+        self._decide(t, "approach", sign.node, self.map.heading_of_side(sign.side).name, sign.key, p, reading)
         self._say(t, f"{sign.command.value} of {sign.node} read from {z.range_m:.1f} m (p={p:.2f}, from within "
                      f"its radius {p_near:.2f}): approaching it")
         return [Rotate(z.bearing_rad, 0.0),
@@ -130,13 +134,14 @@ class Navigator:
             if approached is not None and approached[0].node == belief.node and self._sure_at_node(belief):
                 # in front of the sign it was sure of, and now sure of being at its node: that is the
                 # reading from within the node (the camera does not repeat a payload it has just sent)
-                sign, command, p, read_at = approached
+                sign, command, p, reading = approached
                 self._say(t, f"in front of {sign.command.value} of {sign.node}, now sure of the node "
                              f"(p={belief.node_probability():.2f})")
-                return self._execute(t, sign, command, min(p, belief.node_probability()), read_at)
+                return self._execute(t, sign, command, min(p, belief.node_probability()), reading)
             self.state = NavState.READING_SIGN  # in front of the sign: read it again from here
             return [Wait(self.config.sign_wait_s)]
         if self.state == NavState.READING_SIGN:
+            self._arrived_heading = None  # discovery turns the robot: then the sign read decides the heading
             self.state = NavState.DISCOVERY
             self._say(t, f"no sign read at {belief.node}: discovery")
             return discovery_sequence()
@@ -176,7 +181,7 @@ class Navigator:
         if self.state not in (NavState.STOPPED, NavState.FAILED):
             self._say(t, "kidnapped: goal cancelled, waiting to be put down")
             self.state = NavState.KIDNAPPED
-        self._pending = self._approached = None
+        self._pending = self._approached = self._arrived_heading = None
         return []
 
     def on_released(self, t: float, belief: Belief) -> list[Action]:
@@ -228,6 +233,7 @@ class Navigator:
         """Count an evidence-gathering round; False (and FAILED) once the budget is spent since a transition:
         max_explorations rounds for the passive policy, localise_budget_s seconds for the active one."""
         self.state = NavState.LOCALISING
+        self._arrived_heading = None
         self._explorations += 1
         if self._unsure_since is None:
             self._unsure_since = t
@@ -287,6 +293,7 @@ class Navigator:
             self._say(t, f"localised at {belief.node} p={belief.node_probability():.2f}")
             self._decide(t, "at_node", belief.node, None, None, belief.node_probability())
             self.state = NavState.READING_SIGN
+            self._arrived_heading = None  # localised, not arrived by a leg: any of the node's signs decides
             self._discoveries = 0
             return [Wait(self.config.sign_wait_s)]
         # between intersections: continue to the one ahead (no sign, no transition)
@@ -302,9 +309,10 @@ class Navigator:
             return self._localise(t, belief, look=True)
         self._discoveries = 0
         pending, self._pending = self._pending, None
-        if pending and t - pending[0] <= self.config.command_memory_s and pending[1].node == belief.node:
+        if pending and t - pending[0].t <= self.config.command_memory_s and pending[1].node == belief.node:
             return self._execute(t, pending[1], pending[2], pending[3], pending[0])
         self.state = NavState.READING_SIGN
+        self._arrived_heading = leg.heading
         return [Wait(self.config.sign_wait_s)]
 
     def _reapproach(self, t: float, belief: Belief) -> list[Action]:
@@ -340,16 +348,17 @@ class Navigator:
         self._leg = None
         return plan
 
-    def _execute(self, t: float, sign: Sign, command: Command, probability: float, read_at: float) -> list[Action]:
-        self._reapproached = self._gave_up_at = None
+    def _execute(self, t: float, sign: Sign, command: Command, probability: float,
+                 reading: Reading) -> list[Action]:
+        self._reapproached = self._gave_up_at = self._arrived_heading = None
         self._approaches = self._explorations = 0
         self._unsure_since = None
         heading = self.map.heading_of_side(sign.side)
         nxt = self.map.next_state(sign.node, heading, command)
         self.transitions.append(Transition(t, sign.node, heading.name, command.value,
                                            nxt[0] if nxt else None, nxt[1].name if nxt else None, probability,
-                                           sign.key, read_at))
-        self._decide(t, "transition", sign.node, heading.name, sign.key, probability, read_at)
+                                           sign.key, reading.t, reading.bearing_rad))
+        self._decide(t, "transition", sign.node, heading.name, sign.key, probability, reading)
         if command == Command.STOP:
             self.state = NavState.STOPPED
             self.stop_reason = f"STOP at {sign.node}"
@@ -383,13 +392,18 @@ class Navigator:
             return [DriveForward(self.config.explore_distance_m)]
         waypoints = ((self.map.nodes[via].centre,) if via else ()) + (goal,)
         self._leg = DriveTo(tuple(waypoints), self.map.heading_yaw(heading), node, heading.name)
-        self._pending = None
+        self._pending = self._arrived_heading = None
         self.state = NavState.DRIVING
         return [self._leg]
 
     def _decide(self, t: float, kind: str, node: str, heading: str | None, sign: str | None, p: float,
-                read_at: float | None = None) -> None:
-        self.decisions.append(Decision(t, kind, node, heading, sign, float(p), read_at))
+                reading: Reading | None = None) -> None:
+        self.decisions.append(Decision(t, kind, node, heading, sign, float(p), reading.t if reading else None,
+                                       reading.bearing_rad if reading else None))
+
+    def _meant_for(self, sign: Sign, heading: str | None) -> bool:
+        """Whether ``sign`` is the one a robot arriving with ``heading`` obeys (any sign when it is None)."""
+        return heading is None or self.map.heading_of_side(sign.side).name == heading
 
     def _say(self, t: float, text: str) -> None:
         self.log.append((t, text))

@@ -5,7 +5,7 @@ import numpy as np
 from qrnav_prob.headings import Heading
 from qrnav_prob.navigation.actions import DriveForward, DriveTo, Rotate, Wait
 from qrnav_prob.navigation.baseline import BaselineNavigator, find_nearest_point
-from qrnav_prob.navigation.decisions import NavState
+from qrnav_prob.navigation.decisions import NavState, Reading
 from qrnav_prob.navigation.discovery import discovery_sequence
 from qrnav_prob.navigation.navigator import Navigator
 from qrnav_prob.records import Belief, Sighting, SignAssociation
@@ -161,7 +161,7 @@ def test_dead_end_is_handled_safely(grid3):
     from qrnav_prob.headings import Command
 
     for _ in range(3):
-        nav._execute(1.0, sign, Command.STRAIGHTON, 0.99, 1.0)  # west of A there is nothing
+        nav._execute(1.0, sign, Command.STRAIGHTON, 0.99, Reading(1.0, 0.0))  # west of A there is nothing
     assert nav.state == NavState.STOPPED and "dead end" in nav.stop_reason
 
 
@@ -239,3 +239,42 @@ def test_a_command_read_on_the_way_in_is_used_only_at_its_node(diem):
     nav.on_done(4.0, belief_at(diem, fx, fy, 0.0))  # arrived at F within command_memory_s of the E reading
     assert [t.node for t in nav.transitions] == ["C"]  # E's STRAIGHTON was not executed at F
     assert nav.state == NavState.READING_SIGN
+
+
+def test_after_a_leg_only_the_sign_for_the_arrival_heading_is_obeyed(grid3):
+    """Driving into E heading EAST, the camera reads E/W (left, the sign for eastbound arrivals) and E/N (ahead,
+    for southbound ones): both say STRAIGHTON, to F and to B. The tables apply to the heading the leg arrived
+    with: E/W decides, on the way in and at the approach; E/N is obeyed only once discovery has turned the robot."""
+    ex, ey = grid3.approach_point("E", Heading.EAST)
+    east = (ex, ey, 0.0)
+    both = [("E/W", reading(grid3, ("E/W", 0.999))), ("E/N", reading(grid3, ("E/N", 0.999)))]
+
+    def driving_into_e():
+        nav = Navigator(grid3)
+        nav.start(0.0, belief_at(grid3, ex - 3.0, ey, 0.0))
+        plan = nav._drive(0.1, "E", Heading.EAST, via=None)
+        assert nav.state == NavState.DRIVING and plan[0].heading == "EAST"
+        return nav
+
+    for order in (both, both[::-1]):  # read on the way in, in either order within the frame
+        nav = driving_into_e()
+        for key, signs in order:
+            nav.on_sighting(0.5, sighting_of(grid3, key, east), belief_at(grid3, *east), signs)
+        plan = nav.on_done(1.0, belief_at(grid3, *east))
+        assert [(t.sign, t.next_node) for t in nav.transitions] == [("E/W", "F")], order
+        assert (plan[0].node, plan[0].heading) == ("F", "EAST")
+
+    nav = driving_into_e()
+    nav.on_done(1.0, belief_at(grid3, *east))  # arrived with nothing read on the way in: waits for its sign
+    assert nav.state == NavState.READING_SIGN
+    assert nav.on_sighting(1.5, sighting_of(grid3, "E/N", east), belief_at(grid3, *east), both[1][1]) is None
+    assert nav.transitions == [] and nav.state == NavState.READING_SIGN
+    nav.on_sighting(1.6, sighting_of(grid3, "E/W", east), belief_at(grid3, *east), both[0][1])
+    assert [(t.sign, t.next_node) for t in nav.transitions] == [("E/W", "F")]
+
+    nav = driving_into_e()
+    nav.on_done(1.0, belief_at(grid3, *east))
+    nav.on_done(2.0, belief_at(grid3, *east))  # its own sign never came: discovery, where the sign read decides
+    assert nav.state == NavState.DISCOVERY
+    nav.on_sighting(3.0, sighting_of(grid3, "E/N", east), belief_at(grid3, *east), both[1][1])
+    assert [(t.sign, t.next_node) for t in nav.transitions] == [("E/N", "B")]

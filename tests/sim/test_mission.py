@@ -9,6 +9,7 @@ import pytest
 
 from qrnav_prob.headings import Heading
 from qrnav_prob.navigation.decisions import Decision, Transition
+from qrnav_prob.records import Sighting
 from sim.camera import Reading
 from sim.mission import TIMING_KEYS, run_trial
 from sim.scenario import TrialPlan, load_scenario, plan_trial
@@ -76,22 +77,35 @@ class _Nav:
         self.transitions, self.decisions = [], []
 
 
-def _scored(model, believed_key, true_key, truth_pose, kind="transition"):
-    """One sure transition acting on ``believed_key`` while the camera truly read ``true_key``."""
+def _scored(model, believed_key, true_keys, truth_pose, kind="transition", bearing=0.0):
+    """One sure transition acting on ``believed_key`` (read at ``bearing``) while the camera truly read
+    ``true_keys`` in that frame (one key, or (key, bearing) pairs)."""
     scorer = Scorer(model, 0.97)
     scorer.put_down(0.0, truth_pose, 0.0)
     believed, _ = _sign(model, believed_key)
-    _, true_index = _sign(model, true_key)
-    z = type("Z", (), {"payload": believed.payload})()
-    scorer.frame(5.0, [Reading(z, true_index)])
+    truly = [(true_keys, 0.0)] if isinstance(true_keys, str) else true_keys
+    scorer.frame(5.0, [Reading(Sighting(believed.payload, 1.5, b, 0.05, 0.02), _sign(model, key)[1])
+                       for key, b in truly])
     heading = model.heading_of_side(believed.side)
     nxt = model.next_state(believed.node, heading, believed.command)
     nav = _Nav()
     nav.transitions.append(Transition(5.0, believed.node, heading.name, believed.command.value,
-                                      nxt[0] if nxt else None, nxt[1].name if nxt else None, 0.99, believed.key, 5.0))
-    nav.decisions.append(Decision(5.0, kind, believed.node, heading.name, believed.key, 0.99, 5.0))
+                                      nxt[0] if nxt else None, nxt[1].name if nxt else None, 0.99, believed.key, 5.0,
+                                      bearing))
+    nav.decisions.append(Decision(5.0, kind, believed.node, heading.name, believed.key, 0.99, 5.0, bearing))
     scorer.navigator(nav, 5.0, truth_pose, 1.0)
     return scorer
+
+
+def test_the_scorer_tells_two_signs_with_one_payload_in_a_frame_apart_by_bearing(grid3):
+    """At E's west approach the camera reads E/W (left, 0.42 rad) and E/N (ahead, -0.1 rad), both STRAIGHTON,
+    leading to different nodes: a transition is scored against the reading it was decided on."""
+    pose = (*grid3.approach_point("E", Heading.EAST), 0.0)
+    frame = [("E/W", 0.42), ("E/N", -0.1)]
+    assert _scored(grid3, "E/W", frame, pose, bearing=0.42).wrong_transitions == 0
+    assert _scored(grid3, "E/N", frame, pose, bearing=-0.1).wrong_transitions == 0
+    assert _scored(grid3, "E/N", frame, pose, bearing=0.42).wrong_transitions == 1  # E/W, taken for E/N
+    assert _scored(grid3, "E/W", frame, pose, bearing=-0.1).wrong_transitions == 1
 
 
 def test_the_scorer_counts_a_transition_at_the_wrong_node(diem):
