@@ -105,6 +105,13 @@ def register(groups: dict, parser_class) -> None:
     e.add_argument("--tv-cell", type=float, default=0.05, metavar="M",
                    help="the reference grid's cells [m] (0.025: finer, ~6x slower)")
     e.set_defaults(func=_run("sim.bench.estimator"))
+    g = groups["bench"].add_parser("grid-convergence", help="the exact grid filter's error against finer cells, "
+                                                            "and the particle filter's")
+    g.add_argument("--map", default="diem")
+    g.add_argument("--cells", default="0.1,0.05,0.025", help="cell sizes [m], the finest is the reference "
+                                                             "(0.025 on DIEM: ~8 min, 2.5 GB)")
+    g.add_argument("--json", action="store_true", help="last line: one JSON object")
+    g.set_defaults(func=_run("sim.bench.grid_convergence"))
 
     r = groups["bench"].add_parser("robot", help="CPU per robot-second, stage by stage (reader, estimator, navigator,"
                                                  " executor), and memory, on a simulated mission")

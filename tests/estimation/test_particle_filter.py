@@ -192,22 +192,21 @@ def test_tracks_a_drive_within_tolerance(any_map):
 
 
 @pytest.mark.parametrize("reference", ["exact", "pf20000"])
-def test_pf_agrees_with_the_reference(any_map, reference, request):
+def test_pf_agrees_with_the_reference(any_map, reference):
     """Total variation distance of the (node, heading) distributions, PF (2000) vs a reference, at every sighting.
 
-    Issue target: 0.05 throughout. On GRID3 the reference is the exact grid
-    filter (its 0.1 m grid within 0.01 of a 0.05 m one there) or a 20000
-    particle PF; on DIEM the 0.1 m grid is itself off by up to 0.22 (cells
-    wider than what a sighting at 0.5 m pins down), so the reference is the
-    20000 particle PF. Measured over PF seeds 4-11: <= 0.024 at every sighting
-    on both maps (before the rival modes' quasi-Monte Carlo moments, DIEM
-    reached 0.062 on the way in one seed of four).
+    Issue target: 0.05 throughout. The references: the exact grid filter, and
+    a 20000 particle PF (which would share a bias of the PF's). On DIEM the
+    grid is 0.05 m: its own error there is resolution, shown by the
+    convergence in cell size on this drive (C/SOUTH onto D/EAST, PF seed 4):
+    against a 0.025 m grid, the 0.1 m grid is off by up to 0.159 (it ends at
+    D/EAST 0.996), 0.05 m by 0.039 and the PF by 0.035 (0.871 vs 0.852: the
+    PF is not overconfident). The 0.1 m grid's cells are wider than what a
+    sighting at 0.5 m pins down; on GRID3 it is within 0.01 of a 0.05 m one.
     """
-    if reference == "exact" and any_map.name == "DIEM":  # open (issue 21): it runs, and says so the day it passes
-        request.applymarker(pytest.mark.xfail(strict=True, reason="the 0.1 m grid is off by up to TV 0.22 on DIEM's "
-                                              "close-range sightings; finer grids 0.06-0.08 from the PF"))
     pf = pf_for(any_map, seed=4)
-    ex = (make_estimator("exact", any_map, np.random.default_rng(4)) if reference == "exact"
+    cell_m = 0.05 if any_map.name == "DIEM" else 0.1
+    ex = (make_estimator("exact", any_map, np.random.default_rng(4), cell_m=cell_m) if reference == "exact"
           else pf_for(any_map, seed=40, n_particles=20000))
     node, heading = any_map.arrival_states()[5]
     robot = robot_at_approach(any_map, pf.sensor, node, heading, seed=44)
