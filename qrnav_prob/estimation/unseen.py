@@ -35,7 +35,10 @@ class UnseenConfig(Settings):
     """The estimators' negative-information model (``RobotConfig`` fills the ranges from the camera profile)."""
 
     enabled: bool = param(True, "use the signs the camera did not read as evidence")
-    detect_probability: float = param(0.8, "chance that a window of frames reads a sign in the confident view "
+    # the simulated world reads 981 of 981 (tb4-720p) and 257 of 259 (vga) such signs (tools/unseen_detection.py,
+    # DIEM 40 trials seed 5); below that because a robot's windows are not independent: a person standing in
+    # front of a sign hides it from every nearby view
+    detect_probability: float = param(0.9, "chance that a window of frames reads a sign in the confident view "
                                            "(occlusions and misses included)", lo=0.0, hi=0.99)
     range_m: float = param(4.0, "confident view: farthest range, the robot still", unit="m", lo=0.1, hi=30.0)
     min_range_m: float = param(0.9, "... nearest range (nearer, a code overflows the frame)", unit="m", lo=0.0,

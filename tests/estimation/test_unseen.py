@@ -66,7 +66,7 @@ def test_the_windows_model_is_what_the_map_says(corridor):
     window = model.window({0, 1}, 4.0)  # GOBACK was read: only STOP is tested
     poses = np.array([[0.6 + READ_AT_M + DRIVE_M, -0.6, 0.0], [10.6 + READ_AT_M + DRIVE_M, -0.6, 0.0]])
     assert model.counts(poses, window).tolist() == [0, 1]
-    assert model.log_factor(poses, window)[1] == pytest.approx(math.log(0.2))
+    assert model.log_factor(poses, window)[1] == pytest.approx(math.log(1 - UnseenConfig().detect_probability))
 
 
 def test_reach_shrinks_with_turn_rate_and_ends_at_the_near_limit(corridor):

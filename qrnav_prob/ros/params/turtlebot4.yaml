@@ -195,7 +195,7 @@ qrnav_navigator:
           sign_yaw_flip_probability: 0.05
         unseen:
           enabled: true
-          detect_probability: 0.8
+          detect_probability: 0.9
           range_m: 4.0
           min_range_m: 0.9
           blur_reach_m_rad_s: 0.55
