@@ -44,10 +44,22 @@ def run(args) -> int:
     identical = same(rows[1]) == same(rows[args.workers])
     speedup = walls[1] / walls[args.workers]
     print(f"  {args.workers} workers / 1 worker: {speedup:.2f}x faster on the same trials; rows identical: {identical}")
+    # the same trials' CPU inside the trials, summed over workers: more of it with every core busy is the machine
+    # (shared caches, clock), not the engine; the engine's share is the rest of the wall time
+    compute = {w: stats[w].compute_s for w in walls}
+    slowdown = compute[args.workers] / compute[1]
+    ideal = compute[args.workers] / args.workers
+    print(f"  trial CPU: {compute[1]:.1f} s in one worker, {compute[args.workers]:.1f} s over {args.workers} "
+          f"({slowdown:.2f}x: each trial is slower with every core busy); at that cost {args.workers} workers "
+          f"could take {ideal:.1f} s, the engine took {walls[args.workers]:.1f} s (startup, scheduling, the last "
+          f"batch: {100 * (walls[args.workers] / ideal - 1):.0f}% more)")
     summary = {"trials": args.trials, "map": args.map, "seed": args.seed, "workers": args.workers,
                "wall_s_1": round(walls[1], 2), f"wall_s_{args.workers}": round(walls[args.workers], 2),
                "speedup": round(speedup, 3), "rows_identical": identical,
-               "scheduler_overhead_pct": stats[args.workers].scheduler_overhead_pct}
+               "scheduler_overhead_pct": stats[args.workers].scheduler_overhead_pct,
+               "trial_cpu_s_1": round(compute[1], 2), f"trial_cpu_s_{args.workers}": round(compute[args.workers], 2),
+               "trial_cpu_slowdown": round(slowdown, 3),
+               "engine_loss_pct": round(100 * (walls[args.workers] / ideal - 1), 1)}
     if args.json:
         print(json.dumps(summary))
     return 0 if identical else 1
