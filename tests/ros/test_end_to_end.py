@@ -28,6 +28,8 @@ from qrnav_prob.mapfile import load_map  # noqa: E402
 from qrnav_prob.ros.conversions import set_yaw  # noqa: E402
 
 PUT_DOWN = [34.0, -0.95, 0.0]  # in G's hall, facing G's DOWN sign (STOP: only G's signs say it)
+HARD_PUT_DOWN = [17.2, -5.2, 0.0]  # mid-way along the E-F rung, facing its wall
+HARD_DEADLINE_S = 300.0
 KIDNAP_AT_S = 35.0  # simulated: mid-way along the leg E -> G
 DEADLINE_S = 170.0
 PROFILE = "vga"
@@ -146,8 +148,21 @@ def test_kidnapped_mission_over_dds():
     first = [s for s in obs.status if "->" in s[1]]
     assert first and first[0][0] < lifted and "E/NORTH STRAIGHTON -> G/NORTH" in first[0][1], texts
     assert obs.truths[-1][1]["node"] == "G"  # DIEM's signs route to G from everywhere
-    # the first transition after the put-down (STOP at G counts): the belief just before it named the truth.
     # Facing one of G's three STOP signs, which one is not identifiable (three identical views), nor needed
+    assert_the_first_act_after_the_put_down_was_right(obs, put_down)
+    # a kidnap stops the robot: no motion command while lifted (the bridge reports what it is told)
+    lifted_truths = [d for t, d in obs.truths if d["phase"] == "lifted"]
+    assert lifted_truths and all(d["cmd"] == [0.0, 0.0] for d in lifted_truths[2:]), lifted_truths[:5]
+
+
+def acted_after_put_down(obs) -> bool:
+    put_down = obs.said("put down")
+    return bool(put_down) and any(t > put_down[0] and ("->" in s or "STOP read" in s) for t, s in obs.status)
+
+
+def assert_the_first_act_after_the_put_down_was_right(obs, put_down: float) -> None:
+    """The first transition after the put-down (STOP counts): the belief just before it named the truth."""
+    texts = [s for _, s in obs.status]
     after = [t for t, s in obs.status if t > put_down and ("->" in s or "STOP read" in s)]
     assert after, texts
     acted = [b for t, b in obs.beliefs if put_down < t < after[0] + 0.5 and "signs" in b and b["state"] != "STOPPED"]
@@ -160,9 +175,32 @@ def test_kidnapped_mission_over_dds():
     transition = [s for t, s in obs.status if t == after[0] and "->" in s]
     assert not transition or belief["node_probability"] >= 0.97, (belief, truth)
     assert sum(p for key, p in belief["signs"].items() if key.startswith(truth["node"] + "/")) >= 0.97, belief
-    # a kidnap stops the robot: no motion command while lifted (the bridge reports what it is told)
-    lifted_truths = [d for t, d in obs.truths if d["phase"] == "lifted"]
-    assert lifted_truths and all(d["cmd"] == [0.0, 0.0] for d in lifted_truths[2:]), lifted_truths[:5]
+
+
+def test_a_put_down_in_a_rung_facing_a_wall_relocalises_over_dds():
+    """The hard put-down: mid-way along the E-F rung (five rungs look alike), facing its wall, no sign in view.
+    The robot has to find out which rung it is in before it acts; its first act must be right."""
+    env = domain_env(1)
+    model = load_map("diem")
+    x, y = model.approach_point("E", Heading.NORTH)
+    obs = run_three(["-p", f"kidnap_at_s:={KIDNAP_AT_S}", "-p", f"put_down:={json.dumps(HARD_PUT_DOWN)}", "-p",
+                     "start_node:=E", "-p", "start_heading:=NORTH"], env, acted_after_put_down, HARD_DEADLINE_S,
+                    (x, y, model.heading_yaw(Heading.NORTH)))
+    texts = [s for _, s in obs.status]
+    assert obs.said("put down"), texts[-12:]
+    put_down = obs.said("put down")[0]
+    assert_the_first_act_after_the_put_down_was_right(obs, put_down)
+
+
+def test_no_sign_is_in_view_from_the_hard_put_down():
+    """The premise of the test above, from the simulated camera's own view (the whole field of view, any range)."""
+    from qrnav_prob.profiles.camera import load_camera_profile
+    from sim.camera import SignView
+
+    view = SignView(load_map("diem"), load_camera_profile(PROFILE))
+    for turn in (-0.4, 0.0, 0.4):  # and a little either way
+        pose = [HARD_PUT_DOWN[0], HARD_PUT_DOWN[1], HARD_PUT_DOWN[2] + turn]
+        assert len(view.in_view(pose, [], 50.0)[0]) == 0
 
 
 def test_a_wrong_operator_pose_is_overruled_by_the_signs():
