@@ -90,7 +90,7 @@ def _stack(model: MapModel, scenario: Scenario, plan: TrialPlan, navigator: str,
         nav = BaselineNavigator(model, start_pose, plan.start[1], est)
     else:
         est = robot.make_estimator(model, np.random.default_rng([plan.seed, 2]))
-        nav = Navigator(model, robot.navigator)
+        nav = Navigator(model, robot.navigator_config())
     return RobotStack(model, est, nav, Executor(robot.executor))
 
 

@@ -48,6 +48,9 @@ class NavigatorConfig(Settings):
                                     lo=0.0, hi=600.0)
     approach_standoff_m: float = param(1.0, "a sign read from afar: drive up to this distance from it", unit="m",
                                        lo=0.0, lo_open=True, hi=10.0)
+    read_distance_m: float = param(0.0, "a leg ends this close to the sign of its arrival where the map's approach "
+                                        "point is farther (0: the camera profile's confident range)", unit="m",
+                                   lo=0.0, hi=100.0)
     max_approaches: int = param(2, "approaches before a sure sign is obeyed from where the robot is", lo=0, hi=20)
     max_leg_failures: int = param(1, "a leg whose goal failed is issued again at most this many times", lo=0,
                                   hi=10)

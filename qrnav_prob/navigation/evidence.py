@@ -30,6 +30,7 @@ from ..mapmodel import MapModel
 from ..records import Scan
 from ..settings import Settings, param
 from .actions import Action, DriveForward, Rotate, Wait
+from .goals import reading_point
 
 LOOK_TURNS_DEG = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)  # 0: hold still and look
 DRIVE_TURNS_DEG = (0.0, 90.0, -90.0, 180.0)
@@ -81,10 +82,13 @@ class PolicyChoice:
 class EvidencePolicy:
     """Chooses the next evidence-gathering action from the belief's hypotheses (see the module docstring)."""
 
-    def __init__(self, model: MapModel, view, detect_probability: float, config: EvidencePolicyConfig | None = None):
-        """``view``: the estimators' confident view (``estimation.unseen.UnseenModel``), what the camera reads."""
+    def __init__(self, model: MapModel, view, detect_probability: float, config: EvidencePolicyConfig | None = None,
+                 read_distance_m: float = 0.0):
+        """``view``: the estimators' confident view (``estimation.unseen.UnseenModel``), what the camera reads;
+        ``read_distance_m``: where the navigator's legs end (``decisions.reading_point``)."""
         self.map = model
         self.cfg = config or EvidencePolicyConfig()
+        self.read_distance_m = read_distance_m
         self.view = view
         self.p_detect = float(detect_probability)
         payloads = sorted({s.payload for s in model.signs})
@@ -231,7 +235,7 @@ class EvidencePolicy:
         out = []
         for node in self.map.node_names:
             for h in (h for h in Heading if self.map.has_approach(node, h)):
-                gx, gy = self.map.approach_point(node, h)
+                gx, gy = reading_point(self.map, node, h, self.read_distance_m)
                 dist = math.hypot(gx - x, gy - y)
                 if not 0.5 <= dist <= self.cfg.approach_reach_m:
                     continue

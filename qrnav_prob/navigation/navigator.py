@@ -35,6 +35,7 @@ from .actions import Action, DriveForward, DriveTo, Rotate, Wait
 from .decisions import Decision, NavigatorConfig, NavState, Reading, Transition, sure_reading
 from .discovery import discovery_sequence
 from .evidence import EvidencePolicy, PolicyChoice
+from .goals import reading_point
 
 POLICY_SEED = 6781  # the policy's draws of hypotheses: seeded by the decision's time
 
@@ -379,8 +380,8 @@ class Navigator:
     def _drive(self, t: float, node: str, heading: Heading, via: str | None) -> list[Action]:
         # a robot facing across a corridor believes itself bound for a node it cannot arrive at with that
         # heading: then the node's centre is the goal
-        goal = self.map.approach_point(node, heading) if self.map.has_approach(node, heading) else \
-            self.map.nodes[node].centre
+        goal = reading_point(self.map, node, heading, self.config.read_distance_m) \
+            if self.map.has_approach(node, heading) else self.map.nodes[node].centre
         failed = [f for f in self._failed_legs.get((node, heading.name, goal), ())
                   if t - f <= self.config.leg_failure_memory_s]
         if len(failed) > self.config.max_leg_failures:

@@ -90,6 +90,14 @@ class RobotConfig(Settings):
         unseen = unseen_config_for(profile, self.camera.sign_size_m, common.unseen)
         return dataclasses.replace(common, motion=motion, sighting=sighting, unseen=unseen)
 
+    def navigator_config(self) -> NavigatorConfig:
+        """The navigator's config, its legs ending within the camera profile's confident range of their sign
+        (``read_distance_m`` 0): the far end of ``unseen_config_for``'s view."""
+        if self.navigator.read_distance_m > 0:
+            return self.navigator
+        reach = unseen_config_for(self.camera_profile(), self.camera.sign_size_m).range_m
+        return dataclasses.replace(self.navigator, read_distance_m=reach)
+
     def make_estimator(self, model, rng):
         kind = self.estimator.kind
         return make_estimator(kind, model, rng, self.estimator_config(), getattr(self.estimator, kind))

@@ -77,7 +77,7 @@ class NavigatorNode(Node):
                                       "goal_pose (bt_navigator) instead")
             executor_cfg = _replace(executor_cfg, motion="goal_pose")
         self.stack = RobotStack(self.model, self.robot_cfg.make_estimator(self.model, rng),
-                                Navigator(self.model, self.robot_cfg.navigator), Executor(executor_cfg))
+                                Navigator(self.model, self.robot_cfg.navigator_config()), Executor(executor_cfg))
         self.paused = False
         self.warnings = 0
         self._log_seen = self._events_seen = 0
@@ -316,7 +316,7 @@ class NavigatorNode(Node):
     def _restart_navigator(self) -> None:
         self.stack.executor.cancel()
         self.motion.stop(self.stack.belief().mean)
-        self.stack.navigator = Navigator(self.model, self.robot_cfg.navigator)
+        self.stack.navigator = Navigator(self.model, self.robot_cfg.navigator_config())
         self._log_seen = 0
         self.paused = False
         self._start("restart requested")
@@ -338,7 +338,7 @@ class NavigatorNode(Node):
         if cfg is None or robot_cfg is None:
             return SetParametersResult(successful=False, reason=why or why2)
         self.cfg, self.robot_cfg = cfg, robot_cfg
-        self.stack.navigator.config = robot_cfg.navigator
+        self.stack.navigator.config = robot_cfg.navigator_config()
         self.stack.executor.cfg = _replace(self.stack.executor.cfg,
                                            goal_tolerance_m=robot_cfg.executor.goal_tolerance_m)
         return SetParametersResult(successful=True)

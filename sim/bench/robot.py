@@ -92,7 +92,7 @@ def record_mission(model, profile, cfg: RobotConfig, seconds: float, seed: int, 
     world_cfg = dataclasses.replace(scenario.world, dt_s=1.0 / ODOMETRY_HZ, camera_profile=profile.name)
     world = SimWorld(model, world_cfg, np.random.default_rng([seed, 1]), start_pose)
     stack = RobotStack(model, cfg.make_estimator(model, np.random.default_rng(cfg.estimator.seed)),
-                       Navigator(model, cfg.navigator), Executor(cfg.executor))
+                       Navigator(model, cfg.navigator_config()), Executor(cfg.executor))
     renderer = CameraRenderer.for_profile(model, profile)
     reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name))
     period = 1.0 / (cfg.camera.process_hz or profile.process_hz)

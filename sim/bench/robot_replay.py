@@ -43,7 +43,7 @@ def replay(folder: Path) -> dict:
     profile = load_camera_profile(meta["profile"])
     cfg = override(RobotConfig(), {"camera.profile": meta["profile"]})
     est = cfg.make_estimator(model, np.random.default_rng(cfg.estimator.seed))
-    stack = RobotStack(model, est, Navigator(model, cfg.navigator), Executor(cfg.executor))
+    stack = RobotStack(model, est, Navigator(model, cfg.navigator_config()), Executor(cfg.executor))
     reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name))
     files = [folder / e["file"] for e in events if e["kind"] == "frame"]
     calls = _record_calls(est)

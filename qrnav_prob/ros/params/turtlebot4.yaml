@@ -107,6 +107,7 @@
 # qrnav_navigator navigator.max_explorations: evidence-gathering rounds before the mission fails
 # qrnav_navigator navigator.command_memory_s: a sign read on the way in is used on arrival if this recent [s]
 # qrnav_navigator navigator.approach_standoff_m: a sign read from afar: drive up to this distance from it [m]
+# qrnav_navigator navigator.read_distance_m: a leg ends this close to the sign of its arrival where the map's approach point is farther (0: the camera profile's confident range) [m]
 # qrnav_navigator navigator.max_approaches: approaches before a sure sign is obeyed from where the robot is
 # qrnav_navigator navigator.max_leg_failures: a leg whose goal failed is issued again at most this many times
 # qrnav_navigator navigator.leg_failure_memory_s: ... within this long (a person in the way moves on) [s]
@@ -260,6 +261,7 @@ qrnav_navigator:
       max_explorations: 15
       command_memory_s: 8.0
       approach_standoff_m: 1.0
+      read_distance_m: 0.0
       max_approaches: 2
       max_leg_failures: 1
       leg_failure_memory_s: 300.0
