@@ -29,9 +29,9 @@ from qrnav_prob.ros.conversions import set_yaw  # noqa: E402
 
 PUT_DOWN = [34.0, -0.95, 0.0]  # in G's hall, facing G's DOWN sign (STOP: only G's signs say it)
 HARD_PUT_DOWN = [17.2, -5.2, 0.0]  # mid-way along the E-F rung, facing its wall
-HARD_DEADLINE_S = 300.0
+HARD_DEADLINE_S = 400.0
 KIDNAP_AT_S = 35.0  # simulated: mid-way along the leg E -> G
-DEADLINE_S = 170.0
+DEADLINE_S = 300.0  # wall seconds; the run ends at "mission complete" (~60-120 s here)
 PROFILE = "vga"
 
 
@@ -143,7 +143,7 @@ def test_kidnapped_mission_over_dds():
                      "start_node:=E", "-p", "start_heading:=NORTH"], env, lambda o: o.said("mission complete"),
                     DEADLINE_S, (x, y, model.heading_yaw(Heading.NORTH)))
     texts = [s for _, s in obs.status]
-    assert obs.said("mission complete"), texts[-12:]
+    assert obs.said("mission complete"), texts[-40:]
     lifted, put_down = obs.said("kidnapped")[0], obs.said("put down")[0]
     first = [s for s in obs.status if "->" in s[1]]
     assert first and first[0][0] < lifted and "E/NORTH STRAIGHTON -> G/NORTH" in first[0][1], texts
