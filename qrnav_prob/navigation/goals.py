@@ -1,11 +1,11 @@
-"""Where the navigator's legs end."""
+"""Where the navigator's legs end, and which sign an arrival obeys."""
 
 from __future__ import annotations
 
 import math
 
 from ..headings import Heading
-from ..mapmodel import MapModel
+from ..mapmodel import MapModel, Sign
 
 
 def reading_point(model: MapModel, node: str, heading: Heading, read_distance_m: float) -> tuple[float, float]:
@@ -23,3 +23,8 @@ def reading_point(model: MapModel, node: str, heading: Heading, read_distance_m:
     k = read_distance_m / d
     nearer = (sign.x + (x - sign.x) * k, sign.y + (y - sign.y) * k)
     return nearer if model.free.contains_point(*nearer) else (x, y)
+
+
+def meant_for(model: MapModel, sign: Sign, heading: str | None) -> bool:
+    """Whether ``sign`` is the one a robot arriving with ``heading`` obeys (any sign when it is None)."""
+    return heading is None or model.heading_of_side(sign.side).name == heading

@@ -1,23 +1,17 @@
 """The mission navigator: a state machine on the estimator's belief.
 
-States: LOCALISING (gather evidence: look around, drive on), READING_SIGN (at
-an intersection, waiting for its sign), DISCOVERY (the original's rotation
-routine), APPROACHING (a sign read from afar: turn to it and drive up to it,
-a relative move that is right whichever of its hypotheses is true), DRIVING
-(a leg to the next intersection), KIDNAPPED, STOPPED, FAILED. Events: start,
-tick, sighting, done (the executor finished the plan), goal failed, kidnapped,
-released.
+States: LOCALISING (gather evidence), READING_SIGN (at an intersection, waiting for its sign), DISCOVERY
+(the original's rotation routine), APPROACHING (a sign read from afar: turn to it and drive up to it, a
+relative move that is right whichever of its hypotheses is true), DRIVING (a leg to the next intersection),
+KIDNAPPED, STOPPED, FAILED. Events: start, tick, sighting, done (the executor finished the plan), goal
+failed, kidnapped, released.
 
-A sign's command runs through the transition tables with the heading of the
-side that sign faces (road-sign semantics), so what decides a transition is
-which sign the robot is reading. The estimator says that
-(``Estimator.sign_probabilities``); the navigator sums it over signs that
-lead to the same outcome (the same next (node, heading), or STOP) and
-executes only when that sum, read from within the node's radius, reaches
-``confidence_threshold``: below it, it gathers evidence and never executes a
-transition on a guess. Decisions at a node (wait for its sign, go back to its
-approach) need the node to be that sure; driving on to the node ahead needs
-the (node, heading) to be. The output is a goal pose in the map frame.
+What decides a transition is which sign the robot reads (``Estimator.sign_probabilities``), summed over the
+signs that lead to the same outcome, read from within the node's radius, at ``confidence_threshold``: below
+it, the navigator gathers evidence and never executes a transition on a guess. The tables take the heading
+the robot arrived with: after a leg only the sign facing that arrival counts; after a discovery rotation the
+side of the sign read gives it. Decisions at a node need the node to be that sure; driving on to the node
+ahead needs the (node, heading) to be. The output is a goal pose in the map frame.
 """
 
 from __future__ import annotations
@@ -35,7 +29,7 @@ from .actions import Action, DriveForward, DriveTo, Rotate, Wait
 from .decisions import Decision, NavigatorConfig, NavState, Reading, Transition, sure_reading
 from .discovery import discovery_sequence
 from .evidence import EvidencePolicy, PolicyChoice
-from .goals import reading_point
+from .goals import meant_for, reading_point
 
 POLICY_SEED = 6781  # the policy's draws of hypotheses: seeded by the decision's time
 
@@ -98,13 +92,13 @@ class Navigator:
         sign, p, p_near = read
         reading = Reading(t, z.bearing_rad)
         if self.state == NavState.DRIVING:
-            if self._leg is not None and sign.node == self._leg.node and self._meant_for(sign, self._leg.heading):
+            if self._leg is not None and sign.node == self._leg.node and meant_for(self.map, sign, self._leg.heading):
                 self._pending = (reading, sign, parsed.command, p)  # read on the way in: used on arrival
             return None
         if self.state not in (NavState.READING_SIGN, NavState.DISCOVERY, NavState.LOCALISING,
                               NavState.APPROACHING):
             return None
-        if self.state == NavState.READING_SIGN and not self._meant_for(sign, self._arrived_heading):
+        if self.state == NavState.READING_SIGN and not meant_for(self.map, sign, self._arrived_heading):
             return None  # another side's sign, read askew: the tables apply to the heading the leg arrived with
         if p_near >= self.config.confidence_threshold:
             return self._execute(t, sign, parsed.command, p_near, reading)
@@ -317,8 +311,7 @@ class Navigator:
         return [Wait(self.config.sign_wait_s)]
 
     def _reapproach(self, t: float, belief: Belief) -> list[Action]:
-        node = belief.node
-        x, y = belief.mean[:2]
+        node, (x, y) = belief.node, belief.mean[:2]
         arrivals = [h for h in Heading if self.map.has_approach(node, h)]
         if not arrivals:
             return self._localise(t, belief, look=False)
@@ -401,10 +394,6 @@ class Navigator:
                 reading: Reading | None = None) -> None:
         self.decisions.append(Decision(t, kind, node, heading, sign, float(p), reading.t if reading else None,
                                        reading.bearing_rad if reading else None))
-
-    def _meant_for(self, sign: Sign, heading: str | None) -> bool:
-        """Whether ``sign`` is the one a robot arriving with ``heading`` obeys (any sign when it is None)."""
-        return heading is None or self.map.heading_of_side(sign.side).name == heading
 
     def _say(self, t: float, text: str) -> None:
         self.log.append((t, text))

@@ -198,6 +198,18 @@ def test_experiment_smoke(tmp_path):
     rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
     assert len(rows) == 4 and {r["navigator"] for r in rows} == {"ours", "baseline"}
     assert (out / "trials.csv").exists() and (out / "relocalise_cdf.png").stat().st_size > 5000
+    # the summary is the rows': success over the kidnapped trials only, wrong transitions per 1000 executed
+    for navigator, key in (("ours", "kidnapped_success_rate"), ("baseline", "baseline_kidnapped_success_rate")):
+        kidnapped = [r for r in rows if r["navigator"] == navigator and r["kidnapped"]]
+        expected = sum(r["success"] for r in kidnapped) / len(kidnapped) if kidnapped else None
+        assert summary[key] == (None if expected is None else pytest.approx(expected)), (navigator, summary[key])
+    ours = [r for r in rows if r["navigator"] == "ours"]
+    transitions = sum(r["transitions"] for r in ours)
+    wrong = sum(r["wrong_transitions"] for r in ours)
+    assert summary["wrong_per_1000_transitions"] == pytest.approx(1000 * wrong / transitions if transitions else 0.0)
+    assert summary["kidnapped_trials"] >= 1  # (seed 4: both trials are lifted during their missions)
+    lo, hi = summary["kidnapped_success_ci95"]
+    assert lo <= summary["kidnapped_success_rate"] <= hi
 
 
 def test_a_trial_reruns_alone_with_its_seed(tmp_path):
