@@ -381,7 +381,7 @@ class Navigator:
             self._say(t, f"the leg to {node}/{heading.name} failed {len(failed)} times: not again for now; "
                          "gathering evidence elsewhere")
             self._leg = None
-            self._gave_up_at = node  # (on_tick would decide the same again: not before this exploration ends)
+            self._gave_up_at = via or node  # where the robot is: on_tick would decide the same again there
             self.state = NavState.LOCALISING
             return [DriveForward(self.config.explore_distance_m)]
         waypoints = ((self.map.nodes[via].centre,) if via else ()) + (goal,)

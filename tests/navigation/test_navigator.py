@@ -278,3 +278,22 @@ def test_after_a_leg_only_the_sign_for_the_arrival_heading_is_obeyed(grid3):
     assert nav.state == NavState.DISCOVERY
     nav.on_sighting(3.0, sighting_of(grid3, "E/N", east), belief_at(grid3, *east), both[1][1])
     assert [(t.sign, t.next_node) for t in nav.transitions] == [("E/N", "B")]
+
+
+def test_a_banned_leg_is_not_decided_again_at_once_from_where_the_robot_is(diem):
+    """The leg C -> E failed twice (max_leg_failures 1): reading C's sign again, the navigator explores instead of
+    driving it, and does not act at C again before that exploration ends (it had decided the same transition
+    every tick: DIEM seed 2 trial 222 made 1064 transitions at I in a loop until its time ran out)."""
+    nav, b, pose = at_approach(diem, "C", Heading.NORTH)
+    for k in range(2):
+        nav.on_sighting(1.0 + 10 * k, sighting_of(diem, "C/DOWN", pose), b, reading(diem, ("C/DOWN", 0.99)))
+        assert nav.state == NavState.DRIVING and nav._leg.node == "E"
+        nav.on_goal_failed(2.0 + 10 * k, b)  # blocked: back at C's approach, localising
+        nav.on_tick(3.0 + 10 * k, b)
+        assert nav.state == NavState.READING_SIGN
+    plan = nav.on_sighting(25.0, sighting_of(diem, "C/DOWN", pose), b, reading(diem, ("C/DOWN", 0.99)))
+    assert nav.state == NavState.LOCALISING and isinstance(plan[0], DriveForward)
+    n = len(nav.transitions)
+    for k in range(20):  # sure of C all the while: nothing is decided until the exploration is done
+        assert nav.on_tick(25.1 + 0.1 * k, b) is None
+    assert len(nav.transitions) == n and nav.state == NavState.LOCALISING
