@@ -91,12 +91,11 @@ class RobotConfig(Settings):
         return dataclasses.replace(common, motion=motion, sighting=sighting, unseen=unseen)
 
     def navigator_config(self) -> NavigatorConfig:
-        """The navigator's config, its legs ending within the camera profile's confident range of their sign
-        (``read_distance_m`` 0): the far end of ``unseen_config_for``'s view."""
+        """The navigator's config, its legs ending within the estimators' confident range of their sign
+        (``read_distance_m`` 0): the far end of the negative information's view, from the camera profile."""
         if self.navigator.read_distance_m > 0:
             return self.navigator
-        reach = unseen_config_for(self.camera_profile(), self.camera.sign_size_m).range_m
-        return dataclasses.replace(self.navigator, read_distance_m=reach)
+        return dataclasses.replace(self.navigator, read_distance_m=self.estimator_config().unseen.range_m)
 
     def make_estimator(self, model, rng):
         kind = self.estimator.kind

@@ -18,9 +18,9 @@ import numpy as np
 from qrnav_prob.config import require
 from qrnav_prob.estimation import make_estimator
 from qrnav_prob.mapfile import load_map
-from qrnav_prob.records import Sighting
 
 from ..scripted import ScriptedRobot
+from .estimator import _tv_series
 
 
 def _drive(model, seed: int):
@@ -42,30 +42,23 @@ def run(args) -> int:
     model = load_map(args.map)
     ests = {"pf": make_estimator("pf", model, np.random.default_rng(4)),
             "pf20000": make_estimator("pf", model, np.random.default_rng(40), n_particles=20000)}
-    ests.update({f"grid_{c}": make_estimator("exact", model, np.random.default_rng(4), cell_m=c) for c in cells})
-    finest = ests[f"grid_{cells[-1]}"]
+    ests.update({f"grid_{c}": make_estimator("exact", model, np.random.default_rng(4), cell_m=c) for c in cells[:-1]})
+    ests["reference"] = make_estimator("exact", model, np.random.default_rng(4), cell_m=cells[-1])
     print(f"qrnav bench grid-convergence: {model.name}, cells {', '.join(map(str, cells))} m; total variation of "
           f"each from the {cells[-1]} m grid at every sighting", flush=True)
-    tv: dict[str, list[float]] = {name: [] for name in ests if ests[name] is not finest}
     t0 = time.perf_counter()
-    for ev in _drive(model, 44):
-        for est in ests.values():
-            est.update(ev) if isinstance(ev, Sighting) else est.predict(ev)
-        if isinstance(ev, Sighting):
-            ref = finest.belief().distribution
-            for name in tv:
-                tv[name].append(0.5 * float(np.abs(ests[name].belief().distribution - ref).sum()))
+    tv = _tv_series(ests, _drive(model, 44))
     summary = {"map": model.name, "cells_m": cells, "sightings": len(tv["pf"]),
                "wall_s": round(time.perf_counter() - t0, 1), "max_tv": {}, "final_tv": {}, "final_top": {}}
     for name, est in ests.items():
         b = est.belief()
         top = f"{b.node}/{b.heading} {b.probability:.3f}"
-        summary["final_top"][name] = top
+        summary["final_top"][name if name in tv else f"grid_{cells[-1]}"] = top
         if name in tv:
             summary["max_tv"][name], summary["final_tv"][name] = round(max(tv[name]), 3), round(tv[name][-1], 3)
             print(f"  {name:<10} max {max(tv[name]):.3f}  final {tv[name][-1]:.3f}  (ends at {top})")
         else:
-            print(f"  {name:<10} the reference (ends at {top})")
+            print(f"  grid_{cells[-1]:<5} the reference (ends at {top})")
     if args.json:
         print(json.dumps(summary))
     return 0
