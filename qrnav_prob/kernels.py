@@ -113,11 +113,43 @@ def rate_table(log_ppm, incidence, speed, rate, ppm, inc, sp):
     return out
 
 
+DIRECT_PAIRS = 1 << 20  # up to this many (pose, sign) candidates, room for all of them; beyond, a counting pass
+
+
+@numba.njit(cache=True, inline="always")
+def _view_gate(xi, yi, cos_ti, sin_ti, sxj, syj, nxj, nyj, max_range_sq, tan_half_fov, cos_readable_sq):
+    """Whether a sign passes the range, field-of-view and readable-angle gates of a pose: (ok, d2, u, v, w)."""
+    dx = sxj - xi
+    dy = syj - yi
+    d2 = dx * dx + dy * dy
+    u = dx * cos_ti + dy * sin_ti
+    v = dy * cos_ti - dx * sin_ti
+    w = -(dx * nxj + dy * nyj)
+    ok = d2 <= max_range_sq and u > 0 and abs(v) <= tan_half_fov * u and w > 0 and w * w >= cos_readable_sq * d2
+    return ok, d2, u, v, w
+
+
+@numba.njit(cache=True, inline="always")
+def _in_sight(x, y, sign, x0, y0, inv_res, width, height, origin_x, origin_y, size, windows):
+    """Line of sight from (x, y) to a sign: its window of the map index (``mapindex.SignLineOfSight``)."""
+    cell = _cell(x, y, x0, y0, inv_res, width, height)
+    iy, ix = cell // width, cell % width
+    lx = ix - origin_x[sign]
+    ly = iy - origin_y[sign]
+    if 0 <= lx < size and 0 <= ly < size:
+        return windows[sign, ly, lx]
+    return False
+
+
 @numba.njit(cache=True)
-def _grown(a, size):
-    out = np.empty(size, a.dtype)
-    out[: len(a)] = a
-    return out
+def _count_gated(x, y, cos_t, sin_t, sx, sy, nx, ny, max_range_sq, tan_half_fov, cos_readable_sq):
+    m = 0
+    for i in range(len(x)):
+        for j in range(len(sx)):
+            if _view_gate(x[i], y[i], cos_t[i], sin_t[i], sx[j], sy[j], nx[j], ny[j], max_range_sq, tan_half_fov,
+                          cos_readable_sq)[0]:
+                m += 1
+    return m
 
 
 @numba.njit(cache=True)
@@ -127,10 +159,13 @@ def gate_pairs(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_h
     pose-major order: (rows, position among the signs, d2, forward u, left v, along-normal w, line of sight).
 
     Poses as float32 columns with their yaw's cos / sin; signs as float32 positions and normals, with their map
-    indices for the line-of-sight windows (one window per sign, ``mapindex.SignLineOfSight``).
+    indices for the line-of-sight windows (one window per sign, ``mapindex.SignLineOfSight``). The outputs are
+    allocated once, never grown inside the loop: arrays reassigned there cost numba ~4x per pair.
     """
     n, k = len(x), len(sx)
-    cap = min(n * k, 2 * n + 64)  # a pose sees a sign or two: grown (doubled) in the rare case it sees more
+    cap = n * k
+    if cap > DIRECT_PAIRS:  # (a grid filter's millions of cells): count first rather than reserve for every pair
+        cap = _count_gated(x, y, cos_t, sin_t, sx, sy, nx, ny, max_range_sq, tan_half_fov, cos_readable_sq)
     rows = np.empty(cap, np.int64)
     kj = np.empty(cap, np.int64)
     d2s = np.empty(cap, np.float32)
@@ -142,34 +177,94 @@ def gate_pairs(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_h
     inv = 1.0 / los_res
     for i in range(n):
         for j in range(k):
-            dx = sx[j] - x[i]
-            dy = sy[j] - y[i]
-            d2 = dx * dx + dy * dy
-            if not d2 <= max_range_sq:
+            ok, d2, u, v, w = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sx[j], sy[j], nx[j], ny[j], max_range_sq,
+                                         tan_half_fov, cos_readable_sq)
+            if not ok:
                 continue
-            u = dx * cos_t[i] + dy * sin_t[i]
-            if not u > 0:
-                continue
-            v = dy * cos_t[i] - dx * sin_t[i]
-            if not abs(v) <= tan_half_fov * u:
-                continue
-            w = -(dx * nx[j] + dy * ny[j])
-            if not (w > 0 and w * w >= cos_readable_sq * d2):
-                continue
-            cell = _cell(x[i], y[i], los_x0, los_y0, inv, los_width, los_height)
-            iy, ix = cell // los_width, cell % los_width
-            lx = ix - los_origin_x[sign_ids[j]]
-            ly = iy - los_origin_y[sign_ids[j]]
-            seen = False
-            if 0 <= lx < los_size and 0 <= ly < los_size:
-                seen = los_windows[sign_ids[j], ly, lx]
-            if m == cap:
-                cap *= 2
-                rows, kj, d2s = _grown(rows, cap), _grown(kj, cap), _grown(d2s, cap)
-                us, vs, ws, vis = _grown(us, cap), _grown(vs, cap), _grown(ws, cap), _grown(vis, cap)
-            rows[m], kj[m], d2s[m], us[m], vs[m], ws[m], vis[m] = i, j, d2, u, v, w, seen
+            seen = _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
+                             los_origin_y, los_size, los_windows)
+            rows[m] = i
+            kj[m] = j
+            d2s[m] = d2
+            us[m] = u
+            vs[m] = v
+            ws[m] = w
+            vis[m] = seen
             m += 1
     return rows[:m], kj[:m], d2s[:m], us[:m], vs[:m], ws[:m], vis[:m]
+
+
+@numba.njit(cache=True, inline="always")
+def _atan2(y, x):
+    """atan2 by a minimax polynomial on [0, 1] and octant folding: error < 1e-7 rad (below float32's), ~1.5 ns
+    against libm's ~16 ns, which made a per-pair kernel slower than numpy's float32 arrays. Defined for finite
+    inputs (the gates have rejected the rest)."""
+    ax, ay = abs(x), abs(y)
+    big, small = max(ax, ay), min(ax, ay)
+    a = small / big if big > 0.0 else 0.0
+    z = a * a
+    r = ((((((((-0.0040540580 * z + 0.0218612288) * z - 0.0559098861) * z + 0.0964200441) * z - 0.1390853351) * z
+             + 0.1994653599) * z - 0.3332985605) * z + 0.9999993329) * a)
+    if ay > ax:
+        r = 0.5 * math.pi - r
+    if x < 0.0:
+        r = math.pi - r
+    if y < 0.0:
+        r = -r
+    return r
+
+
+@numba.njit(cache=True, inline="always")
+def _sighting_term(r, u, v, cos_t, sin_t, cos_a, sin_a, density):
+    """exp(-e/2) of one (pose, sign) pair's Gaussian range / bearing (/ sign yaw, with its planar flip) error.
+
+    ``density``: (range read, 1/range sigma, 1/bearing sigma, cos and sin of the bearing read, 1 to use the yaw,
+    1/yaw sigma, the yaw read - its planar flip, the straight and the flipped solution's weights); ``cos_a`` /
+    ``sin_a``: of the sign's yaw - pi - the yaw read. The bearing and yaw errors are one atan2 each of rotated
+    vectors (the wrapped difference without a wrap), by ``_atan2``.
+    """
+    bearing_error = _atan2(v * density[3] - u * density[4], u * density[3] + v * density[4])
+    e = ((r - density[0]) * density[1]) ** 2 + (bearing_error * density[2]) ** 2
+    if density[5] == 0.0:
+        return math.exp(-0.5 * e)
+    yaw_error = _atan2(sin_a * cos_t - cos_a * sin_t, cos_a * cos_t + sin_a * sin_t)
+    term = density[8] * math.exp(-0.5 * (e + (yaw_error * density[6]) ** 2))
+    if density[9] > 0.0:  # the other planar solution: the error against the yaw read's flip
+        a = yaw_error + density[7]
+        other = a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
+        term += density[9] * math.exp(-0.5 * (e + (other * density[6]) ** 2))
+    return term
+
+
+@numba.njit(cache=True)
+def sighting_terms(d2, u, v, cos_t, sin_t, kj, cos_a, sin_a, density):
+    """``_sighting_term`` for gated pairs (``SightingModel.pair_likelihoods``): kj indexes cos_a / sin_a."""
+    out = np.empty(len(d2))
+    for m in range(len(d2)):
+        out[m] = _sighting_term(math.sqrt(d2[m]), u[m], v[m], cos_t[m], sin_t[m], cos_a[kj[m]], sin_a[kj[m]],
+                                density)
+    return out
+
+
+@numba.njit(cache=True)
+def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_half_fov, cos_readable_sq,
+                        los_x0, los_y0, los_res, los_width, los_height, los_origin_x, los_origin_y, los_size,
+                        los_windows, cos_a, sin_a, density, peak, floor):
+    """p(z | pose) per pose (``SightingModel.likelihood``): the gates, line of sight and Gaussian terms of every
+    candidate sign, summed, in one pass (``gate_pairs`` then ``sighting_terms`` without the pair arrays)."""
+    n, k = len(x), len(sx)
+    out = np.full(n, floor)
+    inv = 1.0 / los_res
+    for i in range(n):
+        total = 0.0
+        for j in range(k):
+            ok, d2, u, v, w = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sx[j], sy[j], nx[j], ny[j], max_range_sq,
+                                         tan_half_fov, cos_readable_sq)
+            if ok and _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
+                                los_origin_y, los_size, los_windows):
+                total += _sighting_term(math.sqrt(d2), u, v, cos_t[i], sin_t[i], cos_a[j], sin_a[j], density)
+        out[i] += peak * total
+    return out
 
 
 @numba.njit(cache=True)

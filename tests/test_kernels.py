@@ -117,3 +117,27 @@ def test_mode_moments_are_the_numpy_bincounts(seed):
     for got, want in zip(moments(poses, weights, groups, 12), reference_moments(poses, weights, groups, 12),
                          strict=True):
         assert np.allclose(got, want, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_gates_counting_pass_counts_the_pairs_the_gates_emit(any_map, seed):
+    """Past kernels.DIRECT_PAIRS candidates (a grid filter's cells) gate_pairs sizes its outputs by a counting
+    pass: it must count exactly the pairs the emitting pass finds, or pairs are lost (or garbage kept)."""
+    from qrnav_prob import kernels
+    from qrnav_prob.estimation.likelihood import SightingModel
+
+    view = SightingModel(any_map).visibility
+    rng = np.random.default_rng(seed)
+    x0, x1 = any_map.free.x_min, any_map.free.x_min + any_map.free.width * any_map.free.resolution
+    y0, y1 = any_map.free.y_min, any_map.free.y_min + any_map.free.height * any_map.free.resolution
+    n = 5000
+    x = rng.uniform(x0, x1, n).astype(np.float32)
+    y = rng.uniform(y0, y1, n).astype(np.float32)
+    t = rng.uniform(-np.pi, np.pi, n).astype(np.float32)
+    signs = np.arange(len(any_map.signs))
+    args = (x, y, np.cos(t), np.sin(t), view._sign_xy32[signs, 0], view._sign_xy32[signs, 1],
+            view._sign_normal32[signs, 0], view._sign_normal32[signs, 1], view.max_range**2, view._tan_half_fov,
+            view._cos_readable_sq)
+    got = view.gated_pairs(x, y, t, signs)
+    assert got is not None and len(got.rows) > 100  # the test means something: many pairs pass
+    assert kernels._count_gated(*args) == len(got.rows)

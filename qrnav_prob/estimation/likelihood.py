@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..angles import TWO_PI, wrap
+from .. import kernels
+from ..angles import TWO_PI
 from ..mapmodel import MapModel, Sign
 from ..records import Sighting
 from ..settings import Settings, param
@@ -161,53 +162,52 @@ class SightingModel:
         only, the bearing and yaw errors as one atan2 each of rotated vectors
         (the wrapped difference without a wrap).
         """
-        return self._pairs(poses, z, idx, inflate, cell)[:3]
-
-    def _pairs(self, poses, z, idx, inflate, cell):
-        """pair_likelihoods, and whether the pairs are every pose with one sign, in order (rows = arange)."""
-        none = (*_NO_PAIRS, False)
         if len(poses) == 0 or len(idx) == 0:
-            return none
+            return _NO_PAIRS
         # single precision for the geometry: ~10 um at 100 m, and numpy's float32 trigonometry is SIMD (~6x faster)
         x, y, t = np.ascontiguousarray(poses.T, dtype=np.float32)  # contiguous rows: strided ops cost 2x
         soft_reach = self.cfg.max_range_m + cell[0] if cell is not None else None
         g = self.visibility.gated_pairs(x, y, t, idx, soft_reach)
         if g is None:
-            return none
-        u, v, vis = g.u, g.v, g.visible
-        r = np.sqrt(g.d2)
+            return _NO_PAIRS
+        vis = g.visible
         if cell is not None:
-            vis = np.where(vis, self._cell_visibility(r, np.arctan2(v, u), g.incidence, cell), 0.0)
+            vis = np.where(vis, self._cell_visibility(np.sqrt(g.d2), np.arctan2(g.v, g.u), g.incidence, cell), 0.0)
+        cos_a, sin_a, density, peak = self._density(z, idx[g.near], inflate)
+        lik = kernels.sighting_terms(g.d2, g.u, g.v, g.cos_t, g.sin_t, g.kj, cos_a, sin_a, density)
+        return g.rows, g.near[g.kj], lik * (peak * vis)
+
+    def _density(self, z: Sighting, signs: np.ndarray, inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)):
+        """The compiled Gaussian terms' arguments (``kernels._sighting_term``) for a sighting and candidate signs
+        (map indices): per-sign cos / sin of sign yaw - pi - yaw read, the density vector, and the peak density."""
         sr, sb, sy = self.sigmas(z, inflate)
-        cb, sbz = math.cos(z.bearing_rad), math.sin(z.bearing_rad)
-        bearing_error = np.arctan2(v * cb - u * sbz, u * cb + v * sbz)  # wrap(bearing - measured)
-        e = ((r - float(z.range_m)) * (1.0 / sr)) ** 2 + (bearing_error * (1.0 / sb)) ** 2
         peak = 1.0 / (TWO_PI * sr * sb)
         if self.uses_yaw(z):
             peak /= math.sqrt(TWO_PI) * sy
             measured = float(z.sign_yaw_rad)
-            # wrap(rel_yaw - measured) with rel_yaw = sign_yaw - pi - t: the angle alpha - t, one atan2
-            signs = idx[g.near]
-            alpha = self.sign_yaw[signs] - np.pi - measured  # per sign, then per pair
-            ca, sa = np.cos(alpha).astype(np.float32), np.sin(alpha).astype(np.float32)
-            ca, sa = (ca[0], sa[0]) if len(signs) == 1 else (ca[g.kj], sa[g.kj])
-            ct, st = g.cos_t, g.sin_t
-            yaw_error = np.arctan2(sa * ct - ca * st, ca * ct + sa * st)
+            alpha = self.sign_yaw[signs] - np.pi - measured  # wrap(rel_yaw - measured) = wrap(alpha - pose yaw)
             straight, flipped = self.flip_weights(z)
-            lik = np.exp(-0.5 * (e + (yaw_error * (1.0 / sy)) ** 2))
-            if flipped > 0:  # the planar pose flip: the other solution, with its weight
-                other = wrap(yaw_error + np.float32(2.0 * measured))  # the error against -measured
-                lik = straight * lik + flipped * np.exp(-0.5 * (e + (other * (1.0 / sy)) ** 2))
+            yaw = (1.0, 1.0 / sy, measured - float(z.flipped_yaw_rad), straight, flipped)
+            cos_a, sin_a = np.cos(alpha), np.sin(alpha)
         else:
-            lik = np.exp(-0.5 * e)
-        return g.rows, g.near[g.kj], peak * lik * vis, g.every_pair
+            yaw = (0.0, 0.0, 0.0, 1.0, 0.0)
+            cos_a = sin_a = np.zeros(len(signs))
+        density = np.array([float(z.range_m), 1.0 / sr, 1.0 / sb, math.cos(z.bearing_rad), math.sin(z.bearing_rad),
+                            *yaw])
+        return cos_a, sin_a, density, peak
 
     def likelihood(self, poses: np.ndarray, z: Sighting, idx: np.ndarray) -> np.ndarray:
-        """p(z | pose) for (N, 3) poses: floor + sum over candidate signs."""
-        rows, _, lik, every_pair = self._pairs(poses, z, idx, (0.0, 0.0, 0.0), None)
-        if every_pair:  # one pair per pose, in order
-            return self.floor(z) + lik
-        return self.floor(z) + np.bincount(rows, lik, len(poses))
+        """p(z | pose) for (N, 3) poses: floor + sum over candidate signs (one compiled pass, no pair arrays)."""
+        if len(poses) == 0 or len(idx) == 0:
+            return np.full(len(poses), self.floor(z))
+        x, y, t = np.ascontiguousarray(poses.T, dtype=np.float32)
+        near = self.visibility.near(x, y, idx, self.cfg.max_range_m)
+        if len(near) == 0:
+            return np.full(len(poses), self.floor(z))
+        signs = idx[near]
+        cos_a, sin_a, density, peak = self._density(z, signs)
+        return kernels.sighting_likelihood(x, y, np.cos(t), np.sin(t), *self.visibility.gate_args(signs), cos_a,
+                                           sin_a, density, peak, self.floor(z))
 
     # -- the sensor proposal ----------------------------------------------------------------------
     def sample_poses(self, z: Sighting, idx: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -8,7 +8,6 @@ per-sign windows, so a test for thousands of poses is one look-up each.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -22,22 +21,13 @@ _NO_INDEX = np.zeros(0, np.int64)
 _NO_INDEX.flags.writeable = False
 
 
-@functools.lru_cache(maxsize=8)
-def every_row(n: int) -> np.ndarray:
-    """arange(n), read-only and cached: the pair rows when every pose sees its one candidate sign."""
-    rows = np.arange(n, dtype=np.int64)
-    rows.flags.writeable = False
-    return rows
-
-
 @dataclass
 class GatedPairs:
     """The (pose, sign) pairs that pass the gates, in the robot frame: what the likelihood's Gaussian terms need.
 
     ``rows``: pose index per pair; ``kj``: position among ``signs`` (the
     candidate signs near the cloud, map indices) per pair; ``sign``: the map
-    sign per pair (a scalar when there is one candidate); ``every_pair``: every
-    pose with the one candidate sign, in order (no gathers were needed).
+    sign per pair (a scalar when there is one candidate).
     Geometry: ``d2`` squared range, ``u`` forward, ``v`` left, ``w`` along the
     sign's normal, ``cos_t`` / ``sin_t`` of each pair's pose yaw; ``visible``
     the line-of-sight (and, for soft gates, the cell share) factor.
@@ -47,7 +37,6 @@ class GatedPairs:
     kj: np.ndarray
     near: np.ndarray  # positions in the caller's idx of the candidate signs
     sign: np.ndarray | np.integer
-    every_pair: bool
     d2: np.ndarray
     u: np.ndarray
     v: np.ndarray
@@ -104,6 +93,21 @@ class SignVisibility:
         visible &= self.line_of_sight(sign_idx, poses[:, 0], poses[:, 1])
         return rng_, bearing, rel_yaw, visible
 
+    def near(self, x: np.ndarray, y: np.ndarray, idx: np.ndarray, reach: float) -> np.ndarray:
+        """Positions in idx of the signs within reach of the bounding box of points (x, y)."""
+        sx, sy = self._sign_xy32[idx, 0], self._sign_xy32[idx, 1]
+        gap_x = np.maximum(np.maximum(x.min() - sx, sx - x.max()), 0.0)
+        gap_y = np.maximum(np.maximum(y.min() - sy, sy - y.max()), 0.0)
+        return np.nonzero(gap_x * gap_x + gap_y * gap_y <= reach**2)[0]
+
+    def gate_args(self, signs: np.ndarray) -> tuple:
+        """The compiled gates' arguments after the poses (``kernels.gate_pairs``) for these signs (map indices)."""
+        los = self.los
+        return (self._sign_xy32[signs, 0], self._sign_xy32[signs, 1], self._sign_normal32[signs, 0],
+                self._sign_normal32[signs, 1], signs, self.max_range**2, self._tan_half_fov, self._cos_readable_sq,
+                los.x0, los.y0, los.resolution, los.width, los.height, los.origin_x, los.origin_y, los.size,
+                los.windows)
+
     def gated_pairs(self, x: np.ndarray, y: np.ndarray, t: np.ndarray, idx: np.ndarray,
                     soft_reach: float | None = None) -> GatedPairs | None:
         """The (pose, sign idx) pairs that pass the gates, for float32 pose columns x, y, t; None when none do.
@@ -118,39 +122,24 @@ class SignVisibility:
         softens the other gates over its cells and wants their angles).
         """
         soft = soft_reach is not None
-        reach = soft_reach if soft else self.max_range
-        sx, sy_ = self._sign_xy32[idx, 0], self._sign_xy32[idx, 1]
-        box = x.min(), x.max(), y.min(), y.max()
-        gap_x = np.maximum(np.maximum(box[0] - sx, sx - box[1]), 0.0)
-        gap_y = np.maximum(np.maximum(box[2] - sy_, sy_ - box[3]), 0.0)
-        near = np.nonzero(gap_x * gap_x + gap_y * gap_y <= reach**2)[0]
+        near = self.near(x, y, idx, soft_reach if soft else self.max_range)
         if len(near) == 0:
             return None
         signs = idx[near]
         cos_t, sin_t = np.cos(t), np.sin(t)
         if not soft:  # the filters' hot path: one compiled pass over poses x signs
-            los = self.los
-            rows, kj, d2, u, v, w, vis = kernels.gate_pairs(
-                x, y, cos_t, sin_t, self._sign_xy32[signs, 0], self._sign_xy32[signs, 1],
-                self._sign_normal32[signs, 0], self._sign_normal32[signs, 1], signs, self.max_range**2,
-                self._tan_half_fov, self._cos_readable_sq, los.x0, los.y0, los.resolution, los.width, los.height,
-                los.origin_x, los.origin_y, los.size, los.windows)
+            rows, kj, d2, u, v, w, vis = kernels.gate_pairs(x, y, cos_t, sin_t, *self.gate_args(signs))
             if len(rows) == 0:
                 return None
-            k = len(signs)
-            every_pair = k == 1 and len(rows) == len(x)
-            if every_pair:
-                rows = every_row(len(x))
-            s = signs[0] if k == 1 else signs[kj]
-            return GatedPairs(rows, kj, near, s, every_pair, d2, u, v, w, np.take(cos_t, rows), np.take(sin_t, rows),
-                              vis)
+            s = signs[0] if len(signs) == 1 else signs[kj]
+            return GatedPairs(rows, kj, near, s, d2, u, v, w, np.take(cos_t, rows), np.take(sin_t, rows), vis)
         dx = self._sign_xy32[signs, 0][None, :] - x[:, None]  # (N, K): robot to sign, map frame
         dy = self._sign_xy32[signs, 1][None, :] - y[:, None]
         d2 = dx * dx + dy * dy
         u = dx * cos_t[:, None] + dy * sin_t[:, None]  # forward
         v = dy * cos_t[:, None] - dx * sin_t[:, None]  # left
         w = -(dx * self._sign_normal32[signs, 0] + dy * self._sign_normal32[signs, 1])  # along the sign's normal
-        flat = np.flatnonzero(d2 <= reach * reach)  # soft gates: the range only (the grid filter softens the rest)
+        flat = np.flatnonzero(d2 <= soft_reach * soft_reach)  # soft: the range gate only (the grid softens the rest)
         if len(flat) == 0:
             return None
         k = len(signs)
@@ -161,5 +150,5 @@ class SignVisibility:
         vis = self.line_of_sight(s, xs, ys)
         cross = np.take(dx, flat) * self._sign_normal32[s, 1] - np.take(dy, flat) * self._sign_normal32[s, 0]
         incidence = np.arctan2(np.abs(cross), w)
-        return GatedPairs(pi, kj, near, s, False, d2, u, v, w, np.take(cos_t, pi), np.take(sin_t, pi), vis,
+        return GatedPairs(pi, kj, near, s, d2, u, v, w, np.take(cos_t, pi), np.take(sin_t, pi), vis,
                           incidence)
