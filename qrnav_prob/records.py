@@ -134,6 +134,13 @@ class Sighting:
         if not isinstance(self.yaw_ambiguous, bool | np.bool_):
             raise InputError(where, f"yaw_ambiguous={self.yaw_ambiguous!r} is not true or false")
 
+    @property
+    def flipped_yaw_rad(self) -> float | None:
+        """The other planar solution's sign yaw (IPPE's ambiguity): the one read reflected about the line of
+        sight, 2 bearing - yaw (a sign facing straight along it, yaw = bearing, is its own flip); -yaw only for a
+        sign dead ahead."""
+        return None if self.sign_yaw_rad is None else wrap(2.0 * self.bearing_rad - self.sign_yaw_rad)
+
 
 @dataclass(frozen=True)
 class Scan:

@@ -66,7 +66,7 @@ def yaw_from_sign(sensor, z: Sighting, sign: int, yaw_guess: float) -> float:
     sign_yaw = sensor.sign_yaw[sign]
     options = [sign_yaw - math.pi - z.sign_yaw_rad]
     if sensor.flip_weights(z)[1] > 0:
-        options.append(sign_yaw - math.pi + z.sign_yaw_rad)
+        options.append(sign_yaw - math.pi - z.flipped_yaw_rad)
     return float(min(options, key=lambda y: abs(wrap(y - yaw_guess))))
 
 
@@ -136,10 +136,10 @@ def proposals(sensor, z: Sighting, idx: np.ndarray, n_s: int, cone_step_deg: flo
     noise = rng.standard_normal((3, n_s))
     if sensor.uses_yaw(z):
         weights = sensor.flip_weights(z)
-        both = weights[1] > 0 and abs(z.sign_yaw_rad) > 1e-3
-        flips = [1.0, -1.0] if both else [1.0]
-        signs = np.tile(idx, len(flips))
-        rel = np.repeat(np.array(flips), len(idx))[:, None] * z.sign_yaw_rad + sy * noise[2][None, :]
+        both = weights[1] > 0 and abs(wrap(z.flipped_yaw_rad - z.sign_yaw_rad)) > 1e-3
+        reads = [z.sign_yaw_rad, z.flipped_yaw_rad] if both else [z.sign_yaw_rad]
+        signs = np.tile(idx, len(reads))
+        rel = np.repeat(np.array(reads), len(idx))[:, None] + sy * noise[2][None, :]
         shares = np.repeat(np.array(weights if both else (1.0,)), len(idx))
     else:
         step = math.radians(cone_step_deg)

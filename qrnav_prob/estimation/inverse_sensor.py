@@ -36,7 +36,8 @@ def sample_poses(sensor, z: Sighting, idx: np.ndarray, n: int, rng: np.random.Ge
     """n poses from q(x) = mean over candidate signs (and yaw flips) of the pose distribution z implies.
 
     Stratified: an equal share per candidate sign and, where the sign yaw may
-    be either planar solution (``flip_weights``), per flip (+y and -y); the noise of range, bearing and yaw comes from
+    be either planar solution (``flip_weights``), per flip (the yaw read and
+    ``Sighting.flipped_yaw_rad``); the noise of range, bearing and yaw comes from
     quasi-random points evenly spread within each (sign, flip) group, the
     same points for every group (common random numbers), so that twin signs
     get congruent clouds and a later sighting both explain alike weighs them
@@ -50,8 +51,10 @@ def sample_poses(sensor, z: Sighting, idx: np.ndarray, n: int, rng: np.random.Ge
     r = np.abs(z.range_m + sr * g[:, 0])
     b = z.bearing_rad + sb * g[:, 1]
     if sensor.uses_yaw(z):
-        flip = np.where((strata // len(idx)) % 2 == 0, 1.0, -1.0) if _both_flips(sensor, z) else 1.0
-        rel_yaw = flip * z.sign_yaw_rad + sy * g[:, 2]
+        read = z.sign_yaw_rad
+        if _both_flips(sensor, z):  # every other (sign, flip) group: the other planar solution
+            read = np.where((strata // len(idx)) % 2 == 0, z.sign_yaw_rad, z.flipped_yaw_rad)
+        rel_yaw = read + sy * g[:, 2]
         psi = direction_from_sign(sensor.sign_yaw[which], b, rel_yaw)
     else:
         psi = sensor.sign_yaw[which] + sensor.readable * (2 * u[:, 2] - 1)
@@ -94,7 +97,7 @@ def proposal_density(sensor, poses: np.ndarray, z: Sighting, idx: np.ndarray) ->
         rel_yaw = wrap(sensor.sign_yaw[idx][None, :] - poses[:, 2:3] - np.pi)
         g = np.exp(-0.5 * (wrap(rel_yaw - z.sign_yaw_rad) / sy) ** 2)
         if _both_flips(sensor, z):
-            g = 0.5 * (g + np.exp(-0.5 * (wrap(rel_yaw + z.sign_yaw_rad) / sy) ** 2))
+            g = 0.5 * (g + np.exp(-0.5 * (wrap(rel_yaw - z.flipped_yaw_rad) / sy) ** 2))
         dens = dens * g / (math.sqrt(TWO_PI) * sy)
     else:
         in_cone = np.abs(wrap(psi - sensor.sign_yaw[idx][None, :])) <= sensor.readable

@@ -4,6 +4,12 @@ A planar square seen from one view has two poses that reproject almost
 equally well (the yaw flip). IPPE returns both; when their reprojection
 errors are close we report the sign yaw as ambiguous instead of a wrong
 certainty, and the estimators weigh both.
+
+Each sighting reports its own noise: the corners' pixel noise propagated
+through the pose (the reprojection Jacobian), so a small, far code reports
+the yaw it barely resolves (a code 25 px wide seen 24 degrees off its
+normal is foreshortened by 2 px) instead of the spread of a profile's
+average frame; the profile's fitted spreads are floors.
 """
 
 from __future__ import annotations
@@ -17,9 +23,15 @@ import numpy as np
 from ..errors import ConfigError
 from ..profiles.camera import CameraIntrinsics
 from ..profiles.detection import DetectionModel
-from ..records import Sighting
+from ..records import MAX_SIGHTING_RANGE_M, MIN_SIGHTING_RANGE_M, Sighting
 
 AMBIGUITY_RATIO = 2.0  # second-best / best reprojection error below this: the yaw flip is undecided
+# ... or second-best - best below this [px]: a gap the corners' noise makes. On tb4-720p's degraded frames (1.5-4.5
+# m, 10-45 deg off the normal) the ratio alone let 12 of 68 "decided" flips be the wrong one; a gap of 1 px or
+# more was never wrong (22 of 96 readings), 0.5-1 px wrong 3 of 16 times.
+FLIP_MARGIN_PX = 1.0
+CORNER_PX = 1.0  # corner noise [px]: 68th percentiles 0.55-0.9 on the profiles' degraded frames (tools/corner_noise.py)
+MAX_SIGMA_RAD = math.pi  # a pose direction the corners do not constrain at all
 
 
 @dataclass(frozen=True)
@@ -31,6 +43,7 @@ class NoiseModel:
     range_fraction: float = 0.01
     bearing_rad: float = math.radians(0.3)
     sign_yaw_rad: float = math.radians(3.0)
+    corner_px: float = CORNER_PX  # 1-sigma pixel noise of a detected corner, propagated through the pose
 
     @classmethod
     def measured(cls, range_fraction: float, bearing_rad: float, sign_yaw_rad: float) -> NoiseModel:
@@ -56,6 +69,10 @@ class SignGeometry:
     sign_yaw_rad: float
     yaw_ambiguous: bool
     reprojection_px: float
+    # 1-sigma errors per pixel of corner noise (multiply by the corners' noise in px), from the reprojection Jacobian
+    range_m_per_px: float = 0.0
+    bearing_rad_per_px: float = 0.0
+    sign_yaw_rad_per_px: float = 0.0
 
 
 def geometry_from_corners(corners: np.ndarray, intrinsics: CameraIntrinsics, size_m: float) -> SignGeometry | None:
@@ -75,8 +92,33 @@ def geometry_from_corners(corners: np.ndarray, intrinsics: CameraIntrinsics, siz
     rng = math.hypot(t[0], t[2])
     bearing = math.atan2(-t[0], t[2])
     yaws = [_sign_yaw(rvecs[i]) for i in order]
-    ambiguous = len(order) > 1 and errs[order[1]] < AMBIGUITY_RATIO * max(errs[best], 1e-3)
-    return SignGeometry(rng, bearing, yaws[0], bool(ambiguous), float(errs[best]))
+    ambiguous = len(order) > 1 and (errs[order[1]] < AMBIGUITY_RATIO * max(errs[best], 1e-3)
+                                    or errs[order[1]] - errs[best] < FLIP_MARGIN_PX)
+    per_px = _sd_per_px(obj, np.asarray(rvecs[best], float).ravel(), t, intrinsics)
+    return SignGeometry(rng, bearing, yaws[0], bool(ambiguous), float(errs[best]), *per_px)
+
+
+def _sd_per_px(obj, rvec, tvec, intrinsics: CameraIntrinsics) -> tuple[float, float, float]:
+    """(range m, bearing rad, sign yaw rad) 1-sigma per pixel of isotropic corner noise: the pose covariance
+    (J^T J)^-1 of the reprojection Jacobian J (8 x 6), through the gradients of range, bearing and yaw (the yaw's
+    from Rodrigues' own Jacobian of the rotation matrix)."""
+    _, jac = cv2.projectPoints(obj, rvec, tvec, intrinsics.matrix, None)
+    j = jac[:, :6]
+    try:
+        cov = np.linalg.inv(j.T @ j)  # (rvec, tvec)
+    except np.linalg.LinAlgError:  # a degenerate view: large, not infinite, spreads
+        cov = np.linalg.pinv(j.T @ j)
+    rot, d_rot = cv2.Rodrigues(rvec)  # d_rot[i]: d(rotation matrix, row-major) / d rvec_i
+    f0, f2 = rot[0, 2], rot[2, 2]  # the code's normal, as _sign_yaw reads it: yaw = atan2(-f0, f2) - pi
+    n2 = max(f0 * f0 + f2 * f2, 1e-12)
+    tx, _, tz = tvec
+    r2 = max(tx * tx + tz * tz, 1e-12)
+    grads = np.zeros((3, 6))
+    grads[0, 3], grads[0, 5] = tx / math.sqrt(r2), tz / math.sqrt(r2)  # range = hypot(tx, tz)
+    grads[1, 3], grads[1, 5] = -tz / r2, tx / r2  # bearing = atan2(-tx, tz)
+    grads[2, :3] = (f0 * d_rot[:, 8] - f2 * d_rot[:, 2]) / n2
+    sd = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", grads, cov, grads), 0.0))
+    return min(float(sd[0]), 1e3), min(float(sd[1]), MAX_SIGMA_RAD), min(float(sd[2]), MAX_SIGMA_RAD)
 
 
 def _sign_yaw(rvec) -> float:
@@ -90,9 +132,12 @@ def _sign_yaw(rvec) -> float:
 def sighting_from_corners(payload: str, corners: np.ndarray, intrinsics: CameraIntrinsics, size_m: float,
                           noise: NoiseModel = NoiseModel(), stamp: float = 0.0) -> Sighting | None:
     g = geometry_from_corners(corners, intrinsics, size_m)
-    if g is None:
-        return None
+    if g is None or not MIN_SIGHTING_RANGE_M <= g.range_m <= MAX_SIGHTING_RANGE_M:
+        return None  # (four corners a pose fits only out of any reading's range: not a reading)
+    px = noise.corner_px
     return Sighting(payload=payload, range_m=g.range_m, bearing_rad=g.bearing_rad,
-                    range_sigma_m=max(noise.range_fraction * g.range_m, 1e-3), bearing_sigma_rad=noise.bearing_rad,
-                    sign_yaw_rad=g.sign_yaw_rad, sign_yaw_sigma_rad=noise.sign_yaw_rad,
+                    range_sigma_m=min(max(noise.range_fraction * g.range_m, px * g.range_m_per_px, 1e-3), 10.0),
+                    bearing_sigma_rad=max(noise.bearing_rad, px * g.bearing_rad_per_px),
+                    sign_yaw_rad=g.sign_yaw_rad,
+                    sign_yaw_sigma_rad=min(max(noise.sign_yaw_rad, px * g.sign_yaw_rad_per_px), MAX_SIGMA_RAD),
                     yaw_ambiguous=g.yaw_ambiguous, stamp=stamp)

@@ -83,7 +83,7 @@ class LoopParticleFilter:
                 if z.sign_yaw_rad is not None:
                     yaw = _wrap(sign.yaw - p[2] - math.pi)
                     g = 0.5 * (math.exp(-0.5 * (_wrap(yaw - z.sign_yaw_rad) / sy) ** 2)
-                               + math.exp(-0.5 * (_wrap(yaw + z.sign_yaw_rad) / sy) ** 2))
+                               + math.exp(-0.5 * (_wrap(yaw - z.flipped_yaw_rad) / sy) ** 2))
                     val *= g / (math.sqrt(2 * math.pi) * sy)
                 lik += val
             self.weights[i] *= lik

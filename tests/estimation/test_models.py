@@ -66,7 +66,7 @@ def _reference_likelihood(sensor: SightingModel, poses, z, idx):
     if z.sign_yaw_rad is not None:
         yaw = np.exp(-0.5 * (wrap(rel - z.sign_yaw_rad) / sy) ** 2)
         flip = 0.5 if z.yaw_ambiguous else sensor.cfg.sign_yaw_flip_probability  # the other planar solution
-        yaw = (1 - flip) * yaw + flip * np.exp(-0.5 * (wrap(rel + z.sign_yaw_rad) / sy) ** 2)
+        yaw = (1 - flip) * yaw + flip * np.exp(-0.5 * (wrap(rel - z.flipped_yaw_rad) / sy) ** 2)
         g = g * yaw / (math.sqrt(2 * math.pi) * sy)
     return sensor.floor(z) + np.where(vis, g, 0.0).sum(1)
 
@@ -113,7 +113,7 @@ def test_twin_signs_get_congruent_proposal_draws_that_move_alike(grid3):
 
 def test_the_one_sign_every_pose_fast_path_is_the_model_too(diem):
     """One candidate sign seen from every pose (the filter tracking in front of a sign): the compiled gates
-    return one pair per pose in order and the likelihood skips the scatter; it still is floor + the pair's term."""
+    return one pair per pose, in order, and the fused likelihood is still floor + the pair's term."""
     sensor = SightingModel(diem)
     sign = next(s for s in diem.signs if s.key == "C/DOWN")
     k = np.array([sensor.sign_index(sign)])
@@ -126,7 +126,8 @@ def test_the_one_sign_every_pose_fast_path_is_the_model_too(diem):
     assert len(poses) > 300
     z = Sighting(sign.payload, 2.0, 0.05, 0.03, 0.01, 0.1, 0.05, yaw_ambiguous=False)
     x, y, t = (poses[:, i].astype(np.float32) for i in range(3))
-    assert sensor.visibility.gated_pairs(x, y, t, k).every_pair  # the path this test is about
+    g = sensor.visibility.gated_pairs(x, y, t, k)
+    assert np.array_equal(g.rows, np.arange(len(poses))) and (g.kj == 0).all()  # the case this test is about
     np.testing.assert_allclose(sensor.likelihood(poses, z, k), _reference_likelihood(sensor, poses, z, k), rtol=2e-4,
                                atol=sensor.floor(z) * 1e-4)
 

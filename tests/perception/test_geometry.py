@@ -6,9 +6,9 @@ import pytest
 from qrnav_prob.bench.perception import SIGN_SIZE_M, bench_world
 from qrnav_prob.estimation.likelihood import SightingModel
 from qrnav_prob.perception.decode import SignReader
-from qrnav_prob.perception.geometry import geometry_from_corners, sighting_from_corners
-from qrnav_prob.perception.render import CameraRenderer
-from qrnav_prob.profiles.camera import CameraIntrinsics
+from qrnav_prob.perception.geometry import NoiseModel, geometry_from_corners, sighting_from_corners
+from qrnav_prob.perception.render import CameraRenderer, degradation_for
+from qrnav_prob.profiles.camera import CameraIntrinsics, load_camera_profile
 
 OAKD_RGB = CameraIntrinsics(640, 480, 69.0)  # the 640x480 stream these tests were written for
 
@@ -36,3 +36,101 @@ def test_degenerate_corners_give_nothing():
     assert geometry_from_corners(np.zeros((4, 2)), OAKD_RGB, 0.2) is None
     assert geometry_from_corners(np.full((4, 2), np.nan), OAKD_RGB, 0.2) is None
     assert sighting_from_corners("LEFT", np.zeros((4, 2)), OAKD_RGB, 0.2) is None
+
+
+
+def test_a_small_far_code_reports_the_yaw_it_cannot_resolve():
+    """A sign read head-on from 3 m in a 640x480 frame: its yaw changes the code's outline by a fraction of a
+    pixel (foreshortening is flat at 0), and the sighting says so; from 0.8 m the yaw is a measurement."""
+    vga = CameraIntrinsics(640, 480, 66.0)
+    world = bench_world("GOBACK")
+    spreads = {}
+    for distance in (0.8, 3.0):
+        frame = CameraRenderer(world, vga).render((0.9 - distance, 0.0, 0.0))
+        det = next(d for d in SignReader().decode(frame) if d.text == "GOBACK")
+        z = sighting_from_corners(det.text, det.corners, vga, SIGN_SIZE_M)
+        spreads[distance] = (math.degrees(z.sign_yaw_sigma_rad), z.range_sigma_m)
+    assert spreads[3.0][0] > 15.0 and spreads[0.8][0] < 6.0, spreads
+    assert spreads[3.0][1] > 2 * spreads[0.8][1], spreads
+
+
+def test_the_reported_spread_covers_degraded_frames_of_a_far_oblique_sign():
+    """The trial that went wrong (vga, rendered camera): readings of a sign 24 degrees off its normal came out
+    near 0 with the profile's 1.6 degree spread, and the filter believed them. On the profile's degraded frames
+    from 2.2 m (12 and 24 degrees off, the look +-10 degrees), each reading's yaw is within 3 of its own reported
+    sigmas (measured: at most 2.2 sigma; the profile's spread alone leaves errors of 8-20 deg at 5-12 of it)."""
+    profile = load_camera_profile("vga")
+    world = bench_world("GOBACK")
+    renderer, degradation = CameraRenderer.for_profile(world, profile), degradation_for(profile)
+    noise = NoiseModel.for_profile("vga")
+    ratios = []
+    for yaw_deg in (12, 24):
+        for seed in range(12):
+            rng = np.random.default_rng(seed)
+            psi = math.radians(yaw_deg)
+            cam = (0.9 - 2.2 * math.cos(psi), -2.2 * math.sin(psi))
+            look = math.atan2(-cam[1], 0.9 - cam[0]) + math.radians(rng.uniform(-10, 10))
+            found = [d for d in SignReader().decode(renderer.render((*cam, look), rng, degradation))
+                     if d.text == "GOBACK"]
+            if not found:
+                continue
+            z = sighting_from_corners("GOBACK", found[0].corners, profile.intrinsics, SIGN_SIZE_M, noise)
+            _, _, truth, _ = SightingModel(world).expected(np.array([[*cam, look]]), np.array([0]))
+            error = min(abs(z.sign_yaw_rad - truth[0, 0]), abs(z.flipped_yaw_rad - truth[0, 0]))  # the flip is weighed
+            ratios.append(error / z.sign_yaw_sigma_rad)
+    assert len(ratios) >= 16
+    assert np.mean(np.array(ratios) <= 3.0) >= 0.95, np.round(ratios, 2)
+
+
+@pytest.mark.parametrize("distance, yaw_deg, look_off_deg", [(3.0, 30, 20), (3.0, -20, -25), (2.0, 50, 10)])
+def test_the_other_planar_solution_is_the_reflection_about_the_line_of_sight(distance, yaw_deg, look_off_deg):
+    """IPPE's two solutions for a sign off the optical axis: the second is the first reflected about the line of
+    sight (Sighting.flipped_yaw_rad, 2 bearing - yaw), not minus it: a sign 20 deg off to the side that faces the
+    camera 30 deg askew flips to 10 deg, and the estimators weighed -30."""
+    import cv2
+
+    from qrnav_prob.perception.geometry import _sign_yaw
+
+    world = bench_world("GOBACK")
+    renderer = CameraRenderer(world, OAKD_RGB)
+    psi = math.radians(yaw_deg)
+    cam = (0.9 - distance * math.cos(psi), -distance * math.sin(psi))
+    look = math.atan2(-cam[1], 0.9 - cam[0]) + math.radians(look_off_deg)
+    corners, _ = renderer.project((*cam, look), renderer.sign_corners_3d(world.signs[0]))
+    z = sighting_from_corners("GOBACK", corners, OAKD_RGB, SIGN_SIZE_M)
+    h = SIGN_SIZE_M / 2
+    square = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], np.float64)
+    _, rvecs, _, errs = cv2.solvePnPGeneric(square, corners, OAKD_RGB.matrix, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    yaws = [_sign_yaw(r) for r in np.array(rvecs)[np.argsort(np.ravel(errs))]]
+    assert abs(yaws[0] - z.sign_yaw_rad) < 1e-9
+    assert abs(math.degrees(yaws[1] - z.flipped_yaw_rad)) < 1.0
+    assert abs(math.degrees(yaws[1] + z.sign_yaw_rad)) > 10.0  # the old model's flip is not it
+
+
+def test_a_decided_flip_is_the_right_solution_on_degraded_far_frames():
+    """A reading says its yaw flip is decided only when the two planar solutions' reprojection errors differ by
+    more than the corners' noise could: on tb4-720p's degraded frames 1.5-4.5 m from a sign 10-45 deg off its
+    normal, the ratio test alone let about a fifth of "decided" flips be the wrong one (the estimators weigh a
+    decided flip as wrong 5% of the time; a rendered DIEM trial went to the twin the wrong flips pointed at)."""
+    profile = load_camera_profile("tb4-720p")
+    world = bench_world("LEFT")
+    renderer, degradation = CameraRenderer.for_profile(world, profile), degradation_for(profile)
+    rng = np.random.default_rng(3)
+    decided = wrong = 0
+    for distance in (1.5, 2.5, 3.5, 4.5):
+        for yaw_deg in (10, 20, 30, 45):
+            for k in range(4):
+                psi = math.radians(yaw_deg) * (1 if k % 2 else -1)
+                cam = (0.9 - distance * math.cos(psi), -distance * math.sin(psi))
+                look = math.atan2(-cam[1], 0.9 - cam[0]) + math.radians(rng.uniform(-15, 15))
+                found = [d for d in SignReader().decode(renderer.render((*cam, look), rng, degradation))
+                         if d.text == "LEFT"]
+                if not found:
+                    continue
+                z = sighting_from_corners("LEFT", found[0].corners, profile.intrinsics, SIGN_SIZE_M)
+                if z.yaw_ambiguous:
+                    continue
+                _, _, truth, _ = SightingModel(world).expected(np.array([[*cam, look]]), np.array([0]))
+                decided += 1
+                wrong += abs(z.flipped_yaw_rad - truth[0, 0]) < abs(z.sign_yaw_rad - truth[0, 0])
+    assert decided >= 3 and wrong == 0, (decided, wrong)
