@@ -8,8 +8,11 @@ map sign it truly came from, for the scorer):
   camera's and the sign's heights), its face is turned to the camera, and the
   line from the camera to it passes walls and obstacles; it is read with the
   probability the profile's fitted detection model gives (pixels per module,
-  incidence, turn rate), with the measured noise. None of this is the
-  estimators' model of the camera, which has gates of its own.
+  incidence, turn rate); what it reads is the code's projected corners with
+  the fitted corner noise, through the reader's own pose solver (so errors,
+  yaw flips and the noise reported grow as the code shrinks in the frame).
+  None of this is the estimators' model of the camera, which has gates and a
+  Gaussian sighting model of their own.
 - ``RenderedCamera``: real frames through the project's reader (the camera
   node's pipeline), rendered only when some sign could be in view (a frame
   with no code reads nothing).
@@ -28,7 +31,7 @@ import numpy as np
 from qrnav_prob.angles import wrap
 from qrnav_prob.errors import ConfigError
 from qrnav_prob.mapmodel import MapModel
-from qrnav_prob.perception.geometry import NoiseModel
+from qrnav_prob.perception.geometry import NoiseModel, sighting_from_corners
 from qrnav_prob.perception.pipeline import FrameReader
 from qrnav_prob.perception.render import (
     QUIET_MODULES,
@@ -97,13 +100,15 @@ class AnalyticCamera:
         self.detection = detection or DetectionModel.load(profile.name)
         m = self.detection
         self.noise = reported_noise or NoiseModel.measured(m.range_fraction, m.bearing_rad, m.sign_yaw_rad)
+        self.intrinsics = profile.intrinsics
+        self.projector = CameraRenderer.for_profile(model, profile)  # where a code's corners fall; no pixels
         self.certain = certain  # read every sign in view (scripted tests that want no chance in detection)
         sizes = self.view.size
         self.reach_m = float(max(self.detection.range_for(MIN_PROBABILITY, float(sz), int(m))
                                  for sz, m in zip(sizes, self.view.modules, strict=True))) if len(sizes) else 0.0
 
     def read(self, pose, angular_speed: float, discs, rng: np.random.Generator, t: float) -> list[Reading]:
-        idx, r, bearing, rel_yaw, incidence = self.view.in_view(np.asarray(pose, float), discs, self.reach_m)
+        idx, r, _, _, incidence = self.view.in_view(np.asarray(pose, float), discs, self.reach_m)
         if len(idx) == 0:
             return []
         m = self.detection
@@ -114,19 +119,14 @@ class AnalyticCamera:
             read = rng.random(len(idx)) < m.probability(ppm, incidence, angular_speed)
         out = []
         for j in np.nonzero(read)[0]:
-            i = int(idx[j])
-            measured_r = abs(r[j] * (1 + m.range_fraction * rng.standard_normal()))
-            measured_b = wrap(bearing[j] + m.bearing_rad * rng.standard_normal())
-            yaw = wrap(rel_yaw[j] + m.sign_yaw_rad * rng.standard_normal())
-            ambiguous = bool(rng.random() < m.ambiguous_share)
-            if ambiguous:  # the reader reports one of the two planar solutions, either one
-                yaw = yaw if rng.random() < 0.5 else -yaw
-            elif rng.random() < m.wrong_flip_share:
-                yaw = -yaw
-            noise = self.noise
-            out.append(Reading(Sighting(self.map.signs[i].payload, float(max(measured_r, 0.05)), float(measured_b),
-                                        max(noise.range_fraction * measured_r, 1e-3), noise.bearing_rad,
-                                        float(yaw), noise.sign_yaw_rad, ambiguous, t), i))
+            sign = self.map.signs[int(idx[j])]
+            # the code's corners where the frame would show them, with the fitted corner noise, through the
+            # reader's own pose solver: errors (and flips, and what the sighting reports) grow as the code shrinks
+            corners, _ = self.projector.project(pose, self.projector.sign_corners_3d(sign))
+            corners = corners + m.corner_px * rng.standard_normal(corners.shape)
+            z = sighting_from_corners(sign.payload, corners, self.intrinsics, sign.size_m, self.noise, stamp=t)
+            if z is not None:
+                out.append(Reading(z, int(idx[j])))
         return out
 
 

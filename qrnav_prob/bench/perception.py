@@ -128,7 +128,7 @@ class _Tally:
         self.stats: dict = {}
         self.latency = {n: [] for n in self.names}
         self.wrong = dict.fromkeys(self.names, 0)
-        self.errors = {"range": [], "bearing": [], "yaw": [], "ambiguous": [], "wrong_flip": []}
+        self.errors = {"range": [], "bearing": [], "yaw": [], "ambiguous": [], "wrong_flip": [], "corner_px": []}
 
     def decode(self, backends, cond, d, yaw_deg, payload, frame, k, truth) -> None:
         for b in backends:
@@ -207,13 +207,15 @@ def _measure(errors: dict, det, k, tr: float, tb: float, tyaw: float) -> None:
     errors["range"].append(abs(g.range_m - tr) / tr)
     errors["bearing"].append(abs(wrap(g.bearing_rad - tb)))
     errors["ambiguous"].append(g.yaw_ambiguous)
-    if g.yaw_ambiguous:
-        errors["yaw"].append(min(abs(wrap(g.sign_yaw_rad - tyaw)), abs(wrap(-g.sign_yaw_rad - tyaw))))
-    else:
-        err = abs(wrap(g.sign_yaw_rad - tyaw))
-        flipped = abs(wrap(-g.sign_yaw_rad - tyaw))
+    err = abs(wrap(g.sign_yaw_rad - tyaw))
+    flipped = abs(wrap(2 * g.bearing_rad - g.sign_yaw_rad - tyaw))  # the other planar solution
+    if not g.yaw_ambiguous:
         errors["wrong_flip"].append(flipped < err and abs(tyaw) > 0.2)
-        errors["yaw"].append(min(err, flipped))
+    errors["yaw"].append(min(err, flipped))
+    # the corner noise each error implies, through the pose's sensitivity to it (geometry._sd_per_px)
+    errors["corner_px"] += [abs(g.range_m - tr) / max(g.range_m_per_px, 1e-12),
+                            abs(wrap(g.bearing_rad - tb)) / max(g.bearing_rad_per_px, 1e-12),
+                            min(err, flipped) / max(g.sign_yaw_rad_per_px, 1e-12)]
 
 
 def _nearest_fit_m(profile) -> float:
@@ -245,7 +247,8 @@ def _write_fit(path, profile, stats, distances, yaws, per_cell, errors, args) ->
            "sign_yaw_rad": float(np.percentile(errors["yaw"], 68.3)) if errors["yaw"] else math.radians(10.0),
            "ambiguous_share": float(np.mean(errors["ambiguous"])) if errors["ambiguous"] else 1.0,
            "wrong_flip_share": float(np.mean(errors["wrong_flip"])) if errors["wrong_flip"] else 0.0,
-           "fx_px": profile.intrinsics.fx}
+           "fx_px": profile.intrinsics.fx,
+           "corner_px": float(np.percentile(errors["corner_px"], 68.3)) if errors["corner_px"] else 0.8}
     provenance = {"command": "qrnav " + " ".join(sys.argv[1:]) if sys.argv and "qrnav" in sys.argv[0]
                   else f"qrnav bench perception --profile {profile.name} --seed {args.seed} --frames {per_cell} "
                        f"--fit {path}",

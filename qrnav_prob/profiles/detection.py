@@ -30,6 +30,7 @@ from ..config import read_text_file
 from ..errors import ConfigError
 
 FEATURES = ("log(px per module x cos incidence)", "incidence^2 [rad^2]", "|turn rate| [rad/s]")
+DEFAULT_CORNER_PX = 0.8  # a fit without its corner noise (written before it was measured): the shipped fits' middle
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,7 @@ class DetectionModel:
     ambiguous_share: float  # share of readings whose sign yaw flip is undecided
     wrong_flip_share: float  # share of the decided ones that picked the wrong flip
     fx_px: float  # focal length of the profile the fit was made for
+    corner_px: float = DEFAULT_CORNER_PX  # 1-sigma pixel noise of a detected corner (68th percentile of the errors)
     source: str = ""
     provenance: dict = field(default_factory=dict, compare=False)
     table: RateTable | None = field(default=None, compare=False, repr=False)
@@ -145,7 +147,7 @@ class DetectionModel:
 
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in ("a", "b", "c", "d", "range_fraction", "bearing_rad", "sign_yaw_rad",
-                                              "ambiguous_share", "wrong_flip_share", "fx_px")}
+                                              "ambiguous_share", "wrong_flip_share", "fx_px", "corner_px")}
 
     @classmethod
     def load(cls, profile_or_path: str) -> DetectionModel:
@@ -164,6 +166,7 @@ class DetectionModel:
             return cls(str(data.get("profile", profile_or_path)),
                        **{k: float(fit[k]) for k in ("a", "b", "c", "d", "range_fraction", "bearing_rad",
                                                      "sign_yaw_rad", "ambiguous_share", "wrong_flip_share", "fx_px")},
+                       corner_px=float(fit.get("corner_px", DEFAULT_CORNER_PX)),
                        source=path, provenance=data.get("provenance", {}),
                        table=RateTable.from_cells(data.get("cells", []), _fitted_from(data)))
         except (ValueError, KeyError, TypeError) as exc:

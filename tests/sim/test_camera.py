@@ -80,3 +80,32 @@ def test_the_kernel_sees_what_the_numpy_geometry_saw(any_map, profile):
                 assert np.allclose(a, b, rtol=0, atol=1e-12)
             seen += len(got[0])
     assert seen > 20  # the poses saw signs: the comparison compared something
+
+
+def test_the_analytic_cameras_errors_grow_as_the_code_shrinks_and_its_reports_cover_them():
+    """The world's analytic camera reads a code's projected corners with the fitted corner noise through the
+    reader's pose solver: from 2.4 m its sign yaw errs about three times what it does from 0.8 m (a fixed spread per
+    profile made far readings as good as near ones: the world was kinder than the rendered camera), and each
+    reading's reported sigma covers its error as the reader's does."""
+    from qrnav_prob.bench.perception import bench_world
+    from qrnav_prob.estimation.likelihood import SightingModel
+    from sim.camera import AnalyticCamera
+
+    world = bench_world("GOBACK")
+    camera = AnalyticCamera(world, load_camera_profile("vga"), certain=True)
+    rng = np.random.default_rng(5)
+    spread, covered = {}, []
+    for distance in (0.8, 2.4):
+        psi = math.radians(20.0)
+        pose = np.array([0.9 - distance * math.cos(psi), -distance * math.sin(psi), 0.0])
+        pose[2] = math.atan2(-pose[1], 0.9 - pose[0])
+        _, _, truth, _ = SightingModel(world).expected(pose[None], np.array([0]))
+        errors = []
+        for _ in range(300):
+            z = camera.read(pose, 0.0, (), rng, 0.0)[0].sighting
+            error = min(abs(wrap(z.sign_yaw_rad - truth[0, 0])), abs(wrap(z.flipped_yaw_rad - truth[0, 0])))
+            errors.append(error)
+            covered.append(error <= 3 * z.sign_yaw_sigma_rad)
+        spread[distance] = float(np.percentile(errors, 68.3))
+    assert spread[2.4] > 2 * spread[0.8], spread  # (measured: 1.5 and 4.3 deg)
+    assert np.mean(covered) >= 0.97
