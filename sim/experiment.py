@@ -57,8 +57,7 @@ def cell_from_args(args) -> Cell:
         world = dataclasses.replace(world, camera_profile=args.camera_profile)
         robot = dataclasses.replace(robot, camera=dataclasses.replace(robot.camera, profile=args.camera_profile))
     if args.odometry_drift is not None:
-        world = dataclasses.replace(world, odometry=load_odometry_profile(_drift(args.odometry_drift)).name
-                                    if _is_name(args.odometry_drift) else str(_drift(args.odometry_drift)))
+        world = dataclasses.replace(world, odometry=_world_odometry(args.odometry_drift))
         robot = dataclasses.replace(robot, odometry_profile=_profile_arg(args.odometry_drift))
     if args.filter_drift is not None:
         robot = dataclasses.replace(robot, odometry_profile=_profile_arg(args.filter_drift))
@@ -132,10 +131,24 @@ def _drift(value: str):
     return v
 
 
+def _world_odometry(value: str) -> str:
+    """A drift flag as the world (in any worker) loads it: a shipped profile's name, a fraction, or the
+    absolute path of a profile YAML (its name alone would not be found there)."""
+    drift = _drift(value)
+    profile = load_odometry_profile(drift)  # a bad file is refused now, with its one-line error
+    if not isinstance(drift, str):
+        return str(drift)
+    return profile.name if _is_shipped(drift) else str(Path(drift).resolve())
+
+
 def _profile_arg(value: str) -> str:
-    """A drift flag as what RobotConfig.odometry_profile takes: a shipped profile's name, or a YAML file."""
-    profile = load_odometry_profile(_drift(value))
-    return profile.name if profile.name.startswith("drift-") and _is_shipped(profile.name) else _write_profile(profile)
+    """A drift flag as what RobotConfig.odometry_profile takes: a shipped profile's name, or a YAML file (the
+    user's own, or one written for a drift level no shipped profile has)."""
+    drift = _drift(value)
+    profile = load_odometry_profile(drift)
+    if isinstance(drift, str) and not _is_shipped(drift):
+        return str(Path(drift).resolve())
+    return profile.name if _is_shipped(profile.name) else _write_profile(profile)
 
 
 def _is_shipped(name: str) -> bool:

@@ -136,7 +136,8 @@ def _tv_sequences(seed: int, pf_seeds: int, cell_m: float) -> list[dict]:
 
 
 def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
-    """Microseconds per full update of a 2000 particle PF holding eight twin modes, rival moments on / off.
+    """Microseconds per full update of a 2000 particle PF holding eight twin modes, rival moments on / off,
+    and of one of those modes alone (the single-mode filter the ambiguous one is compared with).
 
     DIEM from C/WEST (a TV drive): a look and the drive in, stopped once the
     put-down cloud has settled to 2000 particles; the rest of the drive's
@@ -154,11 +155,18 @@ def _ambiguous_update_us(seed: int, repeats: int = 30) -> dict[str, float]:
         if sightings_seen > 1 and pf.phase.name == "TRACKING" and pf.n == pf.pf.n_particles:
             rest = events[i + 1:]
             break
+    # one of the twin modes alone (its particles resampled to n): the single-mode filter on the same events
+    single = copy.deepcopy(pf)
+    states = model.state_index(pf.poses[:, 0], pf.poses[:, 1], pf.poses[:, 2])
+    ok = states >= 0
+    sel = np.flatnonzero(states == int(np.argmax(np.bincount(states[ok], pf.weights[ok]))))
+    keep = np.random.default_rng(seed).choice(sel, pf.n, p=pf.weights[sel] / pf.weights[sel].sum())
+    single.set_particles(pf.poses[keep].copy(), np.ones(pf.n))
     out = {}
-    for label, rival in (("rival moments", True), ("without", False)):
+    for label, start, rival in (("rival moments", pf, True), ("without", pf, False), ("single mode", single, True)):
         times = []
         for _ in range(repeats):
-            est = copy.deepcopy(pf)
+            est = copy.deepcopy(start)
             est.rivals.cfg = dataclasses.replace(est.rivals.cfg, moments=rival)
             t0 = time.perf_counter()
             for ev in rest:
@@ -299,8 +307,9 @@ def _side_costs(model, start, steps, seed: int, rate_2000: float) -> dict:
 
     ambiguous = _ambiguous_update_us(seed)
     print(f"  ambiguous belief (DIEM, 8 twin modes), 2000 particles: {ambiguous['rival moments']:.0f} us per full "
-          f"update with rival moments, {ambiguous['without']:.0f} us without "
-          f"({ambiguous['rival moments'] / ambiguous['without']:.1f}x)")
+          f"update with rival moments, {ambiguous['without']:.0f} us without; one of its modes alone "
+          f"{ambiguous['single mode']:.0f} us (ambiguous / single mode "
+          f"{ambiguous['rival moments'] / ambiguous['single mode']:.2f}x)")
 
     decision = _policy_decision_ms(seed)
     update_ms = 1e3 / rate_2000

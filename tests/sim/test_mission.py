@@ -227,6 +227,22 @@ def test_a_trial_reruns_alone_with_its_seed(tmp_path):
     assert alone == again
 
 
+def test_a_users_odometry_profile_file_reaches_the_world_and_the_filter(tmp_path):
+    """--odometry-drift my.yaml (relative to where the command runs): every worker loads that file, for the world
+    and for the estimators alike; its name alone (not a shipped one) would not be found there."""
+    (tmp_path / "my-base.yaml").write_text("name: my-base\nsource: a user's own base\ndrift: 0.07\n"
+                                           "filter_inflation: 1.2\n")
+    r = subprocess.run([sys.executable, "-m", "qrnav_prob.cli", "experiment", "kidnap", "--map", "grid3", "--trials",
+                        "1", "--seed", "4", "--workers", "1", "--no-baseline", "--max-time", "200", "--out", "o",
+                        "--odometry-drift", "my-base.yaml", "--json"], capture_output=True, text=True, timeout=900,
+                       cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout.strip().splitlines()[-1])["odometry_drift"] == 0.07
+    row, = [json.loads(line) for line in (tmp_path / "o" / "trials.jsonl").read_text().splitlines()]
+    assert row["odometry"] == row["filter_odometry"] == str((tmp_path / "my-base.yaml").resolve())
+    assert row["outcome"] != "error", row
+
+
 @pytest.mark.parametrize("args, what", [
     (["--map", "nowhere.yaml"], "no such file"), (["--trials", "0"], "--trials"),
     (["--estimator", "pf,kalman"], "--estimator"), (["--estimator", "pf,pf"], "--estimator"),
