@@ -51,6 +51,8 @@ class NavigatorConfig(Settings):
     read_distance_m: float = param(0.0, "a leg ends this close to the sign of its arrival where the map's approach "
                                         "point is farther (0: the camera profile's confident range)", unit="m",
                                    lo=0.0, hi=100.0)
+    stop_within_m: float = param(1.5, "a STOP ends within this distance of its node's centre: from farther, "
+                                      "the robot drives in first", unit="m", lo=0.0, hi=100.0)
     max_approaches: int = param(2, "approaches before a sure sign is obeyed from where the robot is", lo=0, hi=20)
     max_leg_failures: int = param(1, "a leg whose goal failed is issued again at most this many times", lo=0,
                                   hi=10)

@@ -51,6 +51,7 @@ class Navigator:
         self._approached: tuple[Sign, Command, float, Reading] | None = None  # the sure sign an approach drives to
         self._arrived_heading: str | None = None  # after a leg: the heading whose sign the tables apply to
         self._leg: DriveTo | None = None
+        self._closing: DriveTo | None = None  # after a STOP read at the node's edge: the drive in to its centre
         self._reapproached: str | None = None  # the node last re-approached after a failed discovery
         self._gave_up_at: str | None = None  # a node where no sign could be read: leaving it, not waiting there
         self._approaches = 0  # signs driven up to since the last transition or put-down
@@ -101,13 +102,13 @@ class Navigator:
         if self.state == NavState.READING_SIGN and not meant_for(self.map, sign, self._arrived_heading):
             return None  # another side's sign, read askew: the tables apply to the heading the leg arrived with
         if p_near >= self.config.confidence_threshold:
-            return self._execute(t, sign, parsed.command, p_near, reading)
+            return self._execute(t, sign, parsed.command, p_near, reading, belief)
         if self._approaches >= self.config.max_approaches:  # as near as it gets: the sign is sure
             if parsed.command == Command.STOP:  # ... but a mission ends at its node: go there on the map
                 self._say(t, f"STOP of {sign.node} read from {z.range_m:.1f} m after {self._approaches} approaches: "
                              f"driving to its approach")
                 return self._drive(t, sign.node, self.map.heading_of_side(sign.side), via=None)
-            return self._execute(t, sign, parsed.command, p, reading)
+            return self._execute(t, sign, parsed.command, p, reading, belief)
         if self.state == NavState.APPROACHING:
             return None
         # sure which sign, not that it is read from its node: turn to it and drive up to it
@@ -122,6 +123,8 @@ class Navigator:
 
     def on_done(self, t: float, belief: Belief) -> list[Action] | None:
         """The executor finished the current plan."""
+        if self._closing is not None:
+            return self._stopped(t, self._closing.node)
         if self.state == NavState.DRIVING:
             return self._arrived(t, belief)
         if self.state == NavState.APPROACHING:
@@ -132,7 +135,7 @@ class Navigator:
                 sign, command, p, reading = approached
                 self._say(t, f"in front of {sign.command.value} of {sign.node}, now sure of the node "
                              f"(p={belief.node_probability():.2f})")
-                return self._execute(t, sign, command, min(p, belief.node_probability()), reading)
+                return self._execute(t, sign, command, min(p, belief.node_probability()), reading, belief)
             self.state = NavState.READING_SIGN  # in front of the sign: read it again from here
             return [Wait(self.config.sign_wait_s)]
         if self.state == NavState.READING_SIGN:
@@ -163,8 +166,11 @@ class Navigator:
         """The executor gave up on a goal (blocked, or no arrival in time): look around, and do not insist.
 
         The same leg (node, heading, goal) is issued again at most max_leg_failures times; after that the
-        navigator gathers evidence elsewhere instead of driving into the same obstacle.
+        navigator gathers evidence elsewhere instead of driving into the same obstacle. A drive in after a STOP
+        that fails ends the mission where the robot is.
         """
+        if self._closing is not None:
+            return self._stopped(t, self._closing.node)
         if self._leg is not None:
             key = (self._leg.node, self._leg.heading, self._leg.waypoints[-1])
             self._failed_legs.setdefault(key, []).append(t)
@@ -176,7 +182,7 @@ class Navigator:
         if self.state not in (NavState.STOPPED, NavState.FAILED):
             self._say(t, "kidnapped: goal cancelled, waiting to be put down")
             self.state = NavState.KIDNAPPED
-        self._pending = self._approached = self._arrived_heading = None
+        self._pending = self._approached = self._arrived_heading = self._closing = None
         return []
 
     def on_released(self, t: float, belief: Belief) -> list[Action]:
@@ -193,6 +199,8 @@ class Navigator:
 
     def resume(self, t: float, belief: Belief) -> list[Action]:
         """After a pause: go on with what was under way (the leg again, the wait for a sign), else look around."""
+        if self.state == NavState.DRIVING and self._closing is not None:
+            return [self._closing]
         if self.state == NavState.DRIVING and self._leg is not None:
             self._say(t, "resumed: the leg again")
             return [self._leg]
@@ -305,7 +313,7 @@ class Navigator:
         self._discoveries = 0
         pending, self._pending = self._pending, None
         if pending and t - pending[0].t <= self.config.command_memory_s and pending[1].node == belief.node:
-            return self._execute(t, pending[1], pending[2], pending[3], pending[0])
+            return self._execute(t, pending[1], pending[2], pending[3], pending[0], belief)
         self.state = NavState.READING_SIGN
         self._arrived_heading = leg.heading
         return [Wait(self.config.sign_wait_s)]
@@ -343,7 +351,7 @@ class Navigator:
         return plan
 
     def _execute(self, t: float, sign: Sign, command: Command, probability: float,
-                 reading: Reading) -> list[Action]:
+                 reading: Reading, belief: Belief) -> list[Action]:
         self._reapproached = self._gave_up_at = self._arrived_heading = None
         self._approaches = self._explorations = 0
         self._unsure_since = None
@@ -354,10 +362,7 @@ class Navigator:
                                            sign.key, reading.t, reading.bearing_rad))
         self._decide(t, "transition", sign.node, heading.name, sign.key, probability, reading)
         if command == Command.STOP:
-            self.state = NavState.STOPPED
-            self.stop_reason = f"STOP at {sign.node}"
-            self._say(t, f"STOP read at {sign.node}: mission complete")
-            return []
+            return self._stop_in(t, sign.node, belief)
         if nxt is None:
             self._say(t, f"dead end: {command.value} at {sign.node} heading {heading.name} leads nowhere")
             self.state = NavState.DISCOVERY
@@ -369,6 +374,27 @@ class Navigator:
             return discovery_sequence()
         self._say(t, f"{sign.node}/{heading.name} {command.value} -> {nxt[0]}/{nxt[1].name} (p={probability:.2f})")
         return self._drive(t, nxt[0], nxt[1], via=sign.node)
+
+    def _stop_in(self, t: float, node: str, belief: Belief) -> list[Action]:
+        """A STOP ends the mission in its node: from farther than ``stop_within_m`` of the centre (a sign read
+        at an approach point that lies near the node's edge, or from afar) drive in to the centre first."""
+        centre = self.map.nodes[node].centre
+        x, y = belief.mean[0], belief.mean[1]
+        if math.hypot(centre[0] - x, centre[1] - y) > self.config.stop_within_m and \
+                self.map.free.contains_point(*centre):
+            self._say(t, f"STOP read at {node}: driving in to its centre")
+            self._closing = DriveTo((centre,), math.atan2(centre[1] - y, centre[0] - x), node, belief.heading)
+            self._leg = self._pending = None
+            self.state = NavState.DRIVING
+            return [self._closing]
+        return self._stopped(t, node)
+
+    def _stopped(self, t: float, node: str) -> list[Action]:
+        self._closing = None
+        self.state = NavState.STOPPED
+        self.stop_reason = f"STOP at {node}"
+        self._say(t, f"STOP read at {node}: mission complete")
+        return []
 
     def _drive(self, t: float, node: str, heading: Heading, via: str | None) -> list[Action]:
         # a robot facing across a corridor believes itself bound for a node it cannot arrive at with that

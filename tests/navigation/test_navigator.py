@@ -97,9 +97,45 @@ def test_signs_that_lead_to_the_same_outcome_add_up(diem):
     b = belief_at(diem, x, y, 0.0, p=0.34)  # the heading label is split three ways
     nav.start(0.0, b)
     z = sighting_of(diem, "G/DOWN", (x, y, 0.0))
-    nav.on_sighting(1.0, z, b, reading(diem, ("G/DOWN", 0.34), ("G/UP", 0.33), ("G/DX", 0.32)))
-    assert nav.state == NavState.STOPPED and nav.stop_reason == "STOP at G"
-    assert nav.transitions[0].probability == 0.99
+    plan = nav.on_sighting(1.0, z, b, reading(diem, ("G/DOWN", 0.34), ("G/UP", 0.33), ("G/DX", 0.32)))
+    assert nav.transitions[0].probability == 0.99 and nav.transitions[0].command == "STOP"
+    assert plan == [drive_in(diem, "G", (x, y))]  # the approach point lies near G's edge: drive in first
+    assert nav.on_done(9.0, b) == [] and nav.state == NavState.STOPPED and nav.stop_reason == "STOP at G"
+
+
+def drive_in(model, node, xy):
+    centre = model.nodes[node].centre
+    return DriveTo((centre,), math.atan2(centre[1] - xy[1], centre[0] - xy[0]), node, "NORTH")
+
+
+def test_a_stop_read_near_the_nodes_edge_ends_in_the_node(diem):
+    """The mission ends within the node: from its edge the robot drives in to the centre; close enough, it stops
+    where it is; a drive in that fails, or a kidnap on the way, are handled (stop there; start over)."""
+    cx, cy = diem.nodes["G"].centre
+    for failed in (False, True):
+        nav = Navigator(diem)
+        b = belief_at(diem, cx - 3.0, cy, 0.0)
+        nav.start(0.0, b)
+        plan = nav.on_sighting(1.0, sighting_of(diem, "G/DOWN", (cx - 3.0, cy, 0.0)), b, reading(diem, ("G/DOWN", 0.99)))
+        assert plan == [drive_in(diem, "G", (cx - 3.0, cy))] and nav.state == NavState.DRIVING
+        assert nav.on_sighting(2.0, sighting_of(diem, "G/DOWN", (cx - 2.0, cy, 0.0)), b,
+                               reading(diem, ("G/DOWN", 0.99))) is None  # on its way in: no second STOP
+        assert nav.resume(2.5, b) == plan
+        assert (nav.on_goal_failed(5.0, b) if failed else nav.on_done(5.0, b)) == []
+        assert nav.state == NavState.STOPPED and nav.stop_reason == "STOP at G" and len(nav.transitions) == 1
+    nav = Navigator(diem)
+    near = belief_at(diem, cx - 1.0, cy, 0.0)
+    nav.start(0.0, near)
+    assert nav.on_sighting(1.0, sighting_of(diem, "G/DOWN", (cx - 1.0, cy, 0.0)), near,
+                           reading(diem, ("G/DOWN", 0.99))) == []
+    assert nav.state == NavState.STOPPED
+    nav = Navigator(diem)
+    b = belief_at(diem, cx - 3.0, cy, 0.0)
+    nav.start(0.0, b)
+    nav.on_sighting(1.0, sighting_of(diem, "G/DOWN", (cx - 3.0, cy, 0.0)), b, reading(diem, ("G/DOWN", 0.99)))
+    nav.on_kidnapped(2.0)
+    assert nav.state == NavState.KIDNAPPED and nav.on_done(3.0, b) is None
+    assert nav.on_released(4.0, b) and nav.state != NavState.STOPPED
 
 
 def test_a_sure_sign_read_from_afar_is_approached_before_it_is_obeyed(diem):
@@ -115,7 +151,8 @@ def test_a_sure_sign_read_from_afar_is_approached_before_it_is_obeyed(diem):
     assert nav.on_sighting(1.5, z, b, far) is None  # already on its way
     assert nav.on_done(9.0, b) == [Wait(nav.config.sign_wait_s)] and nav.state == NavState.READING_SIGN
     nav.on_sighting(10.0, z, b, reading(diem, ("G/DOWN", 0.5), ("G/UP", 0.49)))
-    assert nav.state == NavState.STOPPED and nav.transitions[0].probability == 0.99
+    assert nav.state == NavState.DRIVING and nav.transitions[0].probability == 0.99  # in to G's centre
+    assert nav.on_done(20.0, b) == [] and nav.state == NavState.STOPPED
 
 
 def test_an_approach_that_ends_sure_of_the_signs_node_obeys_the_sign(diem):
@@ -152,6 +189,8 @@ def test_no_sign_starts_discovery_and_stop_ends(diem):
     plan = nav.on_done(2.0, b)
     assert nav.state == NavState.DISCOVERY and plan == discovery_sequence()
     nav.on_sighting(3.0, sighting_of(diem, "G/DOWN", pose), b, reading(diem, ("G/DOWN", 0.99)))
+    assert nav.state == NavState.DRIVING and not nav.finished  # the approach point is 2.75 m out: drive in
+    nav.on_done(9.0, b)
     assert nav.state == NavState.STOPPED and nav.finished and "STOP" in nav.stop_reason
 
 
@@ -161,7 +200,7 @@ def test_dead_end_is_handled_safely(grid3):
     from qrnav_prob.headings import Command
 
     for _ in range(3):
-        nav._execute(1.0, sign, Command.STRAIGHTON, 0.99, Reading(1.0, 0.0))  # west of A there is nothing
+        nav._execute(1.0, sign, Command.STRAIGHTON, 0.99, Reading(1.0, 0.0), b)  # west of A there is nothing
     assert nav.state == NavState.STOPPED and "dead end" in nav.stop_reason
 
 
