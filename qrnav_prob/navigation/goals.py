@@ -6,6 +6,8 @@ import math
 
 from ..headings import Heading
 from ..mapmodel import MapModel, Sign
+from ..records import Belief
+from .actions import DriveTo
 
 
 def reading_point(model: MapModel, node: str, heading: Heading, read_distance_m: float) -> tuple[float, float]:
@@ -23,6 +25,16 @@ def reading_point(model: MapModel, node: str, heading: Heading, read_distance_m:
     k = read_distance_m / d
     nearer = (sign.x + (x - sign.x) * k, sign.y + (y - sign.y) * k)
     return nearer if model.free.contains_point(*nearer) else (x, y)
+
+
+def drive_in(model: MapModel, node: str, belief: Belief, within_m: float) -> DriveTo | None:
+    """The drive in to ``node``'s centre that ends a mission at its STOP, when the belief has the robot farther
+    than ``within_m`` from it (the approach points of a map can lie near the node's edge, and a sign is read from
+    afar); None when near enough, or the centre is not free."""
+    (cx, cy), (x, y) = model.nodes[node].centre, belief.mean[:2]
+    if math.hypot(cx - x, cy - y) <= within_m or not model.free.contains_point(cx, cy):
+        return None
+    return DriveTo(((cx, cy),), math.atan2(cy - y, cx - x), node, belief.heading)
 
 
 def meant_for(model: MapModel, sign: Sign, heading: str | None) -> bool:

@@ -1,3 +1,4 @@
+# size: one state machine (the class's reason below); its pure parts live in decisions.py, goals.py, evidence.py
 """The mission navigator: a state machine on the estimator's belief.
 
 States: LOCALISING (gather evidence), READING_SIGN (at an intersection, waiting for its sign), DISCOVERY
@@ -29,7 +30,7 @@ from .actions import Action, DriveForward, DriveTo, Rotate, Wait
 from .decisions import Decision, NavigatorConfig, NavState, Reading, Transition, sure_reading
 from .discovery import discovery_sequence
 from .evidence import EvidencePolicy, PolicyChoice
-from .goals import meant_for, reading_point
+from .goals import drive_in, meant_for, reading_point
 
 POLICY_SEED = 6781  # the policy's draws of hypotheses: seeded by the decision's time
 
@@ -376,18 +377,14 @@ class Navigator:
         return self._drive(t, nxt[0], nxt[1], via=sign.node)
 
     def _stop_in(self, t: float, node: str, belief: Belief) -> list[Action]:
-        """A STOP ends the mission in its node: from farther than ``stop_within_m`` of the centre (a sign read
-        at an approach point that lies near the node's edge, or from afar) drive in to the centre first."""
-        centre = self.map.nodes[node].centre
-        x, y = belief.mean[0], belief.mean[1]
-        if math.hypot(centre[0] - x, centre[1] - y) > self.config.stop_within_m and \
-                self.map.free.contains_point(*centre):
-            self._say(t, f"STOP read at {node}: driving in to its centre")
-            self._closing = DriveTo((centre,), math.atan2(centre[1] - y, centre[0] - x), node, belief.heading)
-            self._leg = self._pending = None
-            self.state = NavState.DRIVING
-            return [self._closing]
-        return self._stopped(t, node)
+        """A STOP ends the mission in its node: from its edge, after the drive in to its centre."""
+        self._closing = drive_in(self.map, node, belief, self.config.stop_within_m)
+        if self._closing is None:
+            return self._stopped(t, node)
+        self._say(t, f"STOP read at {node}: driving in to its centre")
+        self._leg = self._pending = None
+        self.state = NavState.DRIVING
+        return [self._closing]
 
     def _stopped(self, t: float, node: str) -> list[Action]:
         self._closing = None

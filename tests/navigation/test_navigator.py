@@ -99,11 +99,11 @@ def test_signs_that_lead_to_the_same_outcome_add_up(diem):
     z = sighting_of(diem, "G/DOWN", (x, y, 0.0))
     plan = nav.on_sighting(1.0, z, b, reading(diem, ("G/DOWN", 0.34), ("G/UP", 0.33), ("G/DX", 0.32)))
     assert nav.transitions[0].probability == 0.99 and nav.transitions[0].command == "STOP"
-    assert plan == [drive_in(diem, "G", (x, y))]  # the approach point lies near G's edge: drive in first
+    assert plan == [drive_to_centre(diem, "G", (x, y))]  # the approach point lies near G's edge: drive in first
     assert nav.on_done(9.0, b) == [] and nav.state == NavState.STOPPED and nav.stop_reason == "STOP at G"
 
 
-def drive_in(model, node, xy):
+def drive_to_centre(model, node, xy):
     centre = model.nodes[node].centre
     return DriveTo((centre,), math.atan2(centre[1] - xy[1], centre[0] - xy[0]), node, "NORTH")
 
@@ -116,8 +116,9 @@ def test_a_stop_read_near_the_nodes_edge_ends_in_the_node(diem):
         nav = Navigator(diem)
         b = belief_at(diem, cx - 3.0, cy, 0.0)
         nav.start(0.0, b)
-        plan = nav.on_sighting(1.0, sighting_of(diem, "G/DOWN", (cx - 3.0, cy, 0.0)), b, reading(diem, ("G/DOWN", 0.99)))
-        assert plan == [drive_in(diem, "G", (cx - 3.0, cy))] and nav.state == NavState.DRIVING
+        z = sighting_of(diem, "G/DOWN", (cx - 3.0, cy, 0.0))
+        plan = nav.on_sighting(1.0, z, b, reading(diem, ("G/DOWN", 0.99)))
+        assert plan == [drive_to_centre(diem, "G", (cx - 3.0, cy))] and nav.state == NavState.DRIVING
         assert nav.on_sighting(2.0, sighting_of(diem, "G/DOWN", (cx - 2.0, cy, 0.0)), b,
                                reading(diem, ("G/DOWN", 0.99))) is None  # on its way in: no second STOP
         assert nav.resume(2.5, b) == plan
