@@ -104,14 +104,14 @@ class Navigator:
             return None  # another side's sign, read askew: the tables apply to the heading the leg arrived with
         if p_near >= self.config.confidence_threshold:
             return self._execute(t, sign, parsed.command, p_near, reading, belief)
+        if self.state == NavState.APPROACHING:  # on its way to the sign: what decides is read on arrival
+            return None
         if self._approaches >= self.config.max_approaches:  # as near as it gets: the sign is sure
             if parsed.command == Command.STOP:  # ... but a mission ends at its node: go there on the map
                 self._say(t, f"STOP of {sign.node} read from {z.range_m:.1f} m after {self._approaches} approaches: "
                              f"driving to its approach")
                 return self._drive(t, sign.node, self.map.heading_of_side(sign.side), via=None)
             return self._execute(t, sign, parsed.command, p, reading, belief)
-        if self.state == NavState.APPROACHING:
-            return None
         # sure which sign, not that it is read from its node: turn to it and drive up to it
         self._approaches += 1
         self._approached = (sign, parsed.command, p, reading)

@@ -337,3 +337,20 @@ def test_a_banned_leg_is_not_decided_again_at_once_from_where_the_robot_is(diem)
     for k in range(20):  # sure of C all the while: nothing is decided until the exploration is done
         assert nav.on_tick(25.1 + 0.1 * k, b) is None
     assert len(nav.transitions) == n and nav.state == NavState.LOCALISING
+
+
+def test_after_its_last_approach_a_sure_sign_is_obeyed_from_where_the_approach_ended(diem):
+    """Approaches are bounded (max_approaches); a reading during the last one's drive is not yet the answer: the
+    sign is obeyed once that drive has brought the robot as near as it gets, never from where it began."""
+    sign = next(s for s in diem.signs if s.key == "C/DOWN")
+    nav = Navigator(diem)
+    b = belief_at(diem, sign.x + 6.0 * math.cos(sign.yaw), sign.y + 6.0 * math.sin(sign.yaw), 0.0, p=0.4)
+    nav.start(0.0, b)
+    z = Sighting(sign.payload, 6.0, 0.1, 0.03, 0.005)
+    far = reading(diem, ("C/DOWN", 0.99), near=False)
+    for k in range(nav.config.max_approaches):
+        assert nav.on_sighting(1.0 + 10 * k, z, b, far)[1].distance_m > 4.0 and nav.state == NavState.APPROACHING
+        assert nav.on_sighting(2.0 + 10 * k, z, b, far) is None and nav.transitions == []  # still on its way
+        assert nav.on_done(9.0 + 10 * k, b) == [Wait(nav.config.sign_wait_s)]
+    plan = nav.on_sighting(30.0, z, b, far)
+    assert [tr.sign for tr in nav.transitions] == ["C/DOWN"] and isinstance(plan[-1], DriveTo)
