@@ -10,7 +10,10 @@ is: what the navigator acts on). They pick an implementation by name through
 Shared here: input validation (a bad record raises InputError and leaves the
 belief untouched), the kidnap state (odometry is not trusted while lifted),
 and AMCL's update_min_d / update_min_a: odometry is accumulated and applied
-only once the robot has moved or turned enough, or before a sighting.
+only once the robot has moved or turned enough, or before a sighting; a
+sign's payload is fused again only once the robot has moved sighting_min_d
+or turned sighting_min_a since (the camera's 15 frames a second of one sign
+from one viewpoint are one reading, not fifteen independent ones).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ class SightingOutcome(enum.Enum):
     NOT_A_SIGN = "not a sign"  # garbage payload: never a landmark
     UNKNOWN_SIGN = "no such sign in the map"  # a command no sign in the map carries
     LIFTED = "ignored while lifted"
-    REPEATED = "already fused since the robot last moved"  # AMCL's update_min_d / update_min_a
+    REPEATED = "already fused since the robot last moved"  # sighting_min_d / sighting_min_a
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,10 @@ class EstimatorConfig(Settings):
     update_min_d: float = param(0.10, "apply accumulated odometry after this much travel (AMCL: 0.25)", unit="m",
                                 lo=0.0)
     update_min_a: float = param(0.10, "... or this much rotation (AMCL: 0.2)", unit="rad", lo=0.0)
+    sighting_min_d: float = param(0.25, "fuse a payload again only after this much travel: the frames of one sign "
+                                        "from about one viewpoint share their error (AMCL's update_min_d)", unit="m",
+                                  lo=0.0)
+    sighting_min_a: float = param(0.20, "... or this much rotation (AMCL's update_min_a)", unit="rad", lo=0.0)
     converged_probability: float = param(0.90, "'converged' when the top (node, heading) has this mass", lo=0.0,
                                          hi=1.0, lo_open=True)
     converged_std_m: float = param(1.0, "... and the mode's position std is below this", unit="m", lo=0.0,
@@ -107,7 +114,8 @@ class Estimator(ABC):
         d, a = self._since_sighting
         self._since_sighting = (d + abs(trans), a + abs(rot1) + abs(rot2))
         self.views.moved(rot1, trans, rot2)
-        if self._since_sighting[0] >= self.config.update_min_d or self._since_sighting[1] >= self.config.update_min_a:
+        if self._since_sighting[0] >= self.config.sighting_min_d or \
+                self._since_sighting[1] >= self.config.sighting_min_a:
             self._fused_here.clear()
             self._since_sighting = (0.0, 0.0)
         if self._pending_moved[0] >= self.config.update_min_d or self._pending_moved[1] >= self.config.update_min_a:

@@ -147,7 +147,9 @@ def test_weights_stay_finite_and_normalised(grid3, steps, seed):
 def test_an_unannounced_kidnap_is_caught(diem, recovery, contradiction, caught):
     from qrnav_prob.estimation.base import EstimatorConfig
 
-    config = EstimatorConfig(contradiction_sightings=2 if contradiction else 50)
+    # every 0.1 rad of the turns below a sighting (the mechanisms under test, not the fusion rate)
+    config = EstimatorConfig(contradiction_sightings=2 if contradiction else 50, sighting_min_d=0.1,
+                             sighting_min_a=0.1)
     pf = make_estimator("pf", diem, np.random.default_rng(7), config, recovery_enabled=recovery)
     x, y = diem.approach_point("C", Heading.NORTH)
     robot = robot_at_approach(diem, pf.sensor, "C", Heading.NORTH, seed=77)
@@ -233,9 +235,14 @@ def test_the_put_down_cloud_comes_back_to_n_particles_after_settle_sightings(gri
     """The first sighting's proposal draws are kept for settle_sightings more sightings, then resampled to n."""
     pf = pf_for(grid3, seed=6, n_particles=500, **{"put_down.settle_sightings": 2})
     robot = robot_at_approach(grid3, pf.sensor, "E", Heading.NORTH, seed=66)
-    sizes = []
-    run([pf], robot.look(1), on_sighting=lambda: sizes.append(len(pf.poses)))
-    run([pf], robot.drive_to(10.0, 12.0), on_sighting=lambda: sizes.append(len(pf.poses)))
+    after = {}  # the cloud's size after each fused sighting (a frame of a sign just fused is not fused again)
+
+    def record():
+        after.setdefault(pf.stats["updates"], len(pf.poses))
+
+    run([pf], robot.look(1), on_sighting=record)
+    run([pf], robot.drive_to(10.0, 12.0), on_sighting=record)
+    sizes = [after[k] for k in sorted(after) if k > 0]
     assert sizes[:3] == [4000, 4000, 500] and set(sizes[3:]) == {500}
     assert np.isclose(pf.weights.sum(), 1.0) and len(pf.weights) == 500
     run([pf], robot.look(1))  # a fresh put-down in the middle of settling starts from n again
