@@ -60,6 +60,8 @@
 # qrnav_navigator estimator.common.unseen.read_memory_frames: a payload read in this many recent frames is exempt
 # qrnav_navigator estimator.common.update_min_d: apply accumulated odometry after this much travel (AMCL: 0.25) [m]
 # qrnav_navigator estimator.common.update_min_a: ... or this much rotation (AMCL: 0.2) [rad]
+# qrnav_navigator estimator.common.sighting_min_d: fuse a payload again only after this much travel: the frames of one sign from about one viewpoint share their error (AMCL's update_min_d) [m]
+# qrnav_navigator estimator.common.sighting_min_a: ... or this much rotation (AMCL's update_min_a) [rad]
 # qrnav_navigator estimator.common.converged_probability: 'converged' when the top (node, heading) has this mass
 # qrnav_navigator estimator.common.converged_std_m: ... and the mode's position std is below this [m]
 # qrnav_navigator estimator.common.kidnap_prior_mass: after a put-down: mass kept near the lift point (0: fully global)
@@ -108,6 +110,7 @@
 # qrnav_navigator navigator.command_memory_s: a sign read on the way in is used on arrival if this recent [s]
 # qrnav_navigator navigator.approach_standoff_m: a sign read from afar: drive up to this distance from it [m]
 # qrnav_navigator navigator.read_distance_m: a leg ends this close to the sign of its arrival where the map's approach point is farther (0: the camera profile's confident range) [m]
+# qrnav_navigator navigator.stop_within_m: a STOP ends within this distance of its node's centre: from farther, the robot drives in first [m]
 # qrnav_navigator navigator.max_approaches: approaches before a sure sign is obeyed from where the robot is
 # qrnav_navigator navigator.max_leg_failures: a leg whose goal failed is issued again at most this many times
 # qrnav_navigator navigator.leg_failure_memory_s: ... within this long (a person in the way moves on) [s]
@@ -208,6 +211,8 @@ qrnav_navigator:
           read_memory_frames: 30
         update_min_d: 0.1
         update_min_a: 0.1
+        sighting_min_d: 0.25
+        sighting_min_a: 0.2
         converged_probability: 0.9
         converged_std_m: 1.0
         kidnap_prior_mass: 0.0
@@ -262,6 +267,7 @@ qrnav_navigator:
       command_memory_s: 8.0
       approach_standoff_m: 1.0
       read_distance_m: 0.0
+      stop_within_m: 1.5
       max_approaches: 2
       max_leg_failures: 1
       leg_failure_memory_s: 300.0
