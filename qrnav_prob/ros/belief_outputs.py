@@ -85,6 +85,7 @@ class BeliefOutputs:
         d = b.as_dict()
         d["state"] = stack.navigator.state.value
         d["node_probability"] = round(b.node_probability(), 4)
+        d["transitions"] = len(stack.navigator.transitions)  # executed so far: a client sees which belief decided
         if signs is not None:  # after a sighting: which sign it is (what the navigator acts on)
             keys = [s.key for s in self.node.model.signs]
             d["signs"] = {keys[k]: round(p, 4) for k, p in signs.probability.items() if p >= 1e-3}

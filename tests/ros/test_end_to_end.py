@@ -161,13 +161,18 @@ def acted_after_put_down(obs) -> bool:
 
 
 def assert_the_first_act_after_the_put_down_was_right(obs, put_down: float) -> None:
-    """The first transition after the put-down (STOP counts): the belief just before it named the truth."""
+    """The first transition after the put-down (STOP counts): the belief it was decided on named the truth.
+
+    That belief is the one published after the sighting that decided it: the first after the put-down whose count
+    of executed transitions is up (a STOP read at the node's edge goes on driving in, and what is read on the way
+    must not stand in for it)."""
     texts = [s for _, s in obs.status]
     after = [t for t, s in obs.status if t > put_down and ("->" in s or "STOP read" in s)]
     assert after, texts
-    acted = [b for t, b in obs.beliefs if put_down < t < after[0] + 0.5 and "signs" in b and b["state"] != "STOPPED"]
+    before = [b["transitions"] for t, b in obs.beliefs if t <= put_down]
+    acted = [b for t, b in obs.beliefs if t > put_down and "signs" in b and b["transitions"] > (before or [0])[-1]]
     assert acted, texts
-    belief = acted[-1]
+    belief = acted[0]
     truth = [d for t, d in obs.truths if t < after[0]][-1]
     assert belief["node"] == truth["node"], (belief, truth)
     # a transition needs the node (its table row); a STOP needs only the sign to be sure, and may be read from afar
