@@ -122,6 +122,7 @@ def raw_backends() -> list:
 
 CROP_SCALES = (2.0, 1.5)  # linear upscales of a candidate crop tried before the sharpened one
 MAX_CROP_PX = 480  # ... none made larger than this on a side
+FLAT_STD = 6.0  # grey levels: a candidate spread less than this (at half resolution) is a plain surface's noise
 
 
 class SignReader:
@@ -192,13 +193,16 @@ class SignReader:
         boxes = []
         gh, gw = grey.shape
         for c in contours:
-            x, y, w, h = (v * k for v in cv2.boundingRect(c))
+            sx, sy, sw, sh = cv2.boundingRect(c)
+            x, y, w, h = sx * k, sy * k, sw * k, sh * k
             if w < 12 or h < 12 or w > gw / 2 or h > gh / 2:
                 continue
             aspect = min(w, h) / max(w, h)
             fill = cv2.contourArea(c) * k * k / float(w * h)
             if aspect < 0.35 or fill < 0.4:
                 continue
+            if cv2.meanStdDev(small[sy:sy + sh, sx:sx + sw])[1][0, 0] < FLAT_STD:
+                continue  # Otsu on a frame of plain walls thresholds their noise: no code there to read
             pad = int(0.35 * max(w, h)) + 4
             x0, y0 = max(0, x - pad), max(0, y - pad)
             x1, y1 = min(gw, x + w + pad), min(gh, y + h + pad)

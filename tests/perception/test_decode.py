@@ -86,3 +86,16 @@ def test_decode_cli_escapes_what_it_prints_and_fails_on_what_it_cannot_read(tmp_
     errors = r.stderr.splitlines()
     assert len(errors) == 3 and all("cannot read an image" in e for e in errors), r.stderr
     assert [name in e for name, e in zip(("empty", "junk", "missing"), errors, strict=True)] == [True] * 3
+
+
+def test_a_plain_walls_noise_is_no_candidate_but_a_small_code_is():
+    """Otsu on the edges of a plain, noisy wall thresholds the noise into blobs; reading them cost ~1 ms of zxing
+    each on the 720p mission stream. A code too small for the native pass still gives its candidate."""
+    rng = np.random.default_rng(3)
+    wall = np.clip(rng.normal(140.0, 3.0, (720, 1280)), 0, 255).astype(np.uint8)
+    wall = cv2.GaussianBlur(wall, (0, 0), 1.0)
+    assert SignReader.candidates(wall) == []
+    code = cv2.resize(qr_sheet("LEFT"), (40, 40), interpolation=cv2.INTER_AREA)
+    wall[300:340, 600:640] = code
+    boxes = SignReader.candidates(wall)
+    assert any(x <= 600 and y <= 300 and x + w >= 640 and y + h >= 340 for x, y, w, h in boxes), boxes
