@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..profiles.camera import CameraIntrinsics
@@ -24,8 +25,13 @@ class FrameReading:
 
 
 class FrameReader:
+    """``opencv_threads``: OpenCV's thread count for this process (a process-wide setting; 0: one per core; None:
+    left as it is). The robot's budget is CPU, not latency: see ``CameraConfig.reader_threads``."""
+
     def __init__(self, hfov_deg: float, sign_size_m: float, noise: NoiseModel | None = None,
-                 reader: SignReader | None = None):
+                 reader: SignReader | None = None, opencv_threads: int | None = None):
+        if opencv_threads is not None:
+            cv2.setNumThreads(opencv_threads if opencv_threads > 0 else -1)  # OpenCV: < 0 is its default
         self.hfov_deg = hfov_deg
         self.sign_size_m = sign_size_m
         self.noise = noise or NoiseModel()

@@ -49,7 +49,8 @@ class CameraNode(Node):
         self.camera_cfg = params.read(self, CameraConfig(), self._declared_camera, prefix="camera.")
         self.profile = load_camera_profile(self.camera_cfg.profile)
         self.reader = FrameReader(self.profile.hfov_deg, self.camera_cfg.sign_size_m,
-                                  NoiseModel.for_profile(self.profile.name))
+                                  NoiseModel.for_profile(self.profile.name),
+                                  opencv_threads=self.camera_cfg.reader_threads)
         self.debouncer = CommandDebouncer(self.camera_cfg.debounce)
         self.topic = self.cfg.image_topic or self.profile.image_topic
         self._latest = None

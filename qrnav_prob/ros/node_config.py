@@ -14,7 +14,8 @@ from ..robot.config import CameraConfig, RobotConfig
 from ..settings import Settings, leaves, param
 
 MISSION_STARTS = ("immediately", "on_pose", "on_request", "on_pose_or_request")
-ROBOT_SKIP = ("camera.debounce", "camera.process_hz", "camera.max_pixels")  # the camera node's, not the navigator's
+# the camera node's, not the navigator's
+ROBOT_SKIP = ("camera.debounce", "camera.process_hz", "camera.max_pixels", "camera.reader_threads")
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,8 @@ def replay(folder: Path) -> dict:
     cfg = override(RobotConfig(), {"camera.profile": meta["profile"]})
     est = cfg.make_estimator(model, np.random.default_rng(cfg.estimator.seed))
     stack = RobotStack(model, est, Navigator(model, cfg.navigator_config()), Executor(cfg.executor))
-    reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name))
+    reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name),
+                         opencv_threads=cfg.camera.reader_threads)
     files = [folder / e["file"] for e in events if e["kind"] == "frame"]
     calls = _record_calls(est)
     reader_cpu, reader_ms, decoded = 0.0, [], 0

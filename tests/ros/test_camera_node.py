@@ -7,6 +7,7 @@ import struct
 import time
 import zlib
 
+import cv2
 import numpy as np
 import pytest
 
@@ -176,6 +177,7 @@ def test_parameters_are_applied_or_refused(graph):
         assert not r.successful, (name, value)
     assert all(r.successful for r in cam.set_parameters([Parameter("camera.process_hz", value=5.0)]))
     assert cam.process_hz == 5.0
-    d = cam.describe_parameters(["camera.sign_size_m", "camera.profile"])
-    assert d[0].description and not d[0].read_only and d[1].read_only
+    d = cam.describe_parameters(["camera.sign_size_m", "camera.profile", "camera.reader_threads"])
+    assert d[0].description and not d[0].read_only and d[1].read_only and d[2].read_only
+    assert cv2.getNumThreads() == 1  # camera.reader_threads' default: the robot's budget is CPU
     teardown(cam, peer, ex)
