@@ -94,8 +94,8 @@ def record_mission(model, profile, cfg: RobotConfig, seconds: float, seed: int, 
     stack = RobotStack(model, cfg.make_estimator(model, np.random.default_rng(cfg.estimator.seed)),
                        Navigator(model, cfg.navigator_config()), Executor(cfg.executor))
     renderer = CameraRenderer.for_profile(model, profile)
-    reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name),
-                         opencv_threads=cfg.camera.reader_threads)
+    # OpenCV's threads left as they are: the renderer uses them, and only the replay is measured
+    reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name))
     period = 1.0 / (cfg.camera.process_hz or profile.process_hz)
     events = []
 
