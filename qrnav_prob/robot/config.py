@@ -64,9 +64,9 @@ class CameraConfig(Settings):
                               lo=0.0, hi=240.0, live=True)
     max_pixels: int = param(4096 * 4096, "frames larger than this are refused before decoding", lo=1024,
                             hi=2**28)
-    reader_threads: int = param(1, "OpenCV threads of the reader (0: one per core). Its parallel colour "
-                                   "conversion and resizes are small: idle pool threads spin, 1.6x the CPU of one "
-                                   "thread on the 720p stream, on a Pi whose base already takes 60%", lo=0, hi=64)
+    # on frames this small OpenCV's idle pool threads spin: two threads took 1.6x the CPU of one (docs/robot-budget)
+    reader_threads: int = param(1, "OpenCV threads of the reader (0: one per core); one costs the least CPU",
+                                lo=0, hi=64)
     debounce: DebounceConfig = section(DebounceConfig, "what `command` publishes: consensus and repeats")
 
 

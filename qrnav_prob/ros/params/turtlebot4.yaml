@@ -9,7 +9,7 @@
 # qrnav_camera camera.sign_size_m: printed side of the codes [m] (live)
 # qrnav_camera camera.process_hz: frames decoded per second, the rest dropped (0: the profile's) [Hz] (live)
 # qrnav_camera camera.max_pixels: frames larger than this are refused before decoding
-# qrnav_camera camera.reader_threads: OpenCV threads of the reader (0: one per core). Its parallel colour conversion and resizes are small: idle pool threads spin, 1.6x the CPU of one thread on the 720p stream, on a Pi whose base already takes 60%
+# qrnav_camera camera.reader_threads: OpenCV threads of the reader (0: one per core); one costs the least CPU
 # qrnav_camera camera.debounce.repeat_window_s: the same payload is not republished within this (the original's 15 s) [s] (live)
 # qrnav_camera camera.debounce.nosignal_hold_s: no NOSIGNAL within this of a sign read [s] (live)
 # qrnav_camera camera.debounce.consensus_frames: consecutive frames that must agree on a payload (live)
