@@ -5,7 +5,7 @@ from importlib import resources
 import yaml
 
 from qrnav_prob.robot.config import RobotConfig
-from qrnav_prob.ros.node_config import params_yaml
+from qrnav_prob.ros.node_config import ROBOT_SKIP, params_yaml
 from qrnav_prob.settings import leaves
 
 
@@ -19,7 +19,7 @@ def test_every_robot_setting_has_a_parameter_and_a_description():
     nav = doc["qrnav_navigator"]["ros__parameters"]
     cam = doc["qrnav_camera"]["ros__parameters"]
     for leaf in leaves(RobotConfig()):
-        holder = cam if leaf.path.startswith(("camera.debounce", "camera.process_hz", "camera.max_pixels")) else nav
+        holder = cam if leaf.path.startswith(ROBOT_SKIP) else nav  # the camera node's settings
         d = holder
         for part in leaf.path.split("."):
             d = d[part]
