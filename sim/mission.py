@@ -39,6 +39,11 @@ RELOCALISED_HOLD_S = 10.0  # the exact shadow is relocalised once it has named t
 TICK_S = 0.5  # scoring and recording interval
 
 
+def untimed(row: dict) -> dict:
+    """A trial row without its timing fields: what depends only on (seed, cell, trial index)."""
+    return {k: v for k, v in row.items() if k not in TIMING_KEYS}
+
+
 @dataclass
 class TrialResult:
     map: str

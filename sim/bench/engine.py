@@ -15,7 +15,7 @@ from pathlib import Path
 from qrnav_prob.config import require
 
 from ..engine import RunStats, run_cells
-from ..mission import TIMING_KEYS
+from ..mission import untimed
 from ..scenario import load_scenario
 from ..trials import Cell
 
@@ -38,10 +38,7 @@ def run(args) -> int:
             print(f"  {workers} worker(s): {walls[workers]:.1f} s wall, {len(rows[workers])} rows, "
                   f"overhead {s.scheduler_overhead_pct:.2f}% of trial time", flush=True)
 
-    def same(r):
-        return [{k: v for k, v in row.items() if k not in TIMING_KEYS} for row in r]
-
-    identical = same(rows[1]) == same(rows[args.workers])
+    identical = [untimed(r) for r in rows[1]] == [untimed(r) for r in rows[args.workers]]
     speedup = walls[1] / walls[args.workers]
     print(f"  {args.workers} workers / 1 worker: {speedup:.2f}x faster on the same trials; rows identical: {identical}")
     # the same trials' CPU inside the trials, summed over workers: more of it with every core busy is the machine

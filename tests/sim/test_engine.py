@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from sim.engine import RunStats, read_parts, run_cells
-from sim.mission import TIMING_KEYS
+from sim.mission import untimed
 from sim.scenario import load_scenario
 from sim.trials import Cell
 
@@ -29,7 +29,7 @@ def small_cell(policy="active", max_time=60.0) -> Cell:
 
 
 def comparable(rows):
-    return [{k: v for k, v in r.items() if k not in TIMING_KEYS} for r in rows]
+    return [untimed(r) for r in rows]
 
 
 def test_in_process_and_two_local_workers_give_the_same_rows(tmp_path):

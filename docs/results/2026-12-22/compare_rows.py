@@ -6,15 +6,11 @@ Usage, from the repository root: python docs/results/2026-12-22/compare_rows.py 
 import json
 import sys
 
-from sim.mission import TIMING_KEYS
+from sim.mission import untimed
 
 
 def key(row: dict) -> tuple:
     return row["cell"], row["trial"], row["navigator"]
-
-
-def untimed(row: dict) -> dict:
-    return {k: v for k, v in row.items() if k not in TIMING_KEYS}
 
 
 def main(long_path: str, short_path: str) -> int:
