@@ -143,7 +143,7 @@ def test_kidnapped_mission_over_dds():
                      "start_node:=E", "-p", "start_heading:=NORTH"], env, lambda o: o.said("mission complete"),
                     DEADLINE_S, (x, y, model.heading_yaw(Heading.NORTH)))
     texts = [s for _, s in obs.status]
-    assert obs.said("mission complete"), texts[-40:]
+    assert obs.said("mission complete"), "\n".join(texts[-40:])
     lifted, put_down = obs.said("kidnapped")[0], obs.said("put down")[0]
     first = [s for s in obs.status if "->" in s[1]]
     assert first and first[0][0] < lifted and "E/NORTH STRAIGHTON -> G/NORTH" in first[0][1], texts
@@ -182,6 +182,18 @@ def assert_the_first_act_after_the_put_down_was_right(obs, put_down: float) -> N
     assert sum(p for key, p in belief["signs"].items() if key.startswith(truth["node"] + "/")) >= 0.97, belief
 
 
+def assert_every_transition_was_right(obs) -> None:
+    """Each transition the navigator announced ("E/NORTH RIGHT -> ...") was decided in the node the robot was in."""
+    log = "\n".join(s for _, s in obs.status)
+    for when, text in obs.status:
+        if "->" not in text:
+            continue
+        node = text.split(": ", 1)[1].split("/", 1)[0]
+        truth = [d for t, d in obs.truths if t <= when]
+        assert truth, log
+        assert truth[-1]["node"] == node, f"{text} with the robot in {truth[-1]['node']}:\n{log}"
+
+
 def test_a_put_down_in_a_rung_facing_a_wall_relocalises_over_dds():
     """The hard put-down: mid-way along the E-F rung (five rungs look alike), facing its wall, no sign in view.
     The robot has to find out which rung it is in before it acts; its first act must be right."""
@@ -192,7 +204,7 @@ def test_a_put_down_in_a_rung_facing_a_wall_relocalises_over_dds():
                      "start_node:=E", "-p", "start_heading:=NORTH"], env, acted_after_put_down, HARD_DEADLINE_S,
                     (x, y, model.heading_yaw(Heading.NORTH)))
     texts = [s for _, s in obs.status]
-    assert obs.said("put down"), texts[-12:]
+    assert obs.said("put down"), "\n".join(texts[-12:])
     put_down = obs.said("put down")[0]
     assert_the_first_act_after_the_put_down_was_right(obs, put_down)
 
@@ -222,8 +234,9 @@ def test_a_wrong_operator_pose_is_overruled_by_the_signs():
                     lambda o: o.said("mission complete") or o.said("giving up"), DEADLINE_S,
                     (hx, hy, model.heading_yaw(Heading.NORTH)))
     texts = [s for _, s in obs.status]
-    assert obs.said("mission complete"), texts[-15:]
-    assert not any("->" in s for s in texts), texts  # no transition (a wrong one would drive off toward G)
+    assert obs.said("mission complete"), "\n".join(texts)
+    # the evidence policy may drive out of G's hall and come back through a transition; each must be right
+    assert_every_transition_was_right(obs)
     contradicted = obs.said("contradicts the belief")
     assert contradicted, texts
     sure = [(t, d) for t, d in obs.localisation if t > contradicted[0] and d["node"] == "G"
