@@ -35,6 +35,7 @@ from pathlib import Path
 from qrnav_prob.errors import QrnavError
 from qrnav_prob.settings import to_dict
 
+from .provenance import environment, environment_digest, mixed_environments
 from .replay import write_replay
 from .trials import Cell, cell_map, trial_rows
 
@@ -56,6 +57,8 @@ class RunStats:
     dashboard: str | None = None
     interrupted: bool = False
     backend: str = "in-process"
+    environment: dict = field(default_factory=dict)  # this run's installation and commit (``provenance``)
+    row_environments: list[str] = field(default_factory=list)  # the installations of the rows returned
     errors: list = field(default_factory=list)
 
     @property
@@ -89,7 +92,7 @@ def prepare_out(out: Path, spec: dict, force: bool) -> None:
                 raise QrnavError("--out", f"{out} holds another experiment (spec {old.get('digest', '?')}, this one "
                                           f"{_digest(spec)}): choose another folder, or --force to replace it")
             shutil.rmtree(out / PARTS, ignore_errors=True)
-    path.write_text(json.dumps({"digest": _digest(spec), "spec": spec}, indent=1))
+    path.write_text(json.dumps({"digest": _digest(spec), "spec": spec, "environment": environment()}, indent=1))
 
 
 def read_parts(out: Path) -> dict[tuple[str, int], list[dict]]:
@@ -116,6 +119,7 @@ def run_batch(name: str, cell: Cell, seed: int, indices: list[int], record: set,
             raise KeyboardInterrupt
         for row in trial_rows(cell, seed, i, record=i in record, replay=replays != "none"):
             row["cell"] = name
+            row["environment"] = environment_digest()  # this process's: on a cluster, the worker's
             if replays == "failures" and row.get("success"):
                 row.pop("_replay", None)
             rows.append(row)
@@ -177,9 +181,16 @@ def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, 
     wanted = [(name, i) for name in cells for i in range(first_trial, first_trial + trials)]
     todo = [key for key in wanted if key not in done]
     stats.rows_resumed = sum(len(done[k]) for k in wanted if k in done)
+    stats.environment = environment()
     if stats.rows_resumed and progress:
         print(f"  resuming: {len(wanted) - len(todo)} of {len(wanted)} trials ({stats.rows_resumed} rows) already in "
               f"{out / PARTS}", file=sys.stderr, flush=True)
+    others = [e for e in mixed_environments([r for k in wanted for r in done.get(k, [])])
+              if e != stats.environment["digest"]]
+    if others:
+        print(f"qrnav: {out / PARTS} holds rows of another installation ({', '.join(others)}; this one "
+              f"{stats.environment['digest']}: {_versions(stats.environment)}): float-level differences change some "
+              "trials; the table will mix them (a fresh --out does not)", file=sys.stderr, flush=True)
     record = {first_trial} if record_first else set()
     batches = _batches(todo, workers if scheduler is None else max(workers, 2))
     main = threading.current_thread() is threading.main_thread()  # (signal handlers live in the main thread)
@@ -202,7 +213,13 @@ def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, 
         if progress:
             print(file=sys.stderr, flush=True)
     done = read_parts(out)
-    return [r for key in wanted for r in done.get(key, [])]
+    rows = [r for key in wanted for r in done.get(key, [])]
+    stats.row_environments = mixed_environments(rows)
+    return rows
+
+
+def _versions(env: dict) -> str:
+    return ", ".join(f"{k} {v}" for k, v in env["packages"].items() if v is not None)
 
 
 def _on_sigterm(signum, frame):

@@ -200,7 +200,8 @@ def run(args) -> int:
     summary.update({"map": s.map, "seed": args.seed, "trials": args.trials, "wall_time_s": round(time.time() - t0, 1),
                     "rows": len(rows), "resumed_rows": stats.rows_resumed,
                     "scheduler_overhead_pct": stats.scheduler_overhead_pct, "backend": stats.backend,
-                    "interrupted": stats.interrupted})
+                    "interrupted": stats.interrupted, "environment": stats.environment,
+                    "row_environments": stats.row_environments})
     out = Path(args.out)
     write_tables(rows, out)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

@@ -182,6 +182,7 @@ def run(args) -> int:
         print(json.dumps({"cells": len(sweep.cells), "rows": len(rows), "resumed_rows": stats.rows_resumed,
                           "scheduler_overhead_pct": stats.scheduler_overhead_pct, "backend": stats.backend,
                           "interrupted": stats.interrupted, "wall_time_s": round(time.time() - t0, 1),
+                          "environment": stats.environment, "row_environments": stats.row_environments,
                           "summary": {k: {kk: vv for kk, vv in v.items() if kk not in ("ours", "baseline",
                                                                                        "estimators", "policies")}
                                       for k, v in summary.items()}}))

@@ -118,3 +118,33 @@ def test_ctrl_c_keeps_the_finished_rows_and_the_same_command_resumes(tmp_path):
     rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
     fresh_rows = [json.loads(line) for line in (tmp_path / "fresh" / "trials.jsonl").read_text().splitlines()]
     assert comparable(rows) == comparable(fresh_rows)
+
+
+def test_rows_carry_the_installation_that_computed_them(tmp_path):
+    import numpy as np
+
+    from sim.provenance import environment_digest
+
+    stats = RunStats()
+    rows = run_cells({"a": small_cell()}, 1, 3, 0, tmp_path, workers=1, progress=False, stats=stats)
+    assert rows and {r["environment"] for r in rows} == {environment_digest()}
+    assert stats.row_environments == [environment_digest()]
+    assert stats.environment["packages"]["numpy"] == np.__version__
+    recorded = json.loads((tmp_path / "experiment.json").read_text())["environment"]
+    assert recorded["digest"] == environment_digest() and recorded["packages"]["gtsam"]
+
+
+def test_resuming_rows_of_another_installation_keeps_them_and_says_so(tmp_path, capsys):
+    from sim.provenance import environment_digest
+
+    run_cells({"a": small_cell()}, 1, 3, 0, tmp_path, workers=1, progress=False)
+    for part in (tmp_path / "parts").glob("*.jsonl"):  # as if another numpy had computed them
+        rows = [dict(json.loads(line), environment="0ther1ns") for line in part.read_text().splitlines()]
+        part.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    capsys.readouterr()
+    stats = RunStats()
+    rows = run_cells({"a": small_cell()}, 2, 3, 0, tmp_path, workers=1, progress=False, stats=stats)
+    err = capsys.readouterr().err
+    assert "rows of another installation (0ther1ns; this one " + environment_digest() in err, err
+    assert [r["environment"] for r in rows if r["trial"] == 0] == ["0ther1ns"] * 2  # kept, not rerun
+    assert stats.row_environments == sorted(["0ther1ns", environment_digest()])
