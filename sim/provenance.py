@@ -17,6 +17,8 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
+from qrnav_prob import __version__
+
 # the packages whose arithmetic reaches a trial's rows (the reader's only in the rendered camera)
 NUMERIC_PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "gtsam", "opencv-python-headless", "zxing-cpp",
                     "filterpy")
@@ -55,8 +57,6 @@ def code_commit() -> str | None:
 
 def environment() -> dict:
     """The record a summary carries: digest, versions, commit."""
-    from qrnav_prob import __version__
-
     return {"digest": environment_digest(), "packages": package_versions(), "commit": code_commit(),
             "qrnav_prob": __version__}
 
