@@ -78,8 +78,9 @@ def _digest(spec: dict) -> str:
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def prepare_out(out: Path, spec: dict, force: bool) -> None:
-    """Refuse to mix experiments in one folder (unless force, which clears it); record this one's spec."""
+def prepare_out(out: Path, spec: dict, force: bool, env: dict) -> None:
+    """Refuse to mix experiments in one folder (unless force, which clears it); record this one's spec and
+    installation (``provenance.environment``)."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / SPEC_FILE
     if path.exists():
@@ -92,7 +93,7 @@ def prepare_out(out: Path, spec: dict, force: bool) -> None:
                 raise QrnavError("--out", f"{out} holds another experiment (spec {old.get('digest', '?')}, this one "
                                           f"{_digest(spec)}): choose another folder, or --force to replace it")
             shutil.rmtree(out / PARTS, ignore_errors=True)
-    path.write_text(json.dumps({"digest": _digest(spec), "spec": spec, "environment": environment()}, indent=1))
+    path.write_text(json.dumps({"digest": _digest(spec), "spec": spec, "environment": env}, indent=1))
 
 
 def read_parts(out: Path) -> dict[tuple[str, int], list[dict]]:
@@ -176,12 +177,12 @@ def run_cells(cells: dict[str, Cell], trials: int, seed: int, first_trial: int, 
     ``replays``: none, failures or all: an MCAP replay of each such run of ours in DIR/replays (``replay``).
     """
     stats = stats if stats is not None else RunStats()
-    prepare_out(out, fingerprint(cells, seed), force)
+    stats.environment = environment()
+    prepare_out(out, fingerprint(cells, seed), force, stats.environment)
     done = read_parts(out)
     wanted = [(name, i) for name in cells for i in range(first_trial, first_trial + trials)]
     todo = [key for key in wanted if key not in done]
     stats.rows_resumed = sum(len(done[k]) for k in wanted if k in done)
-    stats.environment = environment()
     if stats.rows_resumed and progress:
         print(f"  resuming: {len(wanted) - len(todo)} of {len(wanted)} trials ({stats.rows_resumed} rows) already in "
               f"{out / PARTS}", file=sys.stderr, flush=True)
