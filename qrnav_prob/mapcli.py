@@ -61,7 +61,7 @@ def next_entry(args) -> int:
 
 
 def layout(args) -> int:
-    m = load_map(args.map)
+    m = load_map(args.map, signs_required=False)  # a new map's draft has no signs yet
     if args.stop not in m.nodes:
         raise QrnavError("--stop", f"unknown node '{args.stop}'")
     lo, hi = SIGN_SIZE_RANGE_M

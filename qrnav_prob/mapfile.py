@@ -48,20 +48,20 @@ def resolve_map_path(name_or_path: str | Path) -> Path:
     return Path(text)
 
 
-def load_map(name_or_path: str | Path) -> MapModel:
-    """Load and validate a map file; any problem raises MapError with one line."""
+def load_map(name_or_path: str | Path, *, signs_required: bool = True) -> MapModel:
+    """Load and validate a map file; any problem raises MapError with one line. ``signs_required=False``: a
+    draft without its ``signs`` yet (what ``qrnav map layout`` places them on)."""
     path = resolve_map_path(name_or_path)
     data = load_yaml(path, MapError)
-    return parse_map(data, str(path))
+    return parse_map(data, str(path), signs_required=signs_required)
 
 
-def parse_map(data, source: str) -> MapModel:
+def parse_map(data, source: str, *, signs_required: bool = True) -> MapModel:
     """A validated MapModel from a map file's parsed YAML (``source`` names the file in errors)."""
     root = Node(data, source, "", MapError)
-    top = root.mapping(
-        required=["name", "frame", "arrival_sides", "node_radius_m", "nodes", "adjacency", "corridors", "signs"],
-        optional=["description", "tables", "stop_node"],
-    )
+    keys = ["name", "frame", "arrival_sides", "node_radius_m", "nodes", "adjacency", "corridors"]
+    top = root.mapping(required=[*keys, "signs"] if signs_required else keys,
+                       optional=["description", "tables", "stop_node", *([] if signs_required else ["signs"])])
     name = top["name"].string()
     north_yaw, frame_id = _frame(top["frame"])
     sides_node = top["arrival_sides"].mapping(required=HEADING_NAMES)
@@ -89,7 +89,7 @@ def parse_map(data, source: str) -> MapModel:
     stop_node = top["stop_node"].string(list(nodes)) if "stop_node" in top else None
     if stop_node is not None:
         _check_reaches(top["stop_node"], nodes, adjacency, stop_node)
-    signs = _signs(top["signs"], nodes, free, arrival_sides, adjacency)
+    signs = _signs(top["signs"], nodes, free, arrival_sides, adjacency) if "signs" in top else []
     model = MapModel(name, source, frame_id, north_yaw, arrival_sides, node_radius, nodes, adjacency, free,
                      tuple(signs), stop_node)
     if "tables" in top:

@@ -53,7 +53,8 @@ class RunStats:
     batches: int = 0
     compute_s: float = 0.0  # inside the trials, summed over workers
     overhead_s: float = 0.0  # submit-to-result time outside the trials
-    failures: int = 0
+    failures: int = 0  # rows of ours that are not a success (an error included)
+    baseline_failures: int = 0  # ... of the original system's
     dashboard: str | None = None
     interrupted: bool = False
     backend: str = "in-process"
@@ -243,7 +244,7 @@ def _record_done(out, name, indices, rows, compute, overhead, stats, total, fini
     stats.rows_run += len(rows)
     stats.compute_s += compute
     stats.overhead_s += max(0.0, overhead)
-    stats.failures += sum(1 for r in rows if str(r.get("outcome", "")).startswith("error") or not r.get("success"))
+    _count_failures(rows, stats)
     finished += len(indices)
     if progress:
         _progress(finished, total, t0, stats)
@@ -302,10 +303,23 @@ def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, tota
             cluster.close()
 
 
+def _count_failures(rows: list[dict], stats: RunStats) -> None:
+    """Rows that are not a success (an error included), ours and the original's apart: the original fails
+    nearly every kidnapped trial, and the progress line must not read as if ours did."""
+    for r in rows:
+        if str(r.get("outcome", "")).startswith("error") or not r.get("success"):
+            if r.get("navigator") == "baseline":
+                stats.baseline_failures += 1
+            else:
+                stats.failures += 1
+
+
 def _progress(done: int, total: int, t0: float, stats: RunStats) -> None:
     width = 30
     filled = int(width * done / max(total, 1))
     rate = done / max(time.time() - t0, 1e-9)
     eta = (total - done) / rate if rate else 0.0
     print(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} trials, {rate:.2f}/s, eta {eta:.0f} s, "
-          f"{stats.failures} rows not a success", end="", file=sys.stderr, flush=True)
+          f"{stats.failures} rows of ours not a success" + (f" ({stats.baseline_failures} of the original's)"
+                                                             if stats.baseline_failures else ""),
+          end="", file=sys.stderr, flush=True)

@@ -65,6 +65,21 @@ def test_layout_prints_loadable_signs():
     assert doc["stop_node"] == "A" and all(":" in s["payload"] for s in doc["signs"])
 
 
+def test_a_new_maps_draft_without_signs_gets_its_layout_and_then_loads(tmp_path):
+    """Drawing a map is nodes, edges and corridors first; ``map layout`` places the signs; only then is it a map."""
+    draft = yaml.safe_load((MAPS / "grid3.yaml").read_text())
+    del draft["signs"], draft["stop_node"]
+    path = tmp_path / "draft.yaml"
+    path.write_text(yaml.safe_dump(draft))
+    r = qrnav("map", "check", str(path))
+    assert r.returncode == 2 and "missing key 'signs'" in r.stderr
+    r = qrnav("map", "layout", str(path), "--stop", "I")
+    assert r.returncode == 0, r.stderr
+    path.write_text(yaml.safe_dump({**draft, **yaml.safe_load(r.stdout)}))
+    r = qrnav("map", "check", str(path))
+    assert r.returncode == 0 and "ok" in r.stdout, r.stderr
+
+
 def test_layout_refuses_a_code_size_no_map_could_hold():
     for size in ("nan", "inf", "1e300", "0.001"):
         r = qrnav("map", "layout", "diem", "--stop", "G", "--size", size)

@@ -10,7 +10,8 @@ range and where on the way), and the action's value is the expected
 reduction of the entropy of what the navigator must decide (the (node,
 heading) state), over those outcomes and the outcome "nothing read" (a
 reading missed with 1 - detect_probability), per second it takes. Greedy,
-one action; the navigator asks again when it is done.
+one action; the navigator asks again when it is done, or sooner once the
+sightings on the way have settled ``replan_bits`` of the belief.
 
 Cost: every path of every hypothesis is one batch of the view's gates (~100
 poses per hypothesis), so a decision is a few milliseconds whatever the
@@ -55,6 +56,9 @@ class EvidencePolicyConfig(Settings):
                                           "candidates", unit="m", lo=0.0, hi=100.0)
     min_gain_bits: float = param(0.01, "below this expected gain nothing is worth doing: explore instead",
                                  lo=0.0, hi=10.0)
+    replan_bits: float = param(0.5, "while an action runs: choose again once the sightings have taken this much "
+                                    "entropy off the belief since it was chosen (0: finish every action)",
+                               lo=0.0, hi=20.0)
 
 
 @dataclass(frozen=True)
@@ -111,7 +115,7 @@ class EvidencePolicy:
         c0 = time.process_time()
         hyp = self._draw(poses, weights, rng)
         states = self.map.state_index(hyp[:, 0], hyp[:, 1], hyp[:, 2])
-        entropy = _entropy(np.bincount(states + 1, minlength=self.map.n_states + 1) / len(hyp))
+        entropy = entropy_bits(np.bincount(states + 1, minlength=self.map.n_states + 1) / len(hyp))
         self._seen = np.zeros((0, 3)) if seen is None else np.asarray(seen, float).reshape(-1, 3)
         candidates, signatures, seconds = self._evaluate(hyp, scan, looked_here)
         gains = np.array([entropy - self._posterior_entropy(sig, states) for sig in signatures])
@@ -300,6 +304,7 @@ def _turned(poses: np.ndarray, angle: float) -> np.ndarray:
     return out
 
 
-def _entropy(p: np.ndarray) -> float:
+def entropy_bits(p: np.ndarray) -> float:
+    """Shannon entropy of a distribution, in bits."""
     p = p[p > 0]
     return float(-(p * np.log2(p)).sum())

@@ -29,7 +29,7 @@ from ..records import Belief, Sighting, SignAssociation
 from .actions import Action, DriveForward, DriveTo, Rotate, Wait
 from .decisions import Decision, NavigatorConfig, NavState, Reading, Transition, sure_reading
 from .discovery import discovery_sequence
-from .evidence import EvidencePolicy, PolicyChoice
+from .evidence import EvidencePolicy, PolicyChoice, entropy_bits
 from .goals import drive_in, meant_for, reading_point
 
 POLICY_SEED = 6781  # the policy's draws of hypotheses: seeded by the decision's time
@@ -62,6 +62,7 @@ class Navigator:
         self._look_first = True  # at the start and after a put-down: read the view here before turning away
         self._hypotheses = None  # () -> (poses, weights, scan): what the active policy decides on
         self.policy_choices: list[tuple[float, PolicyChoice]] = []
+        self._chosen_at_bits: float | None = None  # the belief's entropy when the evidence action was chosen
         self.stop_reason = ""
 
     def use_evidence(self, policy: EvidencePolicy, hypotheses) -> None:
@@ -90,7 +91,7 @@ class Navigator:
             return None
         read = self._sure_reading(signs, parsed.command)
         if read is None:
-            return None
+            return self._replan(t, belief)
         sign, p, p_near = read
         reading = Reading(t, z.bearing_rad)
         if self.state == NavState.DRIVING:
@@ -260,7 +261,7 @@ class Navigator:
         if not self._explore_more(t):
             return []
         if self._active:
-            return self._choose_evidence(t)
+            return self._choose_evidence(t, belief)
         if look:
             return discovery_sequence()
         if belief.probability >= self.config.lead_probability and not belief.global_uncertainty \
@@ -273,8 +274,21 @@ class Navigator:
             return plan
         return [DriveForward(self.config.explore_distance_m)]
 
-    def _choose_evidence(self, t: float) -> list[Action]:
+    def _replan(self, t: float, belief: Belief) -> list[Action] | None:
+        """Mid-action, the active policy chooses again once a sighting has settled replan_bits of the belief:
+        the action was chosen for hypotheses that are gone (``EvidencePolicyConfig.replan_bits``)."""
+        drop = self.config.evidence.replan_bits
+        if not drop or not self._active or self.state != NavState.LOCALISING or self._chosen_at_bits is None:
+            return None
+        if self._chosen_at_bits - entropy_bits(belief.distribution) < drop:
+            return None
+        self._say(t, f"evidence: {self._chosen_at_bits - entropy_bits(belief.distribution):.2f} bits settled "
+                     f"on the way: choosing again")
+        return self._choose_evidence(t, belief)
+
+    def _choose_evidence(self, t: float, belief: Belief) -> list[Action]:
         """The active policy's next look or drive (the passive exploration when nothing is worth it)."""
+        self._chosen_at_bits = entropy_bits(belief.distribution)
         poses, weights, scan, looked_here, seen = self._hypotheses()
         look_first, self._look_first = self._look_first, False
         if look_first and not looked_here:

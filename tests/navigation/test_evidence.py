@@ -10,9 +10,9 @@ import pytest
 from qrnav_prob.estimation.unseen import UnseenConfig, UnseenModel
 from qrnav_prob.navigation.actions import DriveForward, Rotate, Wait
 from qrnav_prob.navigation.decisions import NavigatorConfig, NavState
-from qrnav_prob.navigation.evidence import EvidencePolicy, EvidencePolicyConfig
+from qrnav_prob.navigation.evidence import EvidencePolicy, EvidencePolicyConfig, entropy_bits
 from qrnav_prob.navigation.navigator import Navigator
-from qrnav_prob.records import Scan
+from qrnav_prob.records import Scan, Sighting, SignAssociation
 
 FALLBACK = [DriveForward(10.0)]
 
@@ -160,3 +160,25 @@ def test_views_already_seen_are_worth_nothing(corridor):
     stale = policy.choose(poses, w, None, np.random.default_rng(1), FALLBACK, seen=seen)
     assert fresh.candidate.drive_m > 0 and abs(abs(fresh.candidate.turn) - math.pi) < 0.3
     assert stale.gain_bits < 0.1 * fresh.gain_bits
+
+
+def test_a_sighting_that_settles_enough_of_the_belief_mid_action_makes_the_policy_choose_again(corridor):
+    """The running action was chosen for hypotheses the sighting has removed: with replan_bits, choose anew."""
+    poses, w = twin_cloud([(2.6, -0.6, math.pi), (12.6, -0.6, math.pi)])
+    sign = corridor.signs[0]
+    z = Sighting(sign.payload, 2.0, 0.1, 0.02, 0.005)
+    unsure = SignAssociation({0: 0.6}, {0: 0.6})  # not a sure reading: the sighting only moves the belief
+    vague, sharper = _belief(corridor, 2.6, -0.6, math.pi, 0.5), _belief(corridor, 2.6, -0.6, math.pi, 0.9)
+    assert entropy_bits(vague.distribution) - entropy_bits(sharper.distribution) > 1.0
+    for replan_bits, sharper_replans in ((1.0, True), (0.0, False)):
+        nav = Navigator(corridor, NavigatorConfig(evidence=EvidencePolicyConfig(replan_bits=replan_bits)))
+        nav.use_evidence(policy_for(corridor), lambda: (poses, w, None, True, None))
+        nav.start(0.0, vague)
+        assert len(nav.policy_choices) == 1 and nav.state == NavState.LOCALISING
+        assert nav.on_sighting(2.0, z, vague, unsure) is None  # nothing settled: the action goes on
+        plan = nav.on_sighting(3.0, z, sharper, unsure)
+        assert (plan is not None) == sharper_replans
+        assert len(nav.policy_choices) == 1 + sharper_replans
+        if sharper_replans:
+            assert plan == nav.policy_choices[-1][1].plan
+            assert nav.on_sighting(3.5, z, sharper, unsure) is None  # measured from the new choice

@@ -148,3 +148,15 @@ def test_resuming_rows_of_another_installation_keeps_them_and_says_so(tmp_path, 
     assert "rows of another installation (0ther1ns; this one " + environment_digest() in err, err
     assert [r["environment"] for r in rows if r["trial"] == 0] == ["0ther1ns"] * 2  # kept, not rerun
     assert stats.row_environments == sorted(["0ther1ns", environment_digest()])
+
+
+def test_the_progress_line_counts_ours_apart_from_the_originals_failures(capsys):
+    from sim.engine import _count_failures, _progress  # (the progress line's parts, not the engine's interface)
+
+    stats = RunStats()
+    _count_failures([{"navigator": "ours", "success": True}, {"navigator": "baseline", "success": False},
+                     {"navigator": "baseline", "success": False}, {"navigator": "ours", "success": False},
+                     {"navigator": "ours", "success": True, "outcome": "error: ValueError"}], stats)
+    assert (stats.failures, stats.baseline_failures) == (2, 2)
+    _progress(5, 10, 0.0, stats)
+    assert "2 rows of ours not a success (2 of the original's)" in capsys.readouterr().err

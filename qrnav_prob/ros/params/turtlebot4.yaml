@@ -125,6 +125,7 @@
 # qrnav_navigator navigator.evidence.overhead_s: fixed cost of any action (stopping, starting, the executor) [s]
 # qrnav_navigator navigator.evidence.approach_reach_m: approach points of nodes this near the heaviest hypothesis are candidates [m]
 # qrnav_navigator navigator.evidence.min_gain_bits: below this expected gain nothing is worth doing: explore instead
+# qrnav_navigator navigator.evidence.replan_bits: while an action runs: choose again once the sightings have taken this much entropy off the belief since it was chosen (0: finish every action)
 # qrnav_navigator executor.motion: velocity: the built-in local planner drives cmd_vel; goal_pose: drive goals to Nav2's goal_pose topic, looks by cmd_vel; nav2: drive goals to NavigateToPose, looks and drives to Nav2's behaviours
 # qrnav_navigator executor.cruise_speed_m_s: cruise speed (the Create 3 drives 0.306 m/s in safe mode) [m/s]
 # qrnav_navigator executor.max_turn_rad_s: largest turn rate commanded (the Create 3: 1.9 rad/s) [rad/s]
@@ -284,6 +285,7 @@ qrnav_navigator:
         overhead_s: 2.0
         approach_reach_m: 12.0
         min_gain_bits: 0.01
+        replan_bits: 0.5
     executor:
       motion: velocity
       cruise_speed_m_s: 0.3
