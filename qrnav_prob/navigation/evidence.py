@@ -31,6 +31,7 @@ from ..mapmodel import MapModel
 from ..records import Scan
 from ..settings import Settings, param
 from .actions import Action, DriveForward, Rotate, Wait
+from .executor import Executor, ExecutorConfig
 from .goals import reading_point
 
 LOOK_TURNS_DEG = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)  # 0: hold still and look
@@ -39,7 +40,8 @@ DRIVE_DISTANCES_M = (1.5, 3.0, 5.0, 8.0)
 RANGE_BIN_M = 1.0  # readings this far apart in range are told apart
 WALL_MARGIN_M = 0.35  # a drive under a hypothesis stops this short of its walls (the robot's radius and more)
 SCAN_MARGIN_M = 0.5  # ... and this short of what the lidar sees ahead
-SCAN_BAND_M = 0.2  # the lidar's free distance along a drive: the nearest return this near its line
+LANE_MARGIN_M = 0.05  # the lane a drive is planned in is this much wider each side than the executor's: what
+# stops the executor's drive must already bar the candidate (a drive it ends at once would be chosen again)
 
 
 @dataclass(frozen=True)
@@ -87,10 +89,14 @@ class EvidencePolicy:
     """Chooses the next evidence-gathering action from the belief's hypotheses (see the module docstring)."""
 
     def __init__(self, model: MapModel, view, detect_probability: float, config: EvidencePolicyConfig | None = None,
-                 read_distance_m: float = 0.0):
+                 read_distance_m: float = 0.0, lane_half_width_m: float | None = None):
         """``view``: the estimators' confident view (``estimation.unseen.UnseenModel``), what the camera reads;
-        ``read_distance_m``: where the navigator's legs end (``decisions.reading_point``)."""
+        ``read_distance_m``: where the navigator's legs end (``decisions.reading_point``);
+        ``lane_half_width_m``: half the lane the executor's drives sweep (``Executor.lane_half_width_m``; the
+        default executor's when None)."""
         self.map = model
+        lane = Executor(ExecutorConfig()).lane_half_width_m if lane_half_width_m is None else lane_half_width_m
+        self.scan_band_m = lane + LANE_MARGIN_M
         self.cfg = config or EvidencePolicyConfig()
         self.read_distance_m = read_distance_m
         self.view = view
@@ -223,12 +229,11 @@ class EvidencePolicy:
         states = self.map.state_index(hyp[:, 0], hyp[:, 1], hyp[:, 2])
         return states == np.bincount(states + 1).argmax() - 1
 
-    @staticmethod
-    def _scan_limit(scan: Scan | None, turn: float) -> float:
+    def _scan_limit(self, scan: Scan | None, turn: float) -> float:
         """How far the lidar says the robot can drive after this turn (no limit without a scan)."""
         if scan is None:
             return math.inf
-        return float(scan.free_along(turn, SCAN_BAND_M)[0]) - SCAN_MARGIN_M
+        return float(scan.free_along(turn, self.scan_band_m)[0]) - SCAN_MARGIN_M
 
     def _approach_candidates(self, mode: np.ndarray) -> list[Candidate]:
         """Drives to the approach points near a mode's mean, arriving with the approach's heading (its sign)."""

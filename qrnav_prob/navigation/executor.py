@@ -121,8 +121,8 @@ class Executor:
         self._cancel_pending = False  # the next command cancels the running Nav2 goal or behaviour
 
     @property
-    def _band(self) -> float:
-        """Half the width of the lane the robot sweeps."""
+    def lane_half_width_m(self) -> float:
+        """Half the width of the lane the robot sweeps: a return inside it ahead stops a drive."""
         return self.cfg.robot_radius_m + self.cfg.footprint_margin_m
 
     # -- plans ---------------------------------------------------------------------------------------
@@ -215,7 +215,7 @@ class Executor:
     def _forward(self, t: float, a: DriveForward, odom: Pose2D | None, scan: Scan | None) -> Command:
         p = self._p
         if "open" not in p:  # where exploring goes on: ahead, else the most open side (the scan)
-            p["open"] = explore_direction(EXPLORE_FAN, scan.free_along(EXPLORE_FAN, self._band)) \
+            p["open"] = explore_direction(EXPLORE_FAN, scan.free_along(EXPLORE_FAN, self.lane_half_width_m)) \
                 if (a.explore and scan) else 0.0
         if abs(p["open"]) > 0.05 and "turned" not in p:
             turned = self._turned(odom, p["odom0"])
@@ -225,7 +225,7 @@ class Executor:
             p["turned"] = True
             p["odom0"], p["t1"] = odom, t
         travelled = self._travelled(odom, p["odom0"])
-        ahead = float(scan.free_along(0.0, self._band)[0]) if scan else math.inf
+        ahead = float(scan.free_along(0.0, self.lane_half_width_m)[0]) if scan else math.inf
         limit = 4 * a.distance_m / self.cfg.cruise_speed_m_s + 10
         if travelled >= a.distance_m or ahead < self.cfg.stop_clearance_m or t - p.get("t1", p["t0"]) > limit \
                 or odom is None:
@@ -282,7 +282,8 @@ class Executor:
         if best is None or dist < best[0] - 0.1:
             p["best"] = (dist, t)
             return False
-        blocked = scan is not None and float(scan.free_along(0.0, self._band)[0]) < self.cfg.slow_clearance_m
+        blocked = scan is not None and \
+            float(scan.free_along(0.0, self.lane_half_width_m)[0]) < self.cfg.slow_clearance_m
         return blocked and t - best[1] > self.cfg.stall_timeout_s
 
     def _start_backoff(self, t: float, a: DriveTo, odom: Pose2D | None) -> Command:
@@ -348,9 +349,9 @@ class Executor:
     def _free_direction(self, err: float, dist: float, scan: Scan, side: float) -> float:
         """A gap-seeking local planner: the free direction (scan) closest to the goal direction."""
         need = min(1.0, dist)
-        if float(scan.free_along(err, self._band)[0]) >= min(need, 1.5):
+        if float(scan.free_along(err, self.lane_half_width_m)[0]) >= min(need, 1.5):
             return err
-        clear = np.minimum(scan.free_along(GAP_FAN, self._band), 1.5)
+        clear = np.minimum(scan.free_along(GAP_FAN, self.lane_half_width_m), 1.5)
         ok = clear >= need
         if not ok.any():
             return float(GAP_FAN[int(np.argmax(clear))])
@@ -361,8 +362,8 @@ class Executor:
     def _avoid(self, v: float, w: float, scan: Scan | None) -> Command:
         """Slow down near anything ahead, steer to the freer side."""
         if scan is not None:
-            ahead = min(float(scan.free_along(0.0, self._band)[0]), 1.5)
-            left, right = scan.free_along(AVOID_BEAMS, self._band)
+            ahead = min(float(scan.free_along(0.0, self.lane_half_width_m)[0]), 1.5)
+            left, right = scan.free_along(AVOID_BEAMS, self.lane_half_width_m)
             if ahead < self.cfg.slow_clearance_m:
                 v = min(v, max(0.0, 0.4 * (ahead - 0.2)))
                 w += 1.2 * (1.0 if left >= right else -1.0) * (self.cfg.slow_clearance_m - ahead)

@@ -58,7 +58,8 @@ class RobotStack:
         if hasattr(navigator, "use_evidence"):  # the active policy decides on the estimator's hypotheses
             unseen = estimator.unseen
             navigator.use_evidence(EvidencePolicy(model, unseen, unseen.cfg.detect_probability,
-                                                  navigator.config.evidence, navigator.config.read_distance_m),
+                                                  navigator.config.evidence, navigator.config.read_distance_m,
+                                                  self.executor.lane_half_width_m),
                                    self._hypotheses)
 
     def _hypotheses(self):

@@ -11,6 +11,7 @@ from qrnav_prob.estimation.unseen import UnseenConfig, UnseenModel
 from qrnav_prob.navigation.actions import DriveForward, Rotate, Wait
 from qrnav_prob.navigation.decisions import NavigatorConfig, NavState
 from qrnav_prob.navigation.evidence import EvidencePolicy, EvidencePolicyConfig, entropy_bits
+from qrnav_prob.navigation.executor import Executor, ExecutorConfig
 from qrnav_prob.navigation.navigator import Navigator
 from qrnav_prob.records import Scan, Sighting, SignAssociation
 
@@ -77,6 +78,26 @@ def test_the_lidar_bounds_the_drives(corridor):
     candidates, _, _ = policy._evaluate(policy._draw(poses, w, np.random.default_rng(0)), scan)
     ahead = [c for c in candidates if c.drive_m > 0 and abs(c.turn) < 0.3]
     assert ahead == []
+
+
+def test_no_candidate_drive_is_one_the_executor_would_stop_at_once(corridor):
+    """An obstacle just inside the executor's lane, beside the line ahead: the executor stops a drive there
+    within a few centimetres, so the policy must not offer it (it would be chosen again and again, found in a
+    DIEM trial that spent its 600 s budget so)."""
+    policy = policy_for(corridor)
+    executor = Executor(ExecutorConfig())
+    poses, w = twin_cloud([(2.6, -0.6, 0.0), (12.6, -0.6, 0.0)])
+    angles = np.linspace(-math.pi, math.pi, 1440, endpoint=False)
+    lateral = executor.lane_half_width_m - 0.01
+    ranges = np.full(len(angles), 8.0)
+    for ahead_m in np.arange(0.3, 3.0, 0.02):  # a post beside the lane's edge, every 2 cm ahead
+        k = np.argmin(np.abs(angles - math.atan2(lateral, ahead_m)))
+        ranges[k] = min(ranges[k], math.hypot(ahead_m, lateral))
+    scan = Scan(float(angles[0]), float(angles[1] - angles[0]), ranges, 12.0)
+    free_m = float(scan.free_along(0.0, executor.lane_half_width_m)[0])
+    assert free_m < executor.cfg.stop_clearance_m  # the executor would end a drive ahead at once
+    candidates, _, _ = policy._evaluate(policy._draw(poses, w, np.random.default_rng(0)), scan)
+    assert [c for c in candidates if c.drive_m > 0 and abs(c.turn) < 1e-6] == []
 
 
 def test_a_global_belief_is_sampled_from_free_space_and_the_choice_is_reproducible(diem):
