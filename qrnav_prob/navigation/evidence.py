@@ -31,7 +31,7 @@ from ..mapmodel import MapModel
 from ..records import Scan
 from ..settings import Settings, param
 from .actions import Action, DriveForward, Rotate, Wait
-from .executor import Executor, ExecutorConfig
+from .executor import ExecutorConfig
 from .goals import reading_point
 
 LOOK_TURNS_DEG = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)  # 0: hold still and look
@@ -95,7 +95,7 @@ class EvidencePolicy:
         ``lane_half_width_m``: half the lane the executor's drives sweep (``Executor.lane_half_width_m``; the
         default executor's when None)."""
         self.map = model
-        lane = Executor(ExecutorConfig()).lane_half_width_m if lane_half_width_m is None else lane_half_width_m
+        lane = ExecutorConfig().lane_half_width_m if lane_half_width_m is None else lane_half_width_m
         self.scan_band_m = lane + LANE_MARGIN_M
         self.cfg = config or EvidencePolicyConfig()
         self.read_distance_m = read_distance_m

@@ -69,6 +69,11 @@ class ExecutorConfig(Settings):
                                   unit="m", lo=0.05, hi=1.0)
     footprint_margin_m: float = param(0.05, "... plus this", unit="m", lo=0.0, hi=0.5)
 
+    @property
+    def lane_half_width_m(self) -> float:
+        """Half the width of the lane the robot sweeps: a return inside it ahead stops a drive."""
+        return self.robot_radius_m + self.footprint_margin_m
+
 
 @dataclass(frozen=True)
 class NavGoal:
@@ -122,8 +127,8 @@ class Executor:
 
     @property
     def lane_half_width_m(self) -> float:
-        """Half the width of the lane the robot sweeps: a return inside it ahead stops a drive."""
-        return self.cfg.robot_radius_m + self.cfg.footprint_margin_m
+        """Half the width of the lane the robot sweeps (``ExecutorConfig.lane_half_width_m``)."""
+        return self.cfg.lane_half_width_m
 
     # -- plans ---------------------------------------------------------------------------------------
     def set_plan(self, actions, t: float = 0.0) -> bool:

@@ -280,10 +280,10 @@ class Navigator:
         drop = self.config.evidence.replan_bits
         if not drop or not self._active or self.state != NavState.LOCALISING or self._chosen_at_bits is None:
             return None
-        if self._chosen_at_bits - entropy_bits(belief.distribution) < drop:
+        settled = self._chosen_at_bits - entropy_bits(belief.distribution)
+        if settled < drop:
             return None
-        self._say(t, f"evidence: {self._chosen_at_bits - entropy_bits(belief.distribution):.2f} bits settled "
-                     f"on the way: choosing again")
+        self._say(t, f"evidence: {settled:.2f} bits settled on the way: choosing again")
         return self._choose_evidence(t, belief)
 
     def _choose_evidence(self, t: float, belief: Belief) -> list[Action]:
