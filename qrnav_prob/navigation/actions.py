@@ -24,11 +24,15 @@ class DriveForward:
 
     ``explore``: gathering evidence, so first turn to the most open direction
     and keep to the corridor's centre; otherwise (driving up to a sign just
-    turned to) hold the current heading.
+    turned to) hold the current heading. ``around``: what blocks the lane is
+    passed by the local planner's gap seeking (toward the point ``distance_m``
+    ahead, on odometry), and a drive that stays blocked fails like a goal;
+    otherwise the drive ends short of it.
     """
 
     distance_m: float
     explore: bool = True
+    around: bool = False
 
 
 def explore_direction(angles: np.ndarray, clearances: np.ndarray, min_open_m: float = 2.0) -> float:

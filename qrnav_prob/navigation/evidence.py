@@ -20,6 +20,7 @@ particle count (``qrnav bench estimator`` reports ``policy_decision_ms_2000``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -42,6 +43,9 @@ WALL_MARGIN_M = 0.35  # a drive under a hypothesis stops this short of its walls
 SCAN_MARGIN_M = 0.5  # ... and this short of what the lidar sees ahead
 LANE_MARGIN_M = 0.05  # the lane a drive is planned in is this much wider each side than the executor's: what
 # stops the executor's drive must already bar the candidate (a drive it ends at once would be chosen again)
+GAP_OFFSETS_RAD = np.array([0.2, -0.2, 0.35, -0.35, 0.5, -0.5])  # where the lidar looks for a way past a block
+GAP_BEYOND_M = 1.0  # ... a way past is open this much farther than the block
+AROUND_S = 4.0  # the detour's cost on top of the drive
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,7 @@ class Candidate:
     drive_m: float
     final_turn: float = 0.0
     label: str = ""
+    around: bool = False  # the drive passes what the lidar sees in its lane (DriveForward.around)
 
 
 @dataclass
@@ -111,19 +116,22 @@ class EvidencePolicy:
 
     # -- the decision ----------------------------------------------------------------------------------
     def choose(self, poses: np.ndarray, weights: np.ndarray, scan: Scan | None, rng: np.random.Generator,
-               fallback: list[Action], looked_here: bool = False, seen: np.ndarray | None = None) -> PolicyChoice:
+               fallback: list[Action], looked_here: bool = False, seen: np.ndarray | None = None,
+               around: bool = True) -> PolicyChoice:
         """The best candidate for these weighted hypotheses; ``fallback`` when none is worth its time.
 
         ``looked_here``: the camera has read the current view already (the belief holds what it showed), so
         holding still to look is not a candidate. ``seen``: (K, 3) views already taken, relative to the robot
         (x ahead, y left, yaw): the estimators do not count a view twice, so a candidate gains nothing there.
+        ``around``: drives may pass a block in their lane that the lidar sees a way past and the heaviest
+        hypothesis's map does not have (an obstacle); False after such a drive failed.
         """
         c0 = time.process_time()
         hyp = self._draw(poses, weights, rng)
         states = self.map.state_index(hyp[:, 0], hyp[:, 1], hyp[:, 2])
         entropy = entropy_bits(np.bincount(states + 1, minlength=self.map.n_states + 1) / len(hyp))
         self._seen = np.zeros((0, 3)) if seen is None else np.asarray(seen, float).reshape(-1, 3)
-        candidates, signatures, seconds = self._evaluate(hyp, scan, looked_here)
+        candidates, signatures, seconds = self._evaluate(hyp, scan, looked_here, around)
         gains = np.array([entropy - self._posterior_entropy(sig, states) for sig in signatures])
         score = gains / seconds
         best = int(np.argmax(score)) if len(score) else -1
@@ -141,7 +149,7 @@ class EvidencePolicy:
         if abs(c.turn) > 1e-3 or c.drive_m == 0.0:
             plan.append(Rotate(c.turn, pause if c.drive_m == 0.0 else 0.0, speed))
         if c.drive_m > 0.0:
-            plan.append(DriveForward(c.drive_m, explore=False))
+            plan.append(DriveForward(c.drive_m, explore=False, around=c.around))
         if abs(c.final_turn) > 1e-3:
             plan.append(Rotate(c.final_turn, pause, speed))
         return plan
@@ -158,10 +166,11 @@ class EvidencePolicy:
         return np.asarray(poses, float)[idx, :3]
 
     # -- outcomes ------------------------------------------------------------------------------------------
-    def _evaluate(self, hyp: np.ndarray, scan: Scan | None, looked_here: bool = False):
+    def _evaluate(self, hyp: np.ndarray, scan: Scan | None, looked_here: bool = False, around: bool = False):
         """(candidates, per candidate the (M,) outcome signatures, per candidate its expected seconds)."""
         cfg = self.cfg
         m = len(hyp)
+        top = self._top_mode(hyp)
         candidates, signatures, seconds = [], [], []
         turn_s = lambda a: abs(a) / cfg.turn_speed_rad_s  # noqa: E731
         # looks: one view each, after the turn and the pause
@@ -177,9 +186,12 @@ class EvidencePolicy:
         steps = int(math.ceil(max(DRIVE_DISTANCES_M) / cfg.step_m))
         along = cfg.step_m * np.arange(1, steps + 1)
         for a in (math.radians(d) for d in DRIVE_TURNS_DEG):
-            limit = min(max(DRIVE_DISTANCES_M), self._scan_limit(scan, a))
+            clear = min(max(DRIVE_DISTANCES_M), self._scan_limit(scan, a))
+            passable = around and clear < max(DRIVE_DISTANCES_M) and self._way_past(scan, a)
+            limit = max(DRIVE_DISTANCES_M) if passable else clear
             start = _turned(hyp, a)
             path, valid = self._ray(start, along, limit)
+            top_reach = valid[top].mean(0)  # (S,) the heaviest hypothesis's map: the corridor goes on
             fresh = self._fresh(np.column_stack([along * math.cos(a), along * math.sin(a), np.full(steps, a)]))
             step_codes = self._view_codes(path.reshape(-1, 3)).reshape(m, steps) * valid * fresh
             start_code = self._view_codes(start) * self._fresh(np.array([[0.0, 0.0, a]]))[0]  # before the drive
@@ -189,12 +201,17 @@ class EvidencePolicy:
                 if d > limit + 1e-9:
                     continue
                 k = min(int(round(d / cfg.step_m)), steps)
-                candidates.append(Candidate(a, d, label=f"drive {d:.1f} m at {math.degrees(a):+.0f} deg"))
+                past = d > clear + 1e-9
+                if past and top_reach[k - 1] < 0.5:
+                    continue  # the block is where the heaviest hypothesis's corridor ends: a wall, not an obstacle
+                candidates.append(Candidate(a, d, label=f"drive {d:.1f} m at {math.degrees(a):+.0f} deg"
+                                                        + (" around" if past else ""), around=past))
                 signatures.append(cumulative[:, k - 1])
-                seconds.append(cfg.overhead_s + turn_s(a) + float(np.minimum(driven, d).mean()) / cfg.drive_speed_m_s)
-        top = self._top_mode(hyp)
+                seconds.append(cfg.overhead_s + turn_s(a) + float(np.minimum(driven, d).mean()) / cfg.drive_speed_m_s
+                               + (AROUND_S if past else 0.0))
         for c in self._approach_candidates(hyp[top]):
-            if c.drive_m > self._scan_limit(scan, c.turn):
+            past = c.drive_m > self._scan_limit(scan, c.turn)
+            if past and not (around and self._way_past(scan, c.turn)):
                 continue  # what the lidar sees says the way is not open: not from where the robot truly is
             start = _turned(hyp, c.turn)
             k = max(int(math.ceil(c.drive_m / cfg.step_m)), 1)
@@ -208,11 +225,11 @@ class EvidencePolicy:
             reached = valid.sum(1)
             end = path[np.arange(m), np.maximum(reached - 1, 0)]
             final = self._view_codes(_turned(end, c.final_turn)) * self._step_codes[k]
-            candidates.append(c)
+            candidates.append(dataclasses.replace(c, around=True, label=c.label + " around") if past else c)
             signatures.append(np.sum(step_codes * self._step_codes[:k], axis=1) + final)
             driven = float((reached / k).mean()) * c.drive_m
             seconds.append(cfg.overhead_s + turn_s(c.turn) + driven / cfg.drive_speed_m_s
-                           + turn_s(c.final_turn) + cfg.pause_s)
+                           + turn_s(c.final_turn) + cfg.pause_s + (AROUND_S if past else 0.0))
         return candidates, signatures, np.array(seconds)
 
     def _fresh(self, relative: np.ndarray) -> np.ndarray:
@@ -234,6 +251,16 @@ class EvidencePolicy:
         if scan is None:
             return math.inf
         return float(scan.free_along(turn, self.scan_band_m)[0]) - SCAN_MARGIN_M
+
+    def _way_past(self, scan: Scan | None, turn: float) -> bool:
+        """The lidar sees a way past what blocks the lane after this turn: a direction beside it open farther."""
+        if scan is None:
+            return False
+        band = self.scan_band_m
+        block = float(scan.free_along(turn, band)[0])
+        if block >= scan.max_range_m:
+            return False
+        return bool((scan.free_along(turn + GAP_OFFSETS_RAD, band) >= block + GAP_BEYOND_M).any())
 
     def _approach_candidates(self, mode: np.ndarray) -> list[Candidate]:
         """Drives to the approach points near a mode's mean, arriving with the approach's heading (its sign)."""

@@ -219,6 +219,8 @@ class Executor:
     # -- relative drives ---------------------------------------------------------------------------------
     def _forward(self, t: float, a: DriveForward, odom: Pose2D | None, scan: Scan | None) -> Command:
         p = self._p
+        if a.around and not a.explore:
+            return self._forward_around(t, a, odom, scan)
         if "open" not in p:  # where exploring goes on: ahead, else the most open side (the scan)
             p["open"] = explore_direction(EXPLORE_FAN, scan.free_along(EXPLORE_FAN, self.lane_half_width_m)) \
                 if (a.explore and scan) else 0.0
@@ -241,12 +243,29 @@ class Executor:
             w = _clamp(0.8 * (left - right), 0.6)
         return Command(min(self.cfg.cruise_speed_m_s, 0.5 * ahead), w)
 
+    def _forward_around(self, t: float, a: DriveForward, odom: Pose2D | None, scan: Scan | None) -> Command:
+        """A relative drive past obstacles: the goal drive's local planner, on odometry, to the point ahead."""
+        p = self._p
+        if odom is None:
+            return self._finish_if(True)
+        if "ahead" not in p:
+            p["odom0"] = p["odom0"] or odom
+            o = p["odom0"]
+            goal = (o.x + a.distance_m * math.cos(o.yaw), o.y + a.distance_m * math.sin(o.yaw))
+            p["ahead"] = DriveTo((goal,), o.yaw, "", "")
+            # a detour is short: a drive that has not arrived in twice its time is blocked for good
+            p["deadline"] = t + 2.0 * a.distance_m / self.cfg.cruise_speed_m_s + 15.0
+        return self._drive_to(t, p["ahead"], np.array([odom.x, odom.y, odom.yaw]), odom, scan, local=True)
+
     # -- goals ------------------------------------------------------------------------------------------
-    def _drive_to(self, t: float, a: DriveTo, pose: np.ndarray, odom: Pose2D | None, scan: Scan | None) -> Command:
+    def _drive_to(self, t: float, a: DriveTo, pose: np.ndarray, odom: Pose2D | None, scan: Scan | None,
+                  local: bool = False) -> Command:
+        """``local``: ``a`` is in the odometry frame (``pose`` is the odometry's), driven by the built-in local
+        planner whatever the motion mode."""
         p = self._p
         if "backoff" in p:
-            return self._backing_off(t, a, odom)
-        if self.cfg.motion in ("nav2", "goal_pose"):
+            return self._backing_off(t, a, odom, local)
+        if self.cfg.motion in ("nav2", "goal_pose") and not local:
             return self._drive_to_nav2(t, a, pose)
         length = sum(math.dist(u, v) for u, v in zip(a.waypoints, a.waypoints[1:], strict=False))
         length += math.dist(pose[:2], a.waypoints[0]) if len(pose) >= 2 else 0.0
@@ -267,7 +286,7 @@ class Executor:
                 p.pop("best", None)
                 return STOP
             if self._stalled(t, dist, scan):
-                return self._start_backoff(t, a, odom)
+                return self._start_backoff(t, a, odom, local)
             err = wrap(math.atan2(dy, dx) - pose[2])
             if scan is not None:
                 err = self._free_direction(err, dist, scan, p.get("side", 1.0))
@@ -291,7 +310,7 @@ class Executor:
             float(scan.free_along(0.0, self.lane_half_width_m)[0]) < self.cfg.slow_clearance_m
         return blocked and t - best[1] > self.cfg.stall_timeout_s
 
-    def _start_backoff(self, t: float, a: DriveTo, odom: Pose2D | None) -> Command:
+    def _start_backoff(self, t: float, a: DriveTo, odom: Pose2D | None, local: bool = False) -> Command:
         p = self._p
         p["tries"] += 1
         if p["tries"] > self.cfg.max_replans:
@@ -302,15 +321,15 @@ class Executor:
         p["backoff"] = (odom, t)
         p["side"] = -p.get("side", 1.0)  # the gap-seeking prefers the other side next time
         p.pop("best", None)
-        if self.cfg.motion in ("nav2", "goal_pose"):
+        if self.cfg.motion in ("nav2", "goal_pose") and not local:
             self._remote = False
             return Command(cancel=True)
         return STOP
 
-    def _backing_off(self, t: float, a: DriveTo, odom: Pose2D | None) -> Command:
+    def _backing_off(self, t: float, a: DriveTo, odom: Pose2D | None, local: bool = False) -> Command:
         p = self._p
         start, t0 = p["backoff"]
-        if self.cfg.motion == "nav2":
+        if self.cfg.motion == "nav2" and not local:
             behaviour = Behaviour("backup", self.cfg.backoff_m, self.cfg.backoff_speed_m_s)
             result = self._remote_step(behaviour)
             if result is None:

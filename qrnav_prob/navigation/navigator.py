@@ -61,6 +61,7 @@ class Navigator:
         self._policy: EvidencePolicy | None = None
         self._look_first = True  # at the start and after a put-down: read the view here before turning away
         self._hypotheses = None  # () -> (poses, weights, scan): what the active policy decides on
+        self._evidence_blocked = False  # the last policy drive failed (blocked): no drive around a block next
         self.policy_choices: list[tuple[float, PolicyChoice]] = []
         self._chosen_at_bits: float | None = None  # the belief's entropy when the evidence action was chosen
         self.stop_reason = ""
@@ -177,6 +178,8 @@ class Navigator:
             key = (self._leg.node, self._leg.heading, self._leg.waypoints[-1])
             self._failed_legs.setdefault(key, []).append(t)
             self._leg = None
+        elif self.state == NavState.LOCALISING:
+            self._evidence_blocked = True  # a policy drive around a block failed: the next choice keeps clear
         self._say(t, "goal failed: relocalising")
         return self._localise(t, belief, look=True)
 
@@ -297,8 +300,9 @@ class Navigator:
             self._say(t, "evidence: reading the view here first")
             return [Wait(self.config.sign_wait_s)]
         rng = np.random.default_rng([POLICY_SEED, int(round(t * 1e3))])  # the same inputs, the same choice
+        around, self._evidence_blocked = not self._evidence_blocked, False
         choice = self._policy.choose(poses, weights, scan, rng,
-                                     [DriveForward(self.config.explore_distance_m)], looked_here, seen)
+                                     [DriveForward(self.config.explore_distance_m)], looked_here, seen, around)
         self.policy_choices.append((t, choice))
         what = choice.candidate.label if choice.candidate else "explore ahead"
         self._say(t, f"evidence: {what} (expected {choice.gain_bits:.2f} of {choice.entropy_bits:.2f} bits in "

@@ -96,8 +96,38 @@ def test_no_candidate_drive_is_one_the_executor_would_stop_at_once(corridor):
     scan = Scan(float(angles[0]), float(angles[1] - angles[0]), ranges, 12.0)
     free_m = float(scan.free_along(0.0, executor.lane_half_width_m)[0])
     assert free_m < executor.cfg.stop_clearance_m  # the executor would end a drive ahead at once
-    candidates, _, _ = policy._evaluate(policy._draw(poses, w, np.random.default_rng(0)), scan)
+    hyp = policy._draw(poses, w, np.random.default_rng(0))
+    candidates, _, _ = policy._evaluate(hyp, scan)
     assert [c for c in candidates if c.drive_m > 0 and abs(c.turn) < 1e-6] == []
+    # a drive around the post (the local planner's, which steers past it) may be offered; a plain one never
+    candidates, _, _ = policy._evaluate(hyp, scan, around=True)
+    ahead = [c for c in candidates if c.drive_m > 0 and abs(c.turn) < 1e-6]
+    assert ahead and all(c.around for c in ahead)
+
+
+def _scan_of(free_m: np.ndarray, angles: np.ndarray) -> Scan:
+    return Scan(float(angles[0]), float(angles[1] - angles[0]), free_m, 12.0)
+
+
+def test_a_drive_may_pass_an_obstacle_the_map_has_not_but_never_a_wall_the_map_has(corridor):
+    """Twins facing along the corridor with a post 1.5 m ahead: the drives beyond it are offered as drives
+    around (the lidar sees past it, and the heaviest hypothesis's corridor goes on); with a wall across the
+    lane instead nothing is offered beyond it, and after a failed drive around (around=False) neither."""
+    policy = policy_for(corridor)
+    poses, w = twin_cloud([(2.6, -0.6, 0.0), (12.6, -0.6, 0.0)])
+    hyp = policy._draw(poses, w, np.random.default_rng(0))
+    angles = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    post = np.where(np.abs(angles) < math.atan2(0.15, 1.5), 1.5, 1.2 / np.maximum(np.abs(np.sin(angles)), 0.1))
+    candidates, _, _ = policy._evaluate(hyp, _scan_of(post, angles), around=True)
+    far = [c for c in candidates if abs(c.turn) < 1e-6 and c.drive_m > 1.5]
+    assert far and all(c.around for c in far) and {c.drive_m for c in far} >= {3.0, 5.0}
+    assert policy._plan(far[0])[-1] == DriveForward(far[0].drive_m, explore=False, around=True)
+    across = np.where(np.abs(angles) < math.pi / 2, np.minimum(1.5 / np.maximum(np.cos(angles), 1e-3), 12.0),
+                      12.0)
+    candidates, _, _ = policy._evaluate(hyp, _scan_of(across, angles), around=True)
+    assert not [c for c in candidates if abs(c.turn) < 1e-6 and c.drive_m > 1.5]
+    candidates, _, _ = policy._evaluate(hyp, _scan_of(post, angles), around=False)
+    assert not [c for c in candidates if c.around]
 
 
 def test_a_global_belief_is_sampled_from_free_space_and_the_choice_is_reproducible(diem):
@@ -203,3 +233,23 @@ def test_a_sighting_that_settles_enough_of_the_belief_mid_action_makes_the_polic
         if sharper_replans:
             assert plan == nav.policy_choices[-1][1].plan
             assert nav.on_sighting(3.5, z, sharper, unsure) is None  # measured from the new choice
+
+
+def test_after_a_drive_around_failed_the_next_choice_keeps_clear_of_blocks(corridor):
+    """Twins facing C, a post 1.5 m ahead: the drive that tells them apart goes around it; when that drive
+    fails (the executor found no way past), the navigator's next choice is no drive around, then they are
+    allowed again."""
+    nav = Navigator(corridor, NavigatorConfig(localise_budget_s=300.0))
+    poses, w = twin_cloud([(2.6, -0.6, 0.0), (12.6, -0.6, 0.0)])
+    angles = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    post = np.where(np.abs(angles) < math.atan2(0.15, 1.5), 1.5, 1.2 / np.maximum(np.abs(np.sin(angles)), 0.1))
+    nav.use_evidence(policy_for(corridor), lambda: (poses, w, _scan_of(post, angles), True, None))
+    b = _belief(corridor, 2.6, -0.6, 0.0, 0.5)
+    nav.start(0.0, b)
+    first = nav.policy_choices[-1][1]
+    assert first.candidate is not None and first.candidate.around, first.candidate
+    nav.on_goal_failed(30.0, b)
+    after = nav.policy_choices[-1][1]
+    assert len(nav.policy_choices) == 2 and (after.candidate is None or not after.candidate.around)
+    nav.on_done(40.0, b)
+    assert nav.policy_choices[-1][1].candidate.around

@@ -91,3 +91,52 @@ def test_a_new_plan_cancels_a_running_nav2_goal():
     ex.step(0.0, Pose2D(0, 0, 0), np.zeros(3), FREE)
     assert ex.set_plan([]) is True
     assert ex.step(0.1, Pose2D(0, 0, 0), np.zeros(3), FREE).cancel
+
+
+def post_scan(pose, post, radius: float) -> Scan:
+    """The lidar's view of one round post (map frame) from ``pose``, nothing else in range."""
+    angles = -math.pi + 2 * math.pi / 360 * np.arange(360)
+    dx, dy = post[0] - pose[0], post[1] - pose[1]
+    c, s = np.cos(angles + pose[2]), np.sin(angles + pose[2])
+    along = dx * c + dy * s
+    miss = (dx * s - dy * c) ** 2
+    hit = (along > 0) & (miss <= radius**2)
+    ranges = np.where(hit, along - np.sqrt(np.maximum(radius**2 - miss, 0.0)), np.inf)
+    return Scan(-math.pi, 2 * math.pi / 360, ranges, 12.0)
+
+
+def drive_past(ex: Executor, post, radius: float, seconds: float = 90.0, dt: float = 0.1):
+    """Like drive(), with the scan of a post following the robot; also the nearest the robot came to it."""
+    pose, t, nearest = np.zeros(3), 0.0, math.inf
+    while t < seconds and ex.status == "running":
+        cmd = ex.step(t, Pose2D(*pose), pose, post_scan(pose, post, radius))
+        pose = pose + [cmd.v * dt * math.cos(pose[2]), cmd.v * dt * math.sin(pose[2]), cmd.w * dt]
+        nearest = min(nearest, math.hypot(pose[0] - post[0], pose[1] - post[1]) - radius)
+        t += dt
+    return pose, nearest, t
+
+
+def test_a_drive_around_passes_a_post_that_ends_a_plain_drive():
+    """A post 2 m ahead in the lane: the plain relative drive stops short of it, the drive around (the local
+    planner's gap seeking, on odometry) reaches the point 4 m ahead without touching it."""
+    plain = Executor()
+    plain.set_plan([DriveForward(4.0, explore=False)])
+    pose, _, _ = drive_past(plain, (2.0, 0.05), 0.15)
+    assert plain.status == "done" and pose[0] < 2.0 - 0.15 - ExecutorConfig().stop_clearance_m + 0.05
+    around = Executor()
+    around.set_plan([DriveForward(4.0, explore=False, around=True)])
+    pose, nearest, _ = drive_past(around, (2.0, 0.05), 0.15)
+    assert around.status == "done", around.events
+    assert math.hypot(pose[0] - 4.0, pose[1]) <= ExecutorConfig().goal_tolerance_m + 0.02
+    assert nearest > ExecutorConfig().robot_radius_m
+
+
+def test_a_drive_around_a_block_it_cannot_pass_fails_like_a_goal_within_its_time():
+    """A wall across the lane: the drive around backs off, tries again and fails (the navigator then chooses
+    with drives around barred), in less time than a map goal of the same length would take to time out."""
+    cfg = ExecutorConfig(max_replans=2, stall_timeout_s=3.0)
+    ex = Executor(cfg)
+    ex.set_plan([DriveForward(5.0, explore=False, around=True)])
+    cmds, _ = drive(ex, (0, 0, 0), scan=wall_ahead(0.3), seconds=200.0, moves=False)
+    assert ex.status == "failed" and any("backing off" in e for _, e in ex.events)
+    assert len(cmds) * 0.1 < 2.0 * 5.0 / cfg.cruise_speed_m_s + 15.0 + 1.0
