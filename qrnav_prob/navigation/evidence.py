@@ -45,6 +45,9 @@ LANE_MARGIN_M = 0.05  # the lane a drive is planned in is this much wider each s
 # stops the executor's drive must already bar the candidate (a drive it ends at once would be chosen again)
 GAP_OFFSETS_RAD = np.array([0.2, -0.2, 0.35, -0.35, 0.5, -0.5])  # where the lidar looks for a way past a block
 GAP_BEYOND_M = 1.0  # ... a way past is open this much farther than the block
+OBSTACLE_WIDTH_M = 0.8  # what a drive goes around is at most this wide (a person, a bin, a post)
+MATCH_FAN_RAD = np.linspace(-1.0, 1.0, 41)  # the beams about a drive that the map must explain
+MATCH_SHARE = 0.8  # ... this share of those beside the obstacle, each within the tolerance below
 AROUND_S = 4.0  # the detour's cost on top of the drive
 
 
@@ -187,7 +190,7 @@ class EvidencePolicy:
         along = cfg.step_m * np.arange(1, steps + 1)
         for a in (math.radians(d) for d in DRIVE_TURNS_DEG):
             clear = min(max(DRIVE_DISTANCES_M), self._scan_limit(scan, a))
-            passable = around and clear < max(DRIVE_DISTANCES_M) and self._way_past(scan, a)
+            passable = around and clear < max(DRIVE_DISTANCES_M) and self._obstacle_ahead(scan, a, hyp[top])
             limit = max(DRIVE_DISTANCES_M) if passable else clear
             start = _turned(hyp, a)
             path, valid = self._ray(start, along, limit)
@@ -211,7 +214,7 @@ class EvidencePolicy:
                                + (AROUND_S if past else 0.0))
         for c in self._approach_candidates(hyp[top]):
             past = c.drive_m > self._scan_limit(scan, c.turn)
-            if past and not (around and self._way_past(scan, c.turn)):
+            if past and not (around and self._obstacle_ahead(scan, c.turn, hyp[top])):
                 continue  # what the lidar sees says the way is not open: not from where the robot truly is
             start = _turned(hyp, c.turn)
             k = max(int(math.ceil(c.drive_m / cfg.step_m)), 1)
@@ -252,15 +255,31 @@ class EvidencePolicy:
             return math.inf
         return float(scan.free_along(turn, self.scan_band_m)[0]) - SCAN_MARGIN_M
 
-    def _way_past(self, scan: Scan | None, turn: float) -> bool:
-        """The lidar sees a way past what blocks the lane after this turn: a direction beside it open farther."""
-        if scan is None:
+    def _obstacle_ahead(self, scan: Scan | None, turn: float, mode: np.ndarray) -> bool:
+        """What blocks the lane after this turn is an obstacle to drive around: the lidar sees a way past it (a
+        direction beside it open farther), and the map seen from the heaviest hypothesis explains the scan
+        about the drive but for one object no wider than OBSTACLE_WIDTH_M (else the hypothesis is wrong or the
+        block is a wall, and a drive around it would only fail)."""
+        if scan is None or len(mode) == 0:
             return False
         band = self.scan_band_m
         block = float(scan.free_along(turn, band)[0])
-        if block >= scan.max_range_m:
+        if block >= scan.max_range_m or block < 0.3:
             return False
-        return bool((scan.free_along(turn + GAP_OFFSETS_RAD, band) >= block + GAP_BEYOND_M).any())
+        if not (scan.free_along(turn + GAP_OFFSETS_RAD, band) >= block + GAP_BEYOND_M).any():
+            return False
+        x, y = mode[:, 0].mean(), mode[:, 1].mean()
+        yaw = math.atan2(np.sin(mode[:, 2]).mean(), np.cos(mode[:, 2]).mean())
+        rel = turn + MATCH_FAN_RAD
+        seen = np.minimum(scan.clearances(rel, float(MATCH_FAN_RAD[1] - MATCH_FAN_RAD[0]) / 2), scan.max_range_m)
+        mapped = self.map.free.clearances(x, y, yaw + rel, scan.max_range_m)
+        shorter = seen < mapped - np.maximum(0.3, 0.2 * mapped)
+        width = math.atan2(OBSTACLE_WIDTH_M / 2, block)
+        beside = np.abs(MATCH_FAN_RAD) > width
+        if shorter[~beside].sum() == 0 or not beside.any():
+            return False  # the map has the block too: a wall, not an obstacle
+        agree = np.abs(seen - mapped) <= np.maximum(0.3, 0.2 * mapped)
+        return bool(agree[beside].mean() >= MATCH_SHARE)
 
     def _approach_candidates(self, mode: np.ndarray) -> list[Candidate]:
         """Drives to the approach points near a mode's mean, arriving with the approach's heading (its sign)."""

@@ -254,7 +254,8 @@ class Executor:
             goal = (o.x + a.distance_m * math.cos(o.yaw), o.y + a.distance_m * math.sin(o.yaw))
             p["ahead"] = DriveTo((goal,), o.yaw, "", "")
             # a detour is short: a drive that has not arrived in twice its time is blocked for good
-            p["deadline"] = t + 2.0 * a.distance_m / self.cfg.cruise_speed_m_s + 15.0
+            p["limit_s"] = 2.0 * a.distance_m / self.cfg.cruise_speed_m_s + 15.0
+            p["deadline"] = t + p["limit_s"]
         return self._drive_to(t, p["ahead"], np.array([odom.x, odom.y, odom.yaw]), odom, scan, local=True)
 
     # -- goals ------------------------------------------------------------------------------------------
@@ -271,6 +272,7 @@ class Executor:
         length += math.dist(pose[:2], a.waypoints[0]) if len(pose) >= 2 else 0.0
         limit = max(self.cfg.goal_timeout_margin_s,
                     self.cfg.goal_timeout_factor * length / self.cfg.cruise_speed_m_s + self.cfg.goal_timeout_margin_s)
+        limit = p.setdefault("limit_s", limit)
         p.setdefault("deadline", t + limit)
         if t > p["deadline"]:
             return self._fail(t, f"no arrival at ({a.waypoints[-1][0]:.2f}, {a.waypoints[-1][1]:.2f}) in "

@@ -99,34 +99,49 @@ def test_no_candidate_drive_is_one_the_executor_would_stop_at_once(corridor):
     hyp = policy._draw(poses, w, np.random.default_rng(0))
     candidates, _, _ = policy._evaluate(hyp, scan)
     assert [c for c in candidates if c.drive_m > 0 and abs(c.turn) < 1e-6] == []
-    # a drive around the post (the local planner's, which steers past it) may be offered; a plain one never
+    # with drives around allowed, one may be offered (the local planner steers past); a plain one never
     candidates, _, _ = policy._evaluate(hyp, scan, around=True)
-    ahead = [c for c in candidates if c.drive_m > 0 and abs(c.turn) < 1e-6]
-    assert ahead and all(c.around for c in ahead)
+    assert all(c.around for c in candidates if c.drive_m > 0 and abs(c.turn) < 1e-6)
 
 
-def _scan_of(free_m: np.ndarray, angles: np.ndarray) -> Scan:
-    return Scan(float(angles[0]), float(angles[1] - angles[0]), free_m, 12.0)
+LIDAR = np.linspace(-math.pi, math.pi, 720, endpoint=False)
 
 
-def test_a_drive_may_pass_an_obstacle_the_map_has_not_but_never_a_wall_the_map_has(corridor):
+def lidar_in(model, pose, post=None, wall_across_m=None):
+    """A lidar scan from ``pose`` of the map's walls, and of a round post (x, y, r) or a wall across the
+    corridor this far ahead that the map does not have."""
+    ranges = model.free.clearances(pose[0], pose[1], pose[2] + LIDAR, 12.0)
+    if post is not None:
+        dx, dy, r = post[0] - pose[0], post[1] - pose[1], post[2]
+        c, s = np.cos(LIDAR + pose[2]), np.sin(LIDAR + pose[2])
+        along, miss = dx * c + dy * s, (dx * s - dy * c) ** 2
+        hit = (along > 0) & (miss <= r**2)
+        ranges = np.where(hit, np.minimum(ranges, along - np.sqrt(np.maximum(r**2 - miss, 0.0))), ranges)
+    if wall_across_m is not None:
+        ahead = np.cos(LIDAR) > 0.05
+        ranges = np.where(ahead, np.minimum(ranges, wall_across_m / np.maximum(np.cos(LIDAR), 0.05)), ranges)
+    return Scan(float(LIDAR[0]), float(LIDAR[1] - LIDAR[0]), np.where(ranges >= 12.0, np.inf, ranges), 12.0)
+
+
+def test_a_drive_may_pass_an_obstacle_the_map_has_not_but_never_a_wall(corridor):
     """Twins facing along the corridor with a post 1.5 m ahead: the drives beyond it are offered as drives
-    around (the lidar sees past it, and the heaviest hypothesis's corridor goes on); with a wall across the
-    lane instead nothing is offered beyond it, and after a failed drive around (around=False) neither."""
+    around (the lidar sees past it, and the map explains the rest of the scan); with a wall across the
+    corridor, or a scan the map does not explain (the hypotheses are wrong), nothing is offered beyond the
+    block, and after a failed drive around (around=False) neither."""
     policy = policy_for(corridor)
     poses, w = twin_cloud([(2.6, -0.6, 0.0), (12.6, -0.6, 0.0)])
     hyp = policy._draw(poses, w, np.random.default_rng(0))
-    angles = np.linspace(-math.pi, math.pi, 720, endpoint=False)
-    post = np.where(np.abs(angles) < math.atan2(0.15, 1.5), 1.5, 1.2 / np.maximum(np.abs(np.sin(angles)), 0.1))
-    candidates, _, _ = policy._evaluate(hyp, _scan_of(post, angles), around=True)
+    truth = (2.6, -0.6, 0.0)
+    post = lidar_in(corridor, truth, post=(4.1, -0.55, 0.25))
+    candidates, _, _ = policy._evaluate(hyp, post, around=True)
     far = [c for c in candidates if abs(c.turn) < 1e-6 and c.drive_m > 1.5]
     assert far and all(c.around for c in far) and {c.drive_m for c in far} >= {3.0, 5.0}
     assert policy._plan(far[0])[-1] == DriveForward(far[0].drive_m, explore=False, around=True)
-    across = np.where(np.abs(angles) < math.pi / 2, np.minimum(1.5 / np.maximum(np.cos(angles), 1e-3), 12.0),
-                      12.0)
-    candidates, _, _ = policy._evaluate(hyp, _scan_of(across, angles), around=True)
-    assert not [c for c in candidates if abs(c.turn) < 1e-6 and c.drive_m > 1.5]
-    candidates, _, _ = policy._evaluate(hyp, _scan_of(post, angles), around=False)
+    for scan in (lidar_in(corridor, truth, wall_across_m=1.5),  # a wall across the lane
+                 lidar_in(corridor, (2.6, 0.5, 0.3), post=(4.1, 0.9, 0.25))):  # not where the hypotheses are
+        candidates, _, _ = policy._evaluate(hyp, scan, around=True)
+        assert not [c for c in candidates if c.around]
+    candidates, _, _ = policy._evaluate(hyp, post, around=False)
     assert not [c for c in candidates if c.around]
 
 
@@ -241,9 +256,8 @@ def test_after_a_drive_around_failed_the_next_choice_keeps_clear_of_blocks(corri
     allowed again."""
     nav = Navigator(corridor, NavigatorConfig(localise_budget_s=300.0))
     poses, w = twin_cloud([(2.6, -0.6, 0.0), (12.6, -0.6, 0.0)])
-    angles = np.linspace(-math.pi, math.pi, 720, endpoint=False)
-    post = np.where(np.abs(angles) < math.atan2(0.15, 1.5), 1.5, 1.2 / np.maximum(np.abs(np.sin(angles)), 0.1))
-    nav.use_evidence(policy_for(corridor), lambda: (poses, w, _scan_of(post, angles), True, None))
+    scan = lidar_in(corridor, (2.6, -0.6, 0.0), post=(4.1, -0.55, 0.25))
+    nav.use_evidence(policy_for(corridor), lambda: (poses, w, scan, True, None))
     b = _belief(corridor, 2.6, -0.6, 0.0, 0.5)
     nav.start(0.0, b)
     first = nav.policy_choices[-1][1]
