@@ -212,6 +212,18 @@ class EvidencePolicy:
                 signatures.append(cumulative[:, k - 1])
                 seconds.append(cfg.overhead_s + turn_s(a) + float(np.minimum(driven, d).mean()) / cfg.drive_speed_m_s
                                + (AROUND_S if past else 0.0))
+        for c, signature, secs in self._approaches(hyp, top, scan, around):
+            candidates.append(c)
+            signatures.append(signature)
+            seconds.append(secs)
+        return candidates, signatures, np.array(seconds)
+
+    def _approaches(self, hyp: np.ndarray, top: np.ndarray, scan: Scan | None, around: bool):
+        """(candidate, signature, seconds) of each drive to an approach point near the heaviest hypothesis."""
+        cfg = self.cfg
+        m = len(hyp)
+        turn_s = lambda a: abs(a) / cfg.turn_speed_rad_s  # noqa: E731
+        out = []
         for c in self._approach_candidates(hyp[top]):
             past = c.drive_m > self._scan_limit(scan, c.turn)
             if past and not (around and self._obstacle_ahead(scan, c.turn, hyp[top])):
@@ -228,12 +240,12 @@ class EvidencePolicy:
             reached = valid.sum(1)
             end = path[np.arange(m), np.maximum(reached - 1, 0)]
             final = self._view_codes(_turned(end, c.final_turn)) * self._step_codes[k]
-            candidates.append(dataclasses.replace(c, around=True, label=c.label + " around") if past else c)
-            signatures.append(np.sum(step_codes * self._step_codes[:k], axis=1) + final)
             driven = float((reached / k).mean()) * c.drive_m
-            seconds.append(cfg.overhead_s + turn_s(c.turn) + driven / cfg.drive_speed_m_s
-                           + turn_s(c.final_turn) + cfg.pause_s + (AROUND_S if past else 0.0))
-        return candidates, signatures, np.array(seconds)
+            out.append((dataclasses.replace(c, around=True, label=c.label + " around") if past else c,
+                        np.sum(step_codes * self._step_codes[:k], axis=1) + final,
+                        cfg.overhead_s + turn_s(c.turn) + driven / cfg.drive_speed_m_s + turn_s(c.final_turn)
+                        + cfg.pause_s + (AROUND_S if past else 0.0)))
+        return out
 
     def _fresh(self, relative: np.ndarray) -> np.ndarray:
         """(K,) 1.0 for relative views (x ahead, y left, yaw) not taken yet, 0.0 for those the belief holds."""
