@@ -65,6 +65,13 @@ class EvidencePolicyConfig(Settings):
                                           "candidates", unit="m", lo=0.0, hi=100.0)
     min_gain_bits: float = param(0.01, "below this expected gain nothing is worth doing: explore instead",
                                  lo=0.0, hi=10.0)
+    view_frame_p: float = param(0.9, "the policy predicts a reading where the reader decodes a sign in this share "
+                                     "of single frames (the camera profile's fitted model; 0.9: the estimators' "
+                                     "confident view)", lo=0.05, hi=0.99)
+    view_range_m: float = param(0.0, "the policy's view: farthest range (0: the estimators' confident view; the "
+                                     "robot's config fills it in from view_frame_p and the camera profile)",
+                                unit="m", lo=0.0, hi=30.0)
+    view_min_range_m: float = param(0.0, "... and nearest range", unit="m", lo=0.0, hi=10.0)
     replan_bits: float = param(0.5, "while an action runs: choose again once the sightings have taken this much "
                                     "entropy off the belief since it was chosen (0: finish every action)",
                                lo=0.0, hi=20.0)

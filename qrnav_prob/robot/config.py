@@ -95,10 +95,19 @@ class RobotConfig(Settings):
 
     def navigator_config(self) -> NavigatorConfig:
         """The navigator's config, its legs ending within the estimators' confident range of their sign
-        (``read_distance_m`` 0): the far end of the negative information's view, from the camera profile."""
-        if self.navigator.read_distance_m > 0:
-            return self.navigator
-        return dataclasses.replace(self.navigator, read_distance_m=self.estimator_config().unseen.range_m)
+        (``read_distance_m`` 0): the far end of the negative information's view, from the camera profile; the
+        evidence policy's view (``evidence.view_range_m`` 0) where the profile's reader decodes a sign in
+        ``evidence.view_frame_p`` of the frames."""
+        nav = self.navigator
+        if nav.read_distance_m <= 0:
+            nav = dataclasses.replace(nav, read_distance_m=self.estimator_config().unseen.range_m)
+        evidence = nav.evidence
+        if evidence.view_range_m <= 0 and self.estimator.from_profiles:
+            view = unseen_config_for(self.camera_profile(), self.camera.sign_size_m, self.estimator.common.unseen,
+                                     evidence.view_frame_p)
+            evidence = dataclasses.replace(evidence, view_range_m=view.range_m, view_min_range_m=view.min_range_m)
+            nav = dataclasses.replace(nav, evidence=evidence)
+        return nav
 
     def make_estimator(self, model, rng):
         kind = self.estimator.kind
@@ -132,11 +141,12 @@ def sighting_config_for(profile: CameraProfile, sign_size_m: float,
                                sign_yaw_flip_probability=flip)
 
 
-def unseen_config_for(profile: CameraProfile, sign_size_m: float, base: UnseenConfig | None = None) -> UnseenConfig:
+def unseen_config_for(profile: CameraProfile, sign_size_m: float, base: UnseenConfig | None = None,
+                      frame_p: float = CONFIDENT_P) -> UnseenConfig:
     """The confident view of negative information for a camera profile, from its fitted detection model.
 
     Where the reader decodes a sign at the view's largest incidence in
-    CONFIDENT_P of the frames, kept CONFIDENT_SHARE inside both ends; the
+    ``frame_p`` (CONFIDENT_P) of the frames, kept CONFIDENT_SHARE inside both ends; the
     blur reach is the smallest
     (farthest such range x turn rate) over the turn rates measured, by the
     same share. A profile without a fitted model keeps the base values.
@@ -148,10 +158,10 @@ def unseen_config_for(profile: CameraProfile, sign_size_m: float, base: UnseenCo
         return base
     modules = code_modules("STRAIGHTON")
     incidence = math.radians(base.incidence_deg)
-    near, far = detection.readable_span(CONFIDENT_P, sign_size_m, modules, 0.0, incidence)
+    near, far = detection.readable_span(frame_p, sign_size_m, modules, 0.0, incidence)
     if far <= near:
         return dataclasses.replace(base, enabled=False)
-    blur = [detection.readable_span(CONFIDENT_P, sign_size_m, modules, w, incidence)[1] * w
+    blur = [detection.readable_span(frame_p, sign_size_m, modules, w, incidence)[1] * w
             for w in detection.turn_rates()]
     blur_reach = min([b for b in blur if b > 0], default=base.blur_reach_m_rad_s / CONFIDENT_SHARE)
     return dataclasses.replace(base, range_m=round(CONFIDENT_SHARE * far, 2),

@@ -12,6 +12,7 @@ of raising. The CPU each stage takes is accumulated in ``cpu_s``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -20,6 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..estimation.base import Estimator
+from ..estimation.unseen import UnseenModel
 from ..navigation.discovery import discovery_sequence
 from ..navigation.evidence import EvidencePolicy
 from ..navigation.executor import STOP, Command, Executor, ExecutorConfig
@@ -27,6 +29,16 @@ from ..records import Belief, OdometryIncrement, Pose2D, Scan, Sighting, SignAss
 
 RECENT_SIGHTING_S = 1.0  # a reading this fresh is read again under an operator's initial pose
 STAGES = ("estimator_predict", "estimator_update", "navigator", "executor")
+
+
+def policy_view(model, estimator: Estimator, evidence) -> UnseenModel:
+    """What the evidence policy predicts the camera reads: the estimators' confident view, or the wider one
+    ``evidence.view_range_m`` names (a look holds still for many frames: a sign read in half of them is read)."""
+    if evidence.view_range_m <= 0:
+        return estimator.unseen
+    cfg = dataclasses.replace(estimator.unseen.cfg, range_m=evidence.view_range_m,
+                              min_range_m=min(evidence.view_min_range_m, evidence.view_range_m))
+    return estimator.unseen if cfg == estimator.unseen.cfg else UnseenModel(model, estimator.sensor.half_fov, cfg)
 
 
 @dataclass
@@ -56,7 +68,7 @@ class RobotStack:
         self.cpu_s = dict.fromkeys(STAGES, 0.0)
         self.calls = dict.fromkeys(STAGES, 0)
         if hasattr(navigator, "use_evidence"):  # the active policy decides on the estimator's hypotheses
-            unseen = estimator.unseen
+            unseen = policy_view(model, estimator, navigator.config.evidence)
             navigator.use_evidence(EvidencePolicy(model, unseen, unseen.cfg.detect_probability,
                                                   navigator.config.evidence, navigator.config.read_distance_m,
                                                   self.executor.lane_half_width_m),

@@ -43,3 +43,28 @@ def test_the_profiles_reach_the_estimators_unless_told_not_to():
     assert cfg.estimator_config().unseen.range_m < 1.5
     off = override(cfg, {"estimator.from_profiles": False})
     assert off.estimator_config() == off.estimator.common
+
+
+def test_the_policys_view_is_the_confident_one_by_default_and_reaches_farther_at_a_lower_frame_share(corridor):
+    """The evidence policy predicts readings where the profile's reader decodes view_frame_p of single frames:
+    0.9 is the estimators' confident view (the same object); a lower share reaches farther, within the gates,
+    and the stack's policy plans with it while the estimator keeps its own."""
+    import numpy as np
+
+    from qrnav_prob.navigation.navigator import Navigator
+    from qrnav_prob.robot.stack import RobotStack
+
+    base = RobotConfig()
+    default = base.navigator_config().evidence
+    assert (default.view_range_m, default.view_min_range_m) == (base.estimator_config().unseen.range_m,
+                                                                base.estimator_config().unseen.min_range_m)
+    wide_cfg = override(base, {"navigator.evidence.view_frame_p": 0.5})
+    wide = wide_cfg.navigator_config().evidence
+    assert base.estimator_config().unseen.range_m < wide.view_range_m < base.estimator_config().sighting.max_range_m
+    for cfg, same in ((base, True), (wide_cfg, False)):
+        est = cfg.make_estimator(corridor, np.random.default_rng(0))
+        stack = RobotStack(corridor, est, Navigator(corridor, cfg.navigator_config()))
+        view = stack.navigator._policy.view
+        assert (view is est.unseen) == same
+        assert view.cfg.range_m == cfg.navigator_config().evidence.view_range_m
+    assert est.unseen.cfg.range_m == base.estimator_config().unseen.range_m  # the estimator's view is its own

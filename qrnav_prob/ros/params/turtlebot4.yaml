@@ -125,6 +125,9 @@
 # qrnav_navigator navigator.evidence.overhead_s: fixed cost of any action (stopping, starting, the executor) [s]
 # qrnav_navigator navigator.evidence.approach_reach_m: approach points of nodes this near the heaviest hypothesis are candidates [m]
 # qrnav_navigator navigator.evidence.min_gain_bits: below this expected gain nothing is worth doing: explore instead
+# qrnav_navigator navigator.evidence.view_frame_p: the policy predicts a reading where the reader decodes a sign in this share of single frames (the camera profile's fitted model; 0.9: the estimators' confident view)
+# qrnav_navigator navigator.evidence.view_range_m: the policy's view: farthest range (0: the estimators' confident view; the robot's config fills it in from view_frame_p and the camera profile) [m]
+# qrnav_navigator navigator.evidence.view_min_range_m: ... and nearest range [m]
 # qrnav_navigator navigator.evidence.replan_bits: while an action runs: choose again once the sightings have taken this much entropy off the belief since it was chosen (0: finish every action)
 # qrnav_navigator executor.motion: velocity: the built-in local planner drives cmd_vel; goal_pose: drive goals to Nav2's goal_pose topic, looks by cmd_vel; nav2: drive goals to NavigateToPose, looks and drives to Nav2's behaviours
 # qrnav_navigator executor.cruise_speed_m_s: cruise speed (the Create 3 drives 0.306 m/s in safe mode) [m/s]
@@ -285,6 +288,9 @@ qrnav_navigator:
         overhead_s: 2.0
         approach_reach_m: 12.0
         min_gain_bits: 0.01
+        view_frame_p: 0.9
+        view_range_m: 0.0
+        view_min_range_m: 0.0
         replan_bits: 0.5
     executor:
       motion: velocity
