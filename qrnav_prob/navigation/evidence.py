@@ -133,8 +133,9 @@ class EvidencePolicy:
         ``looked_here``: the camera has read the current view already (the belief holds what it showed), so
         holding still to look is not a candidate. ``seen``: (K, 3) views already taken, relative to the robot
         (x ahead, y left, yaw): the estimators do not count a view twice, so a candidate gains nothing there.
-        ``around``: drives may pass a block in their lane that the lidar sees a way past and the heaviest
-        hypothesis's map does not have (an obstacle); False after such a drive failed.
+        ``around``: drives may pass a block in their lane that is an obstacle (``_obstacle_ahead``: the lidar
+        sees a way past it, the heaviest hypothesis's map explains the rest of the scan); False after such a
+        drive failed.
         """
         c0 = time.process_time()
         hyp = self._draw(poses, weights, rng)
