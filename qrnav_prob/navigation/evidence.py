@@ -182,8 +182,9 @@ class EvidencePolicy:
         cfg = self.cfg
         m = len(hyp)
         top = self._top_mode(hyp)
+        mode = self._mode_pose(hyp[top])
         candidates, signatures, seconds = [], [], []
-        turn_s = lambda a: abs(a) / cfg.turn_speed_rad_s  # noqa: E731
+        turn_s = self._turn_s
         # looks: one view each, after the turn and the pause
         looks = [math.radians(d) for d in LOOK_TURNS_DEG if d != 0.0 or not looked_here]
         views = np.concatenate([_turned(hyp, a) for a in looks])
@@ -198,7 +199,7 @@ class EvidencePolicy:
         along = cfg.step_m * np.arange(1, steps + 1)
         for a in (math.radians(d) for d in DRIVE_TURNS_DEG):
             clear = min(max(DRIVE_DISTANCES_M), self._scan_limit(scan, a))
-            passable = around and clear < max(DRIVE_DISTANCES_M) and self._obstacle_ahead(scan, a, hyp[top])
+            passable = around and clear < max(DRIVE_DISTANCES_M) and self._obstacle_ahead(scan, a, mode)
             limit = max(DRIVE_DISTANCES_M) if passable else clear
             start = _turned(hyp, a)
             path, valid = self._ray(start, along, limit)
@@ -220,21 +221,23 @@ class EvidencePolicy:
                 signatures.append(cumulative[:, k - 1])
                 seconds.append(cfg.overhead_s + turn_s(a) + float(np.minimum(driven, d).mean()) / cfg.drive_speed_m_s
                                + (AROUND_S if past else 0.0))
-        for c, signature, secs in self._approaches(hyp, top, scan, around):
+        for c, signature, secs in self._approaches(hyp, top, mode, scan, around):
             candidates.append(c)
             signatures.append(signature)
             seconds.append(secs)
         return candidates, signatures, np.array(seconds)
 
-    def _approaches(self, hyp: np.ndarray, top: np.ndarray, scan: Scan | None, around: bool):
-        """(candidate, signature, seconds) of each drive to an approach point near the heaviest hypothesis."""
+    def _approaches(self, hyp: np.ndarray, top: np.ndarray, mode: tuple[float, float, float] | None,
+                    scan: Scan | None, around: bool):
+        """(candidate, signature, seconds) of each drive to an approach point near the heaviest hypothesis
+        (``mode``: its mean pose)."""
         cfg = self.cfg
         m = len(hyp)
-        turn_s = lambda a: abs(a) / cfg.turn_speed_rad_s  # noqa: E731
+        turn_s = self._turn_s
         out = []
-        for c in self._approach_candidates(hyp[top]):
+        for c in self._approach_candidates(mode):
             past = c.drive_m > self._scan_limit(scan, c.turn)
-            if past and not (around and self._obstacle_ahead(scan, c.turn, hyp[top])):
+            if past and not (around and self._obstacle_ahead(scan, c.turn, mode)):
                 continue  # what the lidar sees says the way is not open: not from where the robot truly is
             start = _turned(hyp, c.turn)
             k = max(int(math.ceil(c.drive_m / cfg.step_m)), 1)
@@ -275,12 +278,23 @@ class EvidencePolicy:
             return math.inf
         return float(scan.free_along(turn, self.scan_band_m)[0]) - SCAN_MARGIN_M
 
-    def _obstacle_ahead(self, scan: Scan | None, turn: float, mode: np.ndarray) -> bool:
+    def _turn_s(self, angle: float) -> float:
+        """Seconds a turn by this angle takes."""
+        return abs(angle) / self.cfg.turn_speed_rad_s
+
+    @staticmethod
+    def _mode_pose(mode: np.ndarray) -> tuple[float, float, float] | None:
+        """The mean pose (x, y, yaw) of a mode's hypotheses; None for no hypotheses."""
+        if len(mode) == 0:
+            return None
+        return mode[:, 0].mean(), mode[:, 1].mean(), math.atan2(np.sin(mode[:, 2]).mean(), np.cos(mode[:, 2]).mean())
+
+    def _obstacle_ahead(self, scan: Scan | None, turn: float, mode: tuple[float, float, float] | None) -> bool:
         """What blocks the lane after this turn is an obstacle to drive around: the lidar sees a way past it (a
         direction beside it open farther), and the map seen from the heaviest hypothesis explains the scan
         about the drive but for one object no wider than OBSTACLE_WIDTH_M (else the hypothesis is wrong or the
         block is a wall, and a drive around it would only fail)."""
-        if scan is None or len(mode) == 0:
+        if scan is None or mode is None:
             return False
         band = self.scan_band_m
         block = float(scan.free_along(turn, band)[0])
@@ -288,25 +302,24 @@ class EvidencePolicy:
             return False
         if not (scan.free_along(turn + GAP_OFFSETS_RAD, band) >= block + GAP_BEYOND_M).any():
             return False
-        x, y = mode[:, 0].mean(), mode[:, 1].mean()
-        yaw = math.atan2(np.sin(mode[:, 2]).mean(), np.cos(mode[:, 2]).mean())
+        x, y, yaw = mode
         rel = turn + MATCH_FAN_RAD
         seen = np.minimum(scan.clearances(rel, float(MATCH_FAN_RAD[1] - MATCH_FAN_RAD[0]) / 2), scan.max_range_m)
         mapped = self.map.free.clearances(x, y, yaw + rel, scan.max_range_m)
-        shorter = seen < mapped - np.maximum(0.3, 0.2 * mapped)
+        tolerance = np.maximum(0.3, 0.2 * mapped)
+        shorter = seen < mapped - tolerance
         width = math.atan2(OBSTACLE_WIDTH_M / 2, block)
         beside = np.abs(MATCH_FAN_RAD) > width
         if shorter[~beside].sum() == 0 or not beside.any():
             return False  # the map has the block too: a wall, not an obstacle
-        agree = np.abs(seen - mapped) <= np.maximum(0.3, 0.2 * mapped)
+        agree = np.abs(seen - mapped) <= tolerance
         return bool(agree[beside].mean() >= MATCH_SHARE)
 
-    def _approach_candidates(self, mode: np.ndarray) -> list[Candidate]:
-        """Drives to the approach points near a mode's mean, arriving with the approach's heading (its sign)."""
-        if self.cfg.approach_reach_m <= 0 or len(mode) == 0:
+    def _approach_candidates(self, mode: tuple[float, float, float] | None) -> list[Candidate]:
+        """Drives to the approach points near a mode's mean pose, arriving with the approach's heading (its sign)."""
+        if self.cfg.approach_reach_m <= 0 or mode is None:
             return []
-        x, y = mode[:, 0].mean(), mode[:, 1].mean()
-        yaw = math.atan2(np.sin(mode[:, 2]).mean(), np.cos(mode[:, 2]).mean())
+        x, y, yaw = mode
         out = []
         for node in self.map.node_names:
             for h in (h for h in Heading if self.map.has_approach(node, h)):
