@@ -85,6 +85,11 @@ class FreeSpace:
     def cell_centres(self, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.x_min + (ix + 0.5) * self.resolution, self.y_min + (iy + 0.5) * self.resolution
 
+    @property
+    def raster_flat(self) -> np.ndarray:
+        """The raster's ravel(), for compiled kernels that look points up as ``contains`` does."""
+        return self._raster_flat
+
     def contains(self, x, y) -> np.ndarray:
         """Boolean array: which points lie in free space (NaN counts as outside)."""
         return np.take(self._raster_flat, self.flat_index(np.asarray(x, float), np.asarray(y, float)))

@@ -15,6 +15,8 @@ import math
 import numba
 import numpy as np
 
+TWO_PI = 2.0 * math.pi
+
 
 @numba.njit(cache=True, inline="always")
 def _cell(x, y, x0, y0, inv_res, width, height):
@@ -310,3 +312,78 @@ def group_moments(x, y, t, sin_t, cos_t, weights, groups, k):
                 cov[g, a, b] *= inv
                 cov[g, b, a] = cov[g, a, b]
     return mass, count, mean, cov
+
+
+@numba.njit(cache=True)
+def odometry_headings(yaw, noise, strata, scales, rot1, trans, rot2, sd_rot1, sd_trans, sd_rot2):
+    """The per-pose part of ``motion.sample_motion`` before its trigonometry, in one pass: (float32 direction
+    of travel, distance, final yaw wrapped). ``noise``: (3, m) float32 draws, pose i taking column
+    ``strata[i]`` (``strata`` empty: column i); ``scales``: (N, 2) distance and turn scale errors, or (0, 2).
+
+    The same float operations, in the same order and precision, as the numpy expressions it replaces, so
+    that the filter's rows do not change: without scales numpy keeps rot + sd * noise in float32 (a Python
+    float meets a float32 array), and so does this (the distance is float32 then, held in the float64 array).
+    """
+    n = len(yaw)
+    direction = np.empty(n, np.float32)
+    dist = np.empty(n)
+    final = np.empty(n)
+    s1, st, s2 = np.float32(sd_rot1), np.float32(sd_trans), np.float32(sd_rot2)
+    r1, tr, r2 = np.float32(rot1), np.float32(trans), np.float32(rot2)
+    scaled = scales.shape[0] > 0
+    for i in range(n):
+        c = strata[i] if len(strata) else i
+        if scaled:
+            turn = 1.0 + scales[i, 1]
+            heading = yaw[i] + (rot1 * turn + s1 * noise[0, c])
+            dist[i] = trans * (1.0 + scales[i, 0]) + st * noise[1, c]
+            turn2 = rot2 * turn + s2 * noise[2, c]
+        else:
+            heading = yaw[i] + (r1 + s1 * noise[0, c])
+            dist[i] = tr + st * noise[1, c]
+            turn2 = r2 + s2 * noise[2, c]
+        direction[i] = np.float32(heading)
+        a = heading + turn2
+        final[i] = a - TWO_PI * math.floor((a + math.pi) * (1.0 / TWO_PI))
+    return direction, dist, final
+
+
+@numba.njit(cache=True)
+def odometry_positions(poses, dist, cos_d, sin_d, final, single, out):
+    """``out`` = the moved (N, 3) poses from ``odometry_headings`` and the float32 cos / sin of its directions
+    (``single``: the distances are float32, and so are their products with cos / sin, as in numpy)."""
+    for i in range(len(dist)):
+        if single:
+            d = np.float32(dist[i])
+            out[i, 0] = poses[i, 0] + d * cos_d[i]
+            out[i, 1] = poses[i, 1] + d * sin_d[i]
+        else:
+            out[i, 0] = poses[i, 0] + dist[i] * cos_d[i]
+            out[i, 1] = poses[i, 1] + dist[i] * sin_d[i]
+        out[i, 2] = final[i]
+
+
+@numba.njit(cache=True)
+def affine_in_free(poses, targets, modes, offsets, factors, used, v, columns, raster_flat, width, height, x0, y0,
+                   res):
+    """Per-mode affine moves of ``modes.jitter_modes`` and ``modes.restore_moments``, in place: pose ``targets[t]``
+    goes to offset + ``factors[modes[t]]`` (3 x 3) times ``v[:, columns[t]]`` where that stays in free space, then
+    every yaw is wrapped. The offset is the pose itself (``offsets`` empty: the kernel's jitter) or
+    ``offsets[modes[t]]``. ``used``: the (3, 3) coefficients any mode has (the others are skipped, as the numpy
+    code skipped them), so that the sums are the same float operations in the same order."""
+    inv = 1.0 / res
+    moved = np.empty(3)
+    own = len(offsets) == 0
+    for t in range(len(targets)):
+        i, g, q = targets[t], modes[t], columns[t]
+        for a in range(3):
+            acc = poses[i, a] if own else offsets[g, a]
+            for b in range(3):
+                if used[a, b]:
+                    acc += factors[g, a, b] * v[b, q]
+            moved[a] = acc
+        if raster_flat[_cell(moved[0], moved[1], x0, y0, inv, width, height)]:
+            poses[i, 0], poses[i, 1], poses[i, 2] = moved[0], moved[1], moved[2]
+    for i in range(len(poses)):
+        a = poses[i, 2]
+        poses[i, 2] = a - TWO_PI * math.floor((a + math.pi) * (1.0 / TWO_PI))

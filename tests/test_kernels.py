@@ -5,6 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from qrnav_prob.angles import wrap
+from qrnav_prob.estimation import modes
+from qrnav_prob.estimation.motion import MotionModelConfig, sample_motion, standard_normal
 from qrnav_prob.freespace import raster_flat_index
 from qrnav_prob.records import Scan
 
@@ -141,3 +144,114 @@ def test_the_gates_counting_pass_counts_the_pairs_the_gates_emit(any_map, seed):
     got = view.gated_pairs(x, y, t, signs)
     assert got is not None and len(got.rows) > 100  # the test means something: many pairs pass
     assert kernels._count_gated(*args) == len(got.rows)
+
+
+def reference_sample_motion(poses, rot1, trans, rot2, cfg, rng, strata, scales):
+    """``motion.sample_motion`` as numpy expressions (before its two motion kernels)."""
+    sd_rot1, sd_trans, sd_rot2 = (np.sqrt(v) for v in cfg.variances(rot1, trans, rot2))
+    sd_rot1, sd_trans, sd_rot2 = float(sd_rot1), float(sd_trans), float(sd_rot2)
+    if strata is None:
+        noise = standard_normal(rng, 3, len(poses))
+    else:
+        noise = standard_normal(rng, 3, int(strata.max()) + 1)[:, strata]
+    if scales is None:
+        heading = poses[:, 2] + (rot1 + sd_rot1 * noise[0])
+        tr = trans + sd_trans * noise[1]
+        turn2 = rot2 + sd_rot2 * noise[2]
+    else:
+        turn = 1.0 + scales[:, 1]
+        heading = poses[:, 2] + (rot1 * turn + sd_rot1 * noise[0])
+        tr = trans * (1.0 + scales[:, 0]) + sd_trans * noise[1]
+        turn2 = rot2 * turn + sd_rot2 * noise[2]
+    direction = heading.astype(np.float32)
+    out = np.empty_like(poses)
+    out[:, 0] = poses[:, 0] + tr * np.cos(direction)
+    out[:, 1] = poses[:, 1] + tr * np.sin(direction)
+    out[:, 2] = wrap(heading + turn2)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_sampled_motion_is_the_numpy_expressions_bit_for_bit(seed):
+    """Same draws, same float32 / float64 steps: the filters' seeded rows do not move with the kernels."""
+    r = np.random.default_rng(seed)
+    n = int(r.integers(1, 3000))
+    poses = np.column_stack([r.uniform(-50, 50, n), r.uniform(-50, 50, n), r.uniform(-np.pi, np.pi, n)])
+    strata = None if seed % 3 == 0 else np.sort(r.integers(0, max(1, n // 2), n))
+    scales = None if seed % 2 == 0 else r.standard_normal((n, 2)) * 0.03
+    rot1, trans, rot2 = float(r.normal(0, 0.3)), float(r.uniform(-0.5, 1.0)), float(r.normal(0, 0.3))
+    cfg = MotionModelConfig(scale_sigma=0.03, turn_scale_sigma=0.02)
+    got = sample_motion(poses, rot1, trans, rot2, cfg, np.random.default_rng(seed), strata, scales)
+    want = reference_sample_motion(poses, rot1, trans, rot2, cfg, np.random.default_rng(seed), strata, scales)
+    assert np.array_equal(got, want)
+
+
+def reference_affine(offset, matrices, mode, v, per_particle_offset=False):
+    """[offset + M v] per particle, axis by axis (the numpy code ``kernels.affine_in_free`` replaced)."""
+    out = []
+    for a in range(3):
+        acc = offset[:, a].copy() if per_particle_offset else offset[mode, a]
+        for b in range(3):
+            coef = matrices[:, a, b]
+            if coef.any():
+                acc += coef[mode] * v[b]
+        out.append(acc)
+    return out
+
+
+def reference_move_in_free(poses, targets, moved, free):
+    ok = free.contains(moved[0], moved[1])
+    for axis in range(3):
+        poses[targets[ok], axis] = moved[axis][ok]
+    poses[:, 2] = wrap(poses[:, 2])
+
+
+def reference_jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_states, bandwidth_n, free, rng,
+                           ranks):
+    k = n_states + 1
+    old_c, new_c = modes.groups_of(old_states, n_states), modes.groups_of(new_states, n_states)
+    _, count, mean, cov = modes.moments(old_poses, old_w, old_c, k)
+    is_compact = modes.compact(count, cov)
+    if not is_compact.any():
+        return
+    n_eff = bandwidth_n * count / len(old_states) if bandwidth_n else np.bincount(new_c, minlength=k)
+    h = (4.0 / (np.maximum(n_eff, 1.0) * 5.0)) ** (1.0 / 7.0)
+    chol = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
+    targets = np.nonzero(is_compact[new_c])[0]
+    c = new_c[targets]
+    if ranks is None:
+        noise = standard_normal(rng, 3, len(targets))
+    else:
+        noise = standard_normal(rng, 3, int(ranks.max()) + 1)[:, ranks[targets]]
+    reference_move_in_free(poses, targets, reference_affine(poses[targets], chol * h[:, None, None], c, noise, True),
+                           free)
+    if np.count_nonzero(is_compact) > 1:
+        live = np.nonzero(is_compact)[0]
+        slot = np.full(k, -1)
+        slot[live] = np.arange(len(live))
+        j = slot[c]
+        sub = poses[targets]
+        _, _, now_mean, now_cov = modes.moments(sub, weights[targets], j, len(live))
+        gain = chol[live] @ np.linalg.inv(np.linalg.cholesky(now_cov + 1e-10 * np.eye(3)))
+        d = (sub[:, 0] - now_mean[j, 0], sub[:, 1] - now_mean[j, 1], wrap(sub[:, 2] - now_mean[j, 2]))
+        reference_move_in_free(poses, targets, reference_affine(mean[live], gain, j, d), free)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_mode_jitter_is_the_numpy_affine_moves_bit_for_bit(any_map, seed):
+    """One to four clouds, some at a wall: the kernel moves, refuses and restores as the numpy code did."""
+    r = np.random.default_rng(seed)
+    n, k = int(r.integers(50, 3000)), 1 + seed % 4
+    label = r.integers(0, k, n)
+    xy = any_map.free.sample(k, r)[label] + r.normal(0, 0.1, (n, 2))
+    old_poses = np.column_stack([xy, r.uniform(-np.pi, np.pi, k)[label] + r.normal(0, 0.05, n)])
+    old_w = r.random(n) / n
+    states = any_map.state_index(old_poses[:, 0], old_poses[:, 1], old_poses[:, 2])
+    keep = r.integers(0, n, n)
+    ranks = None if seed % 2 else modes.ranks_within(modes.groups_of(states[keep], any_map.n_states))
+    got, want = old_poses[keep].copy(), old_poses[keep].copy()
+    args = (old_poses, old_w, states, states[keep], any_map.n_states, None if seed % 3 else n // 2, any_map.free)
+    modes.jitter_modes(got, np.full(n, 1.0 / n), *args, np.random.default_rng(seed), ranks)
+    reference_jitter_modes(want, np.full(n, 1.0 / n), *args, np.random.default_rng(seed), ranks)
+    assert np.array_equal(got, want)
+    assert np.mean(np.any(got != old_poses[keep], axis=1)) > 0.2  # the kernel did move them (not only walls)

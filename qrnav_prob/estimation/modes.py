@@ -59,23 +59,6 @@ def compact(count, cov) -> np.ndarray:
             & (cov[:, 1, 1] <= COMPACT_STD_M**2) & (cov[:, 2, 2] <= COMPACT_STD_RAD**2))
 
 
-def per_particle_affine(offset, matrices, mode, v, per_particle_offset: bool = False) -> list[np.ndarray]:
-    """[offset + M v] per particle, axis by axis, with M = matrices[mode] (3 x 3) for each particle's mode.
-
-    Nine gathered coefficients and multiply-adds over contiguous columns: several times cheaper than
-    einsum over an (N, 3, 3) stack of gathered matrices. ``offset`` is (modes, 3), or (N, 3) per particle.
-    """
-    out = []
-    for a in range(3):
-        acc = offset[:, a].copy() if per_particle_offset else offset[mode, a]
-        for b in range(3):
-            coef = matrices[:, a, b]
-            if coef.any():  # (Cholesky factors: the upper triangle is zero)
-                acc += coef[mode] * v[b]
-        out.append(acc)
-    return out
-
-
 def jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_states: int, bandwidth_n: int | None,
                  free, rng: np.random.Generator, ranks: np.ndarray | None = None) -> None:
     """Gaussian kernel jitter of ``poses`` (copies of old particles), per compact mode, in place.
@@ -98,15 +81,10 @@ def jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_sta
     chol = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
     targets = np.nonzero(is_compact[new_c])[0]
     c = new_c[targets]
-    if ranks is None:
-        noise = standard_normal(rng, 3, len(targets))
-    else:
-        noise = standard_normal(rng, 3, int(ranks.max()) + 1)[:, ranks[targets]]
-    moved = per_particle_affine(poses[targets], chol * h[:, None, None], c, noise, per_particle_offset=True)
-    ok = free.contains(moved[0], moved[1])
-    for axis in range(3):
-        poses[targets[ok], axis] = moved[axis][ok]
-    poses[:, 2] = wrap(poses[:, 2])
+    columns = np.arange(len(targets)) if ranks is None else ranks[targets]
+    noise = standard_normal(rng, 3, len(targets) if ranks is None else int(ranks.max()) + 1)
+    factors = chol * h[:, None, None]
+    _affine_in_free(poses, targets, c, _OWN_POSES, factors, noise, columns, free)
     if np.count_nonzero(is_compact) > 1:  # one mode has no rival whose mass its chance shape could take
         restore_moments(poses, weights, targets, c, mean, chol, is_compact, k, free)
 
@@ -131,9 +109,14 @@ def restore_moments(poses, weights, targets, c, old_mean, old_chol, is_compact, 
     else:
         mean, cov = current[0][modes], current[1][modes]
     gain = old_chol[modes] @ np.linalg.inv(np.linalg.cholesky(cov + 1e-10 * np.eye(3)))
-    d = (sub[:, 0] - mean[j, 0], sub[:, 1] - mean[j, 1], wrap(sub[:, 2] - mean[j, 2]))
-    moved = per_particle_affine(old_mean[modes], gain, j, d)
-    inside = free.contains(moved[0], moved[1])
-    for axis in range(3):
-        poses[targets[inside], axis] = moved[axis][inside]
-    poses[:, 2] = wrap(poses[:, 2])
+    d = np.stack((sub[:, 0] - mean[j, 0], sub[:, 1] - mean[j, 1], wrap(sub[:, 2] - mean[j, 2])))
+    _affine_in_free(poses, targets, j, np.ascontiguousarray(old_mean[modes]), gain, d, np.arange(len(targets)), free)
+
+
+_OWN_POSES = np.zeros((0, 3))
+
+
+def _affine_in_free(poses, targets, modes, offsets, factors, v, columns, free) -> None:
+    """``kernels.affine_in_free`` on a free space's raster (one pass: the move, the free-space test, the wrap)."""
+    kernels.affine_in_free(poses, targets, modes, offsets, factors, factors.any(axis=0), v, columns,
+                           free.raster_flat, free.width, free.height, free.x_min, free.y_min, free.resolution)

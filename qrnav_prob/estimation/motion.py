@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels
 from ..angles import TWO_PI, wrap
 from ..profiles.odometry import OdometryProfile
 from ..records import motion_deltas, then_move
@@ -97,25 +98,19 @@ def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg
     """
     rot1, trans, rot2 = float(rot1), float(trans), float(rot2)
     sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in cfg.variances(rot1, trans, rot2))
-    if strata is None:
-        noise = standard_normal(rng, 3, len(poses))
-    else:
-        noise = standard_normal(rng, 3, int(strata.max()) + 1)[:, strata]
-    if scales is None:
-        heading = poses[:, 2] + (rot1 + sd_rot1 * noise[0])
-        tr = trans + sd_trans * noise[1]
-        turn2 = rot2 + sd_rot2 * noise[2]
-    else:
-        turn = 1.0 + scales[:, 1]
-        heading = poses[:, 2] + (rot1 * turn + sd_rot1 * noise[0])
-        tr = trans * (1.0 + scales[:, 0]) + sd_trans * noise[1]
-        turn2 = rot2 * turn + sd_rot2 * noise[2]
-    direction = heading.astype(np.float32)  # float32 cos / sin: SIMD, ~5x faster; ample for a step of < 1 m
+    columns = len(poses) if strata is None else int(strata.max()) + 1
+    noise = standard_normal(rng, 3, columns)
+    none = np.zeros(0, np.int64)
+    direction, dist, final = kernels.odometry_headings(
+        poses[:, 2], noise, none if strata is None else strata, _NO_SCALES if scales is None else scales,
+        rot1, trans, rot2, sd_rot1, sd_trans, sd_rot2)
+    # float32 cos / sin of the directions: numpy's SIMD, ~5x faster than libm; ample for a step of < 1 m
     out = np.empty_like(poses)
-    out[:, 0] = poses[:, 0] + tr * np.cos(direction)
-    out[:, 1] = poses[:, 1] + tr * np.sin(direction)
-    out[:, 2] = wrap(heading + turn2)
+    kernels.odometry_positions(poses, dist, np.cos(direction), np.sin(direction), final, scales is None, out)
     return out
+
+
+_NO_SCALES = np.zeros((0, 2))
 
 
 def draw_scales(cfg: MotionModelConfig, n: int, rng: np.random.Generator) -> np.ndarray | None:
