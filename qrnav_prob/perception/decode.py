@@ -74,12 +74,15 @@ class ZxingBackend:
 
 
 def _zxing(zx, img: np.ndarray, scale: float, offset: tuple[float, float], name: str,
-           printed: bool = False) -> list[Detection]:
+           printed: bool = False, downscale: bool = True) -> list[Detection]:
     """zxing's QR codes in an image, corners scaled and offset back to the frame. ``printed``: only codes printed
     dark on light, any rotation found by the QR finder itself (zxing's inverted and 90-degree passes skipped:
-    a quarter of its time, no code of ours lost)."""
+    a quarter of its time, no code of ours lost). ``downscale``: zxing's own passes on downscaled copies, which
+    read large blurred codes up close in a frame, and only repeat a smaller pass on an upscaled one."""
     out = []
     options = {"try_rotate": False, "try_invert": False} if printed else {}
+    if not downscale:
+        options["try_downscale"] = False
     for r in zx.read_barcodes(np.ascontiguousarray(img), formats=zx.BarcodeFormat.QRCode, **options):
         if not r.valid or not r.text:
             continue
@@ -129,11 +132,12 @@ class SignReader:
     """The project's reader: zxing, then (small frames) zxing on a 2x upscale, then sharpened 3x crops of candidate
     regions found at half resolution.
 
-    What a frame pays: every frame the native pass; a frame without a code also the candidate search (a few
-    morphology passes at quarter the pixels) and at most ``max_candidates`` crops, each read at 2x and 1.5x (what a
-    full-frame 2x pass would read there), then sharpened at 3x. The full-frame 2x upscale is kept only for
-    frames narrower than ``full_upscale_below_px`` (the VGA and preview profiles, where it is cheap); at
-    1280x720 it cost 5 ms a frame.
+    What a frame pays: every frame the native pass (the only one with zxing's passes on downscaled copies: the
+    others read upscaled images, whose downscaled copies repeat what the passes before them read); a frame
+    without a code also the candidate search (a few morphology passes at quarter the pixels) and at most
+    ``max_candidates`` crops, each read at 2x and 1.5x (what a full-frame 2x pass would read there), then
+    sharpened at 3x. The full-frame 2x upscale is kept only for frames narrower than ``full_upscale_below_px``
+    (the VGA and preview profiles, where it is cheap); at 1280x720 it cost 5 ms a frame.
     """
 
     name = "qrnav"
@@ -151,7 +155,7 @@ class SignReader:
             return found
         if grey.shape[1] < self.full_upscale_below_px:
             up = cv2.resize(grey, None, fx=2.0, fy=2.0, interpolation=cv2.INTER_LINEAR)
-            found = _zxing(self._zx, up, 0.5, (0.0, 0.0), self.name, printed=True)
+            found = _zxing(self._zx, up, 0.5, (0.0, 0.0), self.name, printed=True, downscale=False)
             if found:
                 return found
         for x, y, w, h in self.candidates(grey)[: self.max_candidates]:
@@ -161,7 +165,8 @@ class SignReader:
                 if min(scale, room) <= 1.05:
                     continue
                 img = cv2.resize(crop, None, fx=min(scale, room), fy=min(scale, room), interpolation=cv2.INTER_LINEAR)
-                found = _zxing(self._zx, img, 1.0 / min(scale, room), (float(x), float(y)), self.name, printed=True)
+                found = _zxing(self._zx, img, 1.0 / min(scale, room), (float(x), float(y)), self.name, printed=True,
+                               downscale=False)
                 if found:
                     return found
             up = min(self.crop_upscale, room)
@@ -171,7 +176,8 @@ class SignReader:
             blur = cv2.GaussianBlur(big, (0, 0), up * 0.6)
             sharp = cv2.addWeighted(big, 1.8, blur, -0.8, 0)
             for img in (sharp, _binarise(sharp)):
-                found = _zxing(self._zx, img, 1.0 / up, (float(x), float(y)), self.name, printed=True)
+                found = _zxing(self._zx, img, 1.0 / up, (float(x), float(y)), self.name, printed=True,
+                               downscale=False)
                 if found:
                     return found
         return []
