@@ -120,6 +120,8 @@ def register(groups: dict, parser_class) -> None:
     r.add_argument("--map", default="diem")
     r.add_argument("--seconds", type=float, default=120.0, help="robot time simulated (default 120)")
     r.add_argument("--seed", type=int, default=1)
+    r.add_argument("--replays", type=int, default=3, help="replays of the recorded stream; each figure is its "
+                                                          "best replay's (default 3)")
     r.add_argument("--json", action="store_true", help="last line: one JSON object")
     r.set_defaults(func=_run("sim.bench.robot"))
 

@@ -54,6 +54,7 @@ MAX_SECONDS = 3600.0
 def run(args) -> int:
     require("bench robot", "--seconds", args.seconds, 10.0 <= args.seconds <= MAX_SECONDS,
             f"must be 10..{MAX_SECONDS:.0f}")
+    require("bench robot", "--replays", args.replays, 1 <= args.replays <= 20, "must be 1..20")
     profile = load_camera_profile(args.profile)
     model = load_map(args.map)
     cfg = override(RobotConfig(), {"camera.profile": args.profile})
@@ -68,18 +69,49 @@ def run(args) -> int:
         meta = record_mission(model, profile, cfg, args.seconds, args.seed, folder)
         recorded_s = time.perf_counter() - t0
         print(f"  recorded {meta['robot_s']:.0f} s of mission ({meta['frames']} frames) in {recorded_s:.0f} s; "
-              "replaying it through the robot's code in a process of its own", flush=True)
-        done = subprocess.run([sys.executable, "-m", "sim.bench.robot_replay", str(folder)], capture_output=True,
-                              text=True, cwd=Path(__file__).resolve().parents[2])
-        if done.returncode != 0:
-            raise RuntimeError(f"the replay failed: {done.stderr.strip().splitlines()[-1:]}")
-        out = json.loads(done.stdout.strip().splitlines()[-1])
+              f"replaying it {args.replays} times through the robot's code, each in a process of its own (each "
+              "figure: its best replay)", flush=True)
+        runs = [_replay(folder) for _ in range(args.replays)]
+    out = best_of(runs)
     summary = {"map": model.name, "profile": profile.name, "seed": args.seed, "robot_s": meta["robot_s"],
-               "process_hz": rate, **out}
+               "process_hz": rate, "replays": len(runs), **out,
+               "reader_median_ms_per_replay": [r["reader_median_ms"] for r in runs],
+               "reader_p95_ms_per_replay": [r["reader_p95_ms"] for r in runs]}
     _print(summary)
     if args.json:
         print(json.dumps(summary))
     return 0
+
+
+def _replay(folder: Path) -> dict:
+    done = subprocess.run([sys.executable, "-m", "sim.bench.robot_replay", str(folder)], capture_output=True,
+                          text=True, cwd=Path(__file__).resolve().parents[2])
+    if done.returncode != 0:
+        raise RuntimeError(f"the replay failed: {done.stderr.strip().splitlines()[-1:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def best_of(runs: list[dict]) -> dict:
+    """Each figure at its best over replays of one stream: the least time (a shared machine only ever adds
+    time, as the estimator bench's best of rounds), the most memory; counts must agree (the replay is
+    deterministic). The loop baseline's ratio is taken again from the best figures."""
+    def merge(key: str, values: list):
+        if isinstance(values[0], dict):
+            return {k: merge(k, [v[k] for v in values]) for k in values[0]}
+        if key.startswith("frames"):
+            if len(set(values)) > 1:
+                raise RuntimeError(f"replays of one stream disagree on {key}: {values}")
+            return values[0]
+        if values[0] is None:
+            return None
+        return max(values) if key == "peak_rss_mb" else min(values)
+
+    out = {k: merge(k, [r[k] for r in runs]) for k in runs[0]}
+    est = out["estimator_predict_core_s_per_robot_s"] + out["estimator_update_core_s_per_robot_s"]
+    loop = out["baseline"]["loop_estimator"]
+    loop_total = loop["estimator_predict_core_s_per_robot_s"] + loop["estimator_update_core_s_per_robot_s"]
+    out["estimator_speedup_vs_loop"] = round(loop_total / est, 1) if est > 0 else None
+    return out
 
 
 def record_mission(model, profile, cfg: RobotConfig, seconds: float, seed: int, folder: Path) -> dict:
@@ -154,7 +186,8 @@ def _print(summary) -> None:
           f"than one here: {3.5 * summary['core_s_per_robot_s']:.2f} of a Pi core)")
     single = summary["baseline"]["single_backend_reader"]
     print(f"  reader per frame: median {summary['reader_median_ms']} ms, p95 {summary['reader_p95_ms']} ms "
-          f"({summary['frames_decoded']} frames with a code); single backend (zxing, one pass): median "
+          f"(per replay: median {summary['reader_median_ms_per_replay']}, p95 {summary['reader_p95_ms_per_replay']}; "
+          f"{summary['frames_decoded']} frames with a code); single backend (zxing, one pass): median "
           f"{single['reader_median_ms']} ms, p95 {single['reader_p95_ms']} ms ({single['frames_decoded']} frames)")
     loop = summary["baseline"]["loop_estimator"]
     est = summary["estimator_predict_core_s_per_robot_s"] + summary["estimator_update_core_s_per_robot_s"]
