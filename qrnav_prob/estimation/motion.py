@@ -100,9 +100,8 @@ def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg
     sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in cfg.variances(rot1, trans, rot2))
     columns = len(poses) if strata is None else int(strata.max()) + 1
     noise = standard_normal(rng, 3, columns)
-    none = np.zeros(0, np.int64)
     direction, dist, final = kernels.odometry_headings(
-        poses[:, 2], noise, none if strata is None else strata, _NO_SCALES if scales is None else scales,
+        poses[:, 2], noise, _NO_STRATA if strata is None else strata, _NO_SCALES if scales is None else scales,
         rot1, trans, rot2, sd_rot1, sd_trans, sd_rot2)
     # float32 cos / sin of the directions: numpy's SIMD, ~5x faster than libm; ample for a step of < 1 m
     out = np.empty_like(poses)
@@ -110,7 +109,8 @@ def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg
     return out
 
 
-_NO_SCALES = np.zeros((0, 2))
+_NO_STRATA = np.zeros(0, np.int64)  # (the kernel's "every pose its own draws")
+_NO_SCALES = np.zeros((0, 2))  # (... "no scale errors")
 
 
 def draw_scales(cfg: MotionModelConfig, n: int, rng: np.random.Generator) -> np.ndarray | None:
