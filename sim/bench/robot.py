@@ -107,11 +107,16 @@ def best_of(runs: list[dict]) -> dict:
         return max(values) if key == "peak_rss_mb" else min(values)
 
     out = {k: merge(k, [r[k] for r in runs]) for k in runs[0]}
-    est = out["estimator_predict_core_s_per_robot_s"] + out["estimator_update_core_s_per_robot_s"]
-    loop = out["baseline"]["loop_estimator"]
-    loop_total = loop["estimator_predict_core_s_per_robot_s"] + loop["estimator_update_core_s_per_robot_s"]
+    est, loop_total = _estimator_costs(out)
     out["estimator_speedup_vs_loop"] = round(loop_total / est, 1) if est > 0 else None
     return out
+
+
+def _estimator_costs(figures: dict) -> tuple[float, float]:
+    """Core-seconds per robot-second of the estimator (predict + update) and of the loop baseline's."""
+    loop = figures["baseline"]["loop_estimator"]
+    return (figures["estimator_predict_core_s_per_robot_s"] + figures["estimator_update_core_s_per_robot_s"],
+            loop["estimator_predict_core_s_per_robot_s"] + loop["estimator_update_core_s_per_robot_s"])
 
 
 def record_mission(model, profile, cfg: RobotConfig, seconds: float, seed: int, folder: Path) -> dict:
@@ -189,9 +194,7 @@ def _print(summary) -> None:
           f"(per replay: median {summary['reader_median_ms_per_replay']}, p95 {summary['reader_p95_ms_per_replay']}; "
           f"{summary['frames_decoded']} frames with a code); single backend (zxing, one pass): median "
           f"{single['reader_median_ms']} ms, p95 {single['reader_p95_ms']} ms ({single['frames_decoded']} frames)")
-    loop = summary["baseline"]["loop_estimator"]
-    est = summary["estimator_predict_core_s_per_robot_s"] + summary["estimator_update_core_s_per_robot_s"]
-    loop_total = loop["estimator_predict_core_s_per_robot_s"] + loop["estimator_update_core_s_per_robot_s"]
+    est, loop_total = _estimator_costs(summary)
     print(f"  estimator: {est:.4f} core-s per robot-s; the per-particle loop filter on the same stream "
           f"{loop_total:.4f} ({summary['estimator_speedup_vs_loop']}x)")
     print(f"  peak resident memory of the robot's process: {summary['peak_rss_mb']:.0f} MB")
