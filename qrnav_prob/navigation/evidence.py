@@ -2,9 +2,10 @@
 
 While the belief is below the navigator's threshold, every candidate action
 is a relative motion of the robot (a turn and a pause to look; a turn and a
-drive along a corridor; a drive to the approach point of a node near the
-heaviest hypothesis, facing its sign). For each of M hypotheses drawn from
-the belief the map says what the camera would read on the way (the
+drive along a corridor, which may end in a look to either side; a drive to
+the approach point of a node near the heaviest hypothesis, facing its
+sign). For each of M hypotheses drawn from the belief the map says what
+the camera would read on the way (the
 estimators' confident view: the signs it reads almost surely, by payload,
 range and where on the way), and the action's value is the expected
 reduction of the entropy of what the navigator must decide (the (node,
@@ -32,22 +33,14 @@ from ..mapmodel import MapModel
 from ..records import Scan
 from ..settings import Settings, param
 from .actions import Action, DriveForward, Rotate, Wait
-from .executor import ExecutorConfig
 from .goals import reading_point
+from .lanes import DriveLane
 
 LOOK_TURNS_DEG = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)  # 0: hold still and look
 DRIVE_TURNS_DEG = (0.0, 90.0, -90.0, 180.0)
 DRIVE_DISTANCES_M = (1.5, 3.0, 5.0, 8.0)
 RANGE_BIN_M = 1.0  # readings this far apart in range are told apart
 WALL_MARGIN_M = 0.35  # a drive under a hypothesis stops this short of its walls (the robot's radius and more)
-SCAN_MARGIN_M = 0.5  # ... and this short of what the lidar sees ahead
-LANE_MARGIN_M = 0.05  # the lane a drive is planned in is this much wider each side than the executor's: what
-# stops the executor's drive must already bar the candidate (a drive it ends at once would be chosen again)
-GAP_OFFSETS_RAD = np.array([0.2, -0.2, 0.35, -0.35, 0.5, -0.5])  # where the lidar looks for a way past a block
-GAP_BEYOND_M = 1.0  # ... a way past is open this much farther than the block
-OBSTACLE_WIDTH_M = 0.8  # what a drive goes around is at most this wide (a person, a bin, a post)
-MATCH_FAN_RAD = np.linspace(-1.0, 1.0, 41)  # the beams about a drive that the map must explain
-MATCH_SHARE = 0.8  # ... this share of those beside the obstacle, each within the tolerance below
 AROUND_S = 4.0  # the detour's cost on top of the drive
 
 
@@ -72,6 +65,9 @@ class EvidencePolicyConfig(Settings):
                                      "robot's config fills it in from view_frame_p and the camera profile)",
                                 unit="m", lo=0.0, hi=30.0)
     view_min_range_m: float = param(0.0, "... and nearest range", unit="m", lo=0.0, hi=10.0)
+    end_looks_deg: float = param(90.0, "drives may end in a look this far to each side (a drive to an intersection, "
+                                      "then a look along it; 0: drives look ahead only)", unit="deg", lo=0.0,
+                                 hi=180.0)
     replan_bits: float = param(0.5, "while an action runs: choose again once the sightings have taken this much "
                                     "entropy off the belief since it was chosen (0: finish every action)",
                                lo=0.0, hi=20.0)
@@ -110,8 +106,7 @@ class EvidencePolicy:
         ``lane_half_width_m``: half the lane the executor's drives sweep (``Executor.lane_half_width_m``; the
         default executor's when None)."""
         self.map = model
-        lane = ExecutorConfig().lane_half_width_m if lane_half_width_m is None else lane_half_width_m
-        self.scan_band_m = lane + LANE_MARGIN_M
+        self.lane = DriveLane(model.free, lane_half_width_m)
         self.cfg = config or EvidencePolicyConfig()
         self.read_distance_m = read_distance_m
         self.view = view
@@ -133,7 +128,7 @@ class EvidencePolicy:
         ``looked_here``: the camera has read the current view already (the belief holds what it showed), so
         holding still to look is not a candidate. ``seen``: (K, 3) views already taken, relative to the robot
         (x ahead, y left, yaw): the estimators do not count a view twice, so a candidate gains nothing there.
-        ``around``: drives may pass a block in their lane that is an obstacle (``_obstacle_ahead``: the lidar
+        ``around``: drives may pass a block in their lane that is an obstacle (``DriveLane.obstacle_ahead``: the lidar
         sees a way past it, the heaviest hypothesis's map explains the rest of the scan); False after such a
         drive failed.
         """
@@ -198,8 +193,8 @@ class EvidencePolicy:
         steps = int(math.ceil(max(DRIVE_DISTANCES_M) / cfg.step_m))
         along = cfg.step_m * np.arange(1, steps + 1)
         for a in (math.radians(d) for d in DRIVE_TURNS_DEG):
-            clear = min(max(DRIVE_DISTANCES_M), self._scan_limit(scan, a))
-            passable = around and clear < max(DRIVE_DISTANCES_M) and self._obstacle_ahead(scan, a, mode)
+            clear = min(max(DRIVE_DISTANCES_M), self.lane.limit(scan, a))
+            passable = around and clear < max(DRIVE_DISTANCES_M) and self.lane.obstacle_ahead(scan, a, mode)
             limit = max(DRIVE_DISTANCES_M) if passable else clear
             start = _turned(hyp, a)
             path, valid = self._ray(start, along, limit)
@@ -209,18 +204,23 @@ class EvidencePolicy:
             start_code = self._view_codes(start) * self._fresh(np.array([[0.0, 0.0, a]]))[0]  # before the drive
             cumulative = start_code[:, None] + np.cumsum(step_codes * self._step_codes[:steps], axis=1)
             driven = valid.sum(1) * cfg.step_m
-            for d in DRIVE_DISTANCES_M:
-                if d > limit + 1e-9:
-                    continue
-                k = min(int(round(d / cfg.step_m)), steps)
+            ks = {d: min(int(round(d / cfg.step_m)), steps) for d in DRIVE_DISTANCES_M if d <= limit + 1e-9}
+            ends = self._end_looks(start, path, valid, a, ks)
+            for d, k in ks.items():
                 past = d > clear + 1e-9
                 if past and top_reach[k - 1] < 0.5:
                     continue  # the block is where the heaviest hypothesis's corridor ends: a wall, not an obstacle
-                candidates.append(Candidate(a, d, label=f"drive {d:.1f} m at {math.degrees(a):+.0f} deg"
-                                                        + (" around" if past else ""), around=past))
+                secs = (cfg.overhead_s + turn_s(a) + float(np.minimum(driven, d).mean()) / cfg.drive_speed_m_s
+                        + (AROUND_S if past else 0.0))
+                label = f"drive {d:.1f} m at {math.degrees(a):+.0f} deg" + (" around" if past else "")
+                candidates.append(Candidate(a, d, label=label, around=past))
                 signatures.append(cumulative[:, k - 1])
-                seconds.append(cfg.overhead_s + turn_s(a) + float(np.minimum(driven, d).mean()) / cfg.drive_speed_m_s
-                               + (AROUND_S if past else 0.0))
+                seconds.append(secs)
+                for f, code in ends.get(d, ()):
+                    candidates.append(Candidate(a, d, f, label=f"{label}, look {math.degrees(f):+.0f} deg",
+                                                around=past))
+                    signatures.append(cumulative[:, k - 1] + code)
+                    seconds.append(secs + turn_s(f) + cfg.pause_s)
         for c, signature, secs in self._approaches(hyp, top, mode, scan, around):
             candidates.append(c)
             signatures.append(signature)
@@ -236,8 +236,8 @@ class EvidencePolicy:
         turn_s = self._turn_s
         out = []
         for c in self._approach_candidates(mode):
-            past = c.drive_m > self._scan_limit(scan, c.turn)
-            if past and not (around and self._obstacle_ahead(scan, c.turn, mode)):
+            past = c.drive_m > self.lane.limit(scan, c.turn)
+            if past and not (around and self.lane.obstacle_ahead(scan, c.turn, mode)):
                 continue  # what the lidar sees says the way is not open: not from where the robot truly is
             start = _turned(hyp, c.turn)
             k = max(int(math.ceil(c.drive_m / cfg.step_m)), 1)
@@ -258,6 +258,28 @@ class EvidencePolicy:
                         + cfg.pause_s + (AROUND_S if past else 0.0)))
         return out
 
+    def _end_looks(self, start: np.ndarray, path: np.ndarray, valid: np.ndarray, turn: float,
+                   ks: dict[float, int]) -> dict:
+        """Per drive distance, (final turn, (M,) codes of the look there) for the looks ``end_looks_deg`` to each
+        side at the drive's end (where each hypothesis's drive ends: short of its walls), in one batch."""
+        if self.cfg.end_looks_deg <= 0.0 or not ks:
+            return {}
+        m, steps = valid.shape
+        side = math.radians(self.cfg.end_looks_deg)
+        finals = (side,) if side > math.pi - 1e-6 else (side, -side)  # (180 deg: one look back)
+        reached = np.minimum(valid.sum(1)[:, None], np.array(list(ks.values()))[None, :])  # (M, D) steps done
+        end = np.where((reached > 0)[..., None], path[np.arange(m)[:, None], np.maximum(reached - 1, 0)],
+                       start[:, None, :])  # (M, D, 3)
+        views = np.concatenate([_turned(end.reshape(-1, 3), f) for f in finals])
+        codes = self._view_codes(views).reshape(len(finals), m, len(ks))
+        out: dict[float, list] = {}
+        for j, d in enumerate(ks):
+            for i, f in enumerate(finals):
+                where = np.array([[d * math.cos(turn), d * math.sin(turn), turn + f]])
+                salt = self._step_codes[steps + 1 + len(finals) * j + i]  # (after the drive's own steps)
+                out.setdefault(d, []).append((f, codes[i, :, j] * salt * self._fresh(where)[0]))
+        return out
+
     def _fresh(self, relative: np.ndarray) -> np.ndarray:
         """(K,) 1.0 for relative views (x ahead, y left, yaw) not taken yet, 0.0 for those the belief holds."""
         if not len(self._seen) or not len(relative):
@@ -272,12 +294,6 @@ class EvidencePolicy:
         states = self.map.state_index(hyp[:, 0], hyp[:, 1], hyp[:, 2])
         return states == np.bincount(states + 1).argmax() - 1
 
-    def _scan_limit(self, scan: Scan | None, turn: float) -> float:
-        """How far the lidar says the robot can drive after this turn (no limit without a scan)."""
-        if scan is None:
-            return math.inf
-        return float(scan.free_along(turn, self.scan_band_m)[0]) - SCAN_MARGIN_M
-
     def _turn_s(self, angle: float) -> float:
         """Seconds a turn by this angle takes."""
         return abs(angle) / self.cfg.turn_speed_rad_s
@@ -288,32 +304,6 @@ class EvidencePolicy:
         if len(mode) == 0:
             return None
         return mode[:, 0].mean(), mode[:, 1].mean(), math.atan2(np.sin(mode[:, 2]).mean(), np.cos(mode[:, 2]).mean())
-
-    def _obstacle_ahead(self, scan: Scan | None, turn: float, mode: tuple[float, float, float] | None) -> bool:
-        """What blocks the lane after this turn is an obstacle to drive around: the lidar sees a way past it (a
-        direction beside it open farther), and the map seen from the heaviest hypothesis explains the scan
-        about the drive but for one object no wider than OBSTACLE_WIDTH_M (else the hypothesis is wrong or the
-        block is a wall, and a drive around it would only fail)."""
-        if scan is None or mode is None:
-            return False
-        band = self.scan_band_m
-        block = float(scan.free_along(turn, band)[0])
-        if block >= scan.max_range_m or block < 0.3:
-            return False
-        if not (scan.free_along(turn + GAP_OFFSETS_RAD, band) >= block + GAP_BEYOND_M).any():
-            return False
-        x, y, yaw = mode
-        rel = turn + MATCH_FAN_RAD
-        seen = np.minimum(scan.clearances(rel, float(MATCH_FAN_RAD[1] - MATCH_FAN_RAD[0]) / 2), scan.max_range_m)
-        mapped = self.map.free.clearances(x, y, yaw + rel, scan.max_range_m)
-        tolerance = np.maximum(0.3, 0.2 * mapped)
-        shorter = seen < mapped - tolerance
-        width = math.atan2(OBSTACLE_WIDTH_M / 2, block)
-        beside = np.abs(MATCH_FAN_RAD) > width
-        if shorter[~beside].sum() == 0 or not beside.any():
-            return False  # the map has the block too: a wall, not an obstacle
-        agree = np.abs(seen - mapped) <= tolerance
-        return bool(agree[beside].mean() >= MATCH_SHARE)
 
     def _approach_candidates(self, mode: tuple[float, float, float] | None) -> list[Candidate]:
         """Drives to the approach points near a mode's mean pose, arriving with the approach's heading (its sign)."""

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from qrnav_prob.estimation.unseen import UnseenConfig, UnseenModel
+from qrnav_prob.mapfile import parse_map
 from qrnav_prob.navigation.actions import DriveForward, Rotate, Wait
 from qrnav_prob.navigation.decisions import NavigatorConfig, NavState
 from qrnav_prob.navigation.evidence import EvidencePolicy, EvidencePolicyConfig, entropy_bits
@@ -267,3 +268,20 @@ def test_after_a_drive_around_failed_the_next_choice_keeps_clear_of_blocks(corri
     assert len(nav.policy_choices) == 2 and (after.candidate is None or not after.candidate.around)
     nav.on_done(40.0, b)
     assert nav.policy_choices[-1][1].candidate.around
+
+
+def test_a_drive_may_end_in_a_look_to_the_side_when_that_splits_the_twins_sooner(corridor_data):
+    """Twins facing +x at 2 m and 12 m; a sign on the wall at 14.5 m faces across the corridor. Driving 3 m and
+    looking left reads it from the second twin only (14 s); without end looks the best is a 5 m drive to C's
+    STOP sign (18.7 s). Ends in a look are the default."""
+    corridor_data["signs"].append({"node": "B", "side": "S", "payload": "GOBACK", "pose": [14.5, 1.2, -90.0],
+                                   "size_m": 0.2})
+    model = parse_map(corridor_data, "corridor with a side sign (test map)")
+    poses, w = twin_cloud([(2.0, 0.0, 0.0), (12.0, 0.0, 0.0)])
+    ahead = policy_for(model, end_looks_deg=0.0).choose(poses, w, None, np.random.default_rng(1), FALLBACK)
+    assert ahead.candidate.drive_m == 5.0 and ahead.candidate.final_turn == 0.0, ahead.candidate.label
+    looking = policy_for(model).choose(poses, w, None, np.random.default_rng(1), FALLBACK)
+    c = looking.candidate
+    assert (c.turn, c.drive_m, c.final_turn) == (0.0, 3.0, pytest.approx(math.pi / 2)), c.label
+    assert looking.gain_bits > 0.5 and looking.gain_bits / looking.seconds > ahead.gain_bits / ahead.seconds
+    assert [type(a) for a in looking.plan] == [DriveForward, Rotate] and looking.plan[1].pause_s > 0.0
