@@ -8,6 +8,9 @@ ones injected after a kidnap; ``filterpy_systematic`` guards the first defect.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 
@@ -59,27 +62,111 @@ def state_stratified_resample(weights: np.ndarray, states: np.ndarray, rng: np.r
     PF on an ambiguous map). Here particles are allotted to states
     systematically by mass, resampled systematically inside their state, and
     weighted so that the states' masses are what they were before.
-    Returns (n indices, new weights); n defaults to len(weights).
+    Returns (n indices, new weights); n defaults to len(weights). One compiled
+    pass (``_stratified``); the sums numpy would take pairwise are taken so.
     """
     n = len(weights) if n is None else n
-    order = np.argsort(states, kind="stable")
-    s_sorted = states[order]
-    w_sorted = weights[order] / weights.sum()
-    _, starts, sizes = np.unique(s_sorted, return_index=True, return_counts=True)
-    mass = np.add.reduceat(w_sorted, starts)
-    u = rng.random()
-    alloc = np.diff(np.floor(np.concatenate([[0.0], np.cumsum(mass)]) * n + u)).astype(np.int64)
-    alloc = np.maximum(alloc, 0)
-    keep = alloc > 0
-    mass, starts, sizes, alloc = mass[keep], starts[keep], sizes[keep], alloc[keep]
-    total = int(alloc.sum())
-    gid = np.repeat(np.arange(len(alloc)), alloc)
-    j = np.arange(total) - np.repeat(np.cumsum(alloc) - alloc, alloc)
-    cum = np.cumsum(w_sorted)
-    before = np.concatenate([[0.0], cum])[starts]
-    pos = before[gid] + (j + rng.random()) / alloc[gid] * mass[gid]
-    idx = np.searchsorted(cum, pos, side="right")
-    idx = np.clip(idx, starts[gid], starts[gid] + sizes[gid] - 1)
-    new_w = mass[gid] / alloc[gid]
+    weights = np.ascontiguousarray(weights, float)
+    u, r = rng.random(), rng.random()  # (the allotment's offset, then the offset within every state)
+    keep, new_w = _stratified(weights, np.ascontiguousarray(states, np.int64), float(weights.sum()), n, u, r)
     new_w /= new_w.sum()
-    return order[idx], new_w
+    return keep, new_w
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):
+    """numpy's pairwise summation of a[lo:lo + n] (``pairwise_sum_DOUBLE``: eight accumulators per block of
+    128), so that the kernel's sums are the ones ``np.add.reduceat`` and ``np.sum`` give."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    if n <= 128:
+        r = a[lo:lo + 8].copy()
+        i = 8
+        while i < n - n % 8:
+            for j in range(8):
+                r[j] += a[lo + i + j]
+            i += 8
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        while i < n:
+            res += a[lo + i]
+            i += 1
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise_sum(a, lo, n2) + _pairwise_sum(a, lo + n2, n - n2)
+
+
+@numba.njit(cache=True)
+def _stable_order(states):
+    """``np.argsort(states, kind="stable")`` of small integers, by counting: equal states keep their order."""
+    lo, hi = states.min(), states.max()
+    counts = np.zeros(hi - lo + 2, np.int64)
+    for i in range(len(states)):
+        counts[states[i] - lo + 1] += 1
+    for k in range(1, len(counts)):
+        counts[k] += counts[k - 1]
+    order = np.empty(len(states), np.int64)
+    for i in range(len(states)):
+        k = states[i] - lo
+        order[counts[k]] = i
+        counts[k] += 1
+    return order
+
+
+@numba.njit(cache=True)
+def _stratified(weights, states, total, n, u, r):
+    """``state_stratified_resample`` after its draws: a stable counting sort by state, the states' masses
+    (``np.add.reduceat``: the first element plus the pairwise sum of the rest), the systematic allotment of n
+    particles by mass, the systematic draws inside each state (a binary search of the sorted weights'
+    cumulative sum, clipped to the state), and the weights that keep each state's mass."""
+    m = len(weights)
+    order = _stable_order(states)
+    w_sorted = np.empty(m)
+    cum = np.empty(m)
+    running = 0.0
+    for i in range(m):
+        w_sorted[i] = weights[order[i]] / total
+        running += w_sorted[i]
+        cum[i] = running
+    starts = np.empty(m, np.int64)
+    g = 0
+    for i in range(m):
+        if i == 0 or states[order[i]] != states[order[i - 1]]:
+            starts[g] = i
+            g += 1
+    starts = starts[:g]
+    ends = np.empty(g, np.int64)
+    ends[:-1] = starts[1:]
+    ends[-1] = m
+    alloc = np.empty(g, np.int64)
+    mass = np.empty(g)
+    acc = 0.0
+    prev = math.floor(0.0 * n + u)
+    for k in range(g):
+        mass[k] = w_sorted[starts[k]] + _pairwise_sum(w_sorted, starts[k] + 1, ends[k] - starts[k] - 1)
+        acc += mass[k]
+        cur = math.floor(acc * n + u)
+        alloc[k] = max(int(cur - prev), 0)
+        prev = cur
+    out_n = alloc.sum()
+    keep = np.empty(out_n, np.int64)
+    new_w = np.empty(out_n)
+    o = 0
+    for k in range(g):
+        before = cum[starts[k] - 1] if starts[k] > 0 else 0.0
+        for j in range(alloc[k]):
+            pos = before + (j + r) / alloc[k] * mass[k]
+            a, b = 0, m  # searchsorted(cum, pos, side="right")
+            while a < b:
+                mid = (a + b) // 2
+                if cum[mid] <= pos:
+                    a = mid + 1
+                else:
+                    b = mid
+            keep[o] = order[min(max(a, starts[k]), ends[k] - 1)]
+            new_w[o] = mass[k] / alloc[k]
+            o += 1
+    return keep, new_w

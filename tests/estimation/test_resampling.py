@@ -65,3 +65,40 @@ def test_state_stratified_selection_within_a_state_follows_the_weights():
     share = counts / counts.sum()
     assert share[2] == 0.0  # a zero weight is never drawn
     np.testing.assert_allclose(share, w, atol=0.01)
+
+
+def _numpy_state_stratified(weights, states, rng, n):
+    """The numpy expressions the compiled pass replaced (the reference it is held to, bit for bit)."""
+    order = np.argsort(states, kind="stable")
+    s_sorted = states[order]
+    w_sorted = weights[order] / weights.sum()
+    _, starts, sizes = np.unique(s_sorted, return_index=True, return_counts=True)
+    mass = np.add.reduceat(w_sorted, starts)
+    u = rng.random()
+    alloc = np.maximum(np.diff(np.floor(np.concatenate([[0.0], np.cumsum(mass)]) * n + u)).astype(np.int64), 0)
+    keep = alloc > 0
+    mass, starts, sizes, alloc = mass[keep], starts[keep], sizes[keep], alloc[keep]
+    gid = np.repeat(np.arange(len(alloc)), alloc)
+    j = np.arange(int(alloc.sum())) - np.repeat(np.cumsum(alloc) - alloc, alloc)
+    cum = np.cumsum(w_sorted)
+    pos = np.concatenate([[0.0], cum])[starts][gid] + (j + rng.random()) / alloc[gid] * mass[gid]
+    idx = np.clip(np.searchsorted(cum, pos, side="right"), starts[gid], starts[gid] + sizes[gid] - 1)
+    new_w = mass[gid] / alloc[gid]
+    return order[idx], new_w / new_w.sum()
+
+
+@pytest.mark.parametrize("case", range(60))
+def test_state_stratified_is_the_numpy_expressions_bit_for_bit(case):
+    """Sizes from 1 to 6000 (numpy's pairwise sums change shape at 8 and 128), up to 40 states and state -1,
+    weights skewed, half zero, unnormalised; resampled to the same or another size."""
+    rng = np.random.default_rng(case)
+    m, k = int(rng.integers(1, 6000)), int(rng.integers(1, 40))
+    states = rng.integers(-1, k, m)
+    weights = rng.random(m) ** rng.uniform(0.5, 8.0) * rng.uniform(0.1, 10.0)
+    if case % 3 == 0:
+        weights[rng.random(m) < 0.5] = 0.0
+        weights[0] = 1.0
+    n = m if case % 2 else int(rng.integers(1, 8000))
+    keep, new_w = state_stratified_resample(weights, states, np.random.default_rng(case), n)
+    ref_keep, ref_w = _numpy_state_stratified(weights, states, np.random.default_rng(case), n)
+    assert np.array_equal(keep, ref_keep) and np.array_equal(new_w, ref_w)
