@@ -4,15 +4,15 @@ While the belief is below the navigator's threshold, every candidate action
 is a relative motion of the robot (a turn and a pause to look; a turn and a
 drive along a corridor, which may end in a look to either side; a drive to
 the approach point of a node near the heaviest hypothesis, facing its
-sign). For each of M hypotheses drawn from the belief the map says what
-the camera would read on the way (the
-estimators' confident view: the signs it reads almost surely, by payload,
-range and where on the way), and the action's value is the expected
-reduction of the entropy of what the navigator must decide (the (node,
-heading) state), over those outcomes and the outcome "nothing read" (a
-reading missed with 1 - detect_probability), per second it takes. Greedy,
-one action; the navigator asks again when it is done, or sooner once the
-sightings on the way have settled ``replan_bits`` of the belief.
+sign). For each of M hypotheses drawn from the belief the map says what the
+camera would read on the way (the estimators' confident view: the signs it
+reads almost surely, by payload, range and where on the way), and the
+action's value is the expected reduction of the entropy of what the
+navigator must decide (the (node, heading) state), over those outcomes and
+the outcome "nothing read" (a reading missed with 1 - detect_probability),
+per second it takes. Greedy, one action; the navigator asks again when it
+is done, or sooner once the sightings on the way have settled
+``replan_bits`` of the belief.
 
 Cost: every path of every hypothesis is one batch of the view's gates (~100
 poses per hypothesis), so a decision is a few milliseconds whatever the
@@ -39,6 +39,7 @@ from .lanes import DriveLane
 LOOK_TURNS_DEG = (0.0, 45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)  # 0: hold still and look
 DRIVE_TURNS_DEG = (0.0, 90.0, -90.0, 180.0)
 DRIVE_DISTANCES_M = (1.5, 3.0, 5.0, 8.0)
+ALIGNED_APART_RAD = math.radians(10.0)  # a drive along a map heading this near a plain drive's turn adds nothing
 RANGE_BIN_M = 1.0  # readings this far apart in range are told apart
 WALL_MARGIN_M = 0.35  # a drive under a hypothesis stops this short of its walls (the robot's radius and more)
 AROUND_S = 4.0  # the detour's cost on top of the drive
@@ -68,6 +69,8 @@ class EvidencePolicyConfig(Settings):
     end_looks_deg: float = param(90.0, "drives may end in a look this far to each side (a drive to an intersection, "
                                       "then a look along it; 0: drives look ahead only)", unit="deg", lo=0.0,
                                  hi=180.0)
+    aligned_drives: bool = param(False, "drives also along the map's headings as the heaviest hypothesis sees them "
+                                       "(put down askew, the plain turns point at walls)")
     replan_bits: float = param(0.5, "while an action runs: choose again once the sightings have taken this much "
                                     "entropy off the belief since it was chosen (0: finish every action)",
                                lo=0.0, hi=20.0)
@@ -192,7 +195,7 @@ class EvidencePolicy:
         # drives: a ray per turn, its distances prefixes of it
         steps = int(math.ceil(max(DRIVE_DISTANCES_M) / cfg.step_m))
         along = cfg.step_m * np.arange(1, steps + 1)
-        for a in (math.radians(d) for d in DRIVE_TURNS_DEG):
+        for a in self._drive_turns(mode):
             clear = min(max(DRIVE_DISTANCES_M), self.lane.limit(scan, a))
             passable = around and clear < max(DRIVE_DISTANCES_M) and self.lane.obstacle_ahead(scan, a, mode)
             limit = max(DRIVE_DISTANCES_M) if passable else clear
@@ -257,6 +260,19 @@ class EvidencePolicy:
                         cfg.overhead_s + turn_s(c.turn) + driven / cfg.drive_speed_m_s + turn_s(c.final_turn)
                         + cfg.pause_s + (AROUND_S if past else 0.0)))
         return out
+
+    def _drive_turns(self, mode: tuple[float, float, float] | None) -> list[float]:
+        """The drives' turns: 0, +-90 and 180 deg, and with ``aligned_drives`` the turns that face the map's four
+        headings under the heaviest hypothesis (``mode``: its mean pose), where those differ by more than
+        ALIGNED_APART_RAD: put down askew, the robot would otherwise drive diagonally into the walls."""
+        turns = [math.radians(d) for d in DRIVE_TURNS_DEG]
+        if not self.cfg.aligned_drives or mode is None:
+            return turns
+        for h in Heading:
+            a = math.remainder(self.map.heading_yaw(h) - mode[2], math.tau)
+            if min(abs(math.remainder(a - b, math.tau)) for b in turns) > ALIGNED_APART_RAD:
+                turns.append(a)
+        return turns
 
     def _end_looks(self, start: np.ndarray, path: np.ndarray, valid: np.ndarray, turn: float,
                    ks: dict[float, int]) -> dict:

@@ -285,3 +285,17 @@ def test_a_drive_may_end_in_a_look_to_the_side_when_that_splits_the_twins_sooner
     assert (c.turn, c.drive_m, c.final_turn) == (0.0, 3.0, pytest.approx(math.pi / 2)), c.label
     assert looking.gain_bits > 0.5 and looking.gain_bits / looking.seconds > ahead.gain_bits / ahead.seconds
     assert [type(a) for a in looking.plan] == [DriveForward, Rotate] and looking.plan[1].pause_s > 0.0
+
+
+@pytest.mark.parametrize("yaw", [0.5, -0.6])
+def test_put_down_askew_the_policy_drives_along_the_corridor_not_into_its_wall(corridor, yaw):
+    """Twins at 2 m and 12 m facing 29 or 34 deg off the corridor: the plain drives end at the wall within 2 m,
+    and the best left is the 25 s approach; a drive turned onto the map's heading reads C's STOP sign from the
+    second twin in 19 s."""
+    poses, w = twin_cloud([(2.0, 0.0, yaw), (12.0, 0.0, yaw)])
+    plain = policy_for(corridor, aligned_drives=False).choose(poses, w, None, np.random.default_rng(1), FALLBACK)
+    assert plain.candidate.label.startswith("approach"), plain.candidate.label
+    aligned = policy_for(corridor, aligned_drives=True).choose(poses, w, None, np.random.default_rng(1), FALLBACK)
+    c = aligned.candidate
+    assert c.drive_m == 5.0 and c.turn == pytest.approx(-yaw, abs=0.05), c.label
+    assert aligned.gain_bits > 0.5 and aligned.seconds < plain.seconds - 5.0

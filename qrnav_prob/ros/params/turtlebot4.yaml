@@ -129,6 +129,7 @@
 # qrnav_navigator navigator.evidence.view_range_m: the policy's view: farthest range (0: the estimators' confident view; the robot's config fills it in from view_frame_p and the camera profile) [m]
 # qrnav_navigator navigator.evidence.view_min_range_m: ... and nearest range [m]
 # qrnav_navigator navigator.evidence.end_looks_deg: drives may end in a look this far to each side (a drive to an intersection, then a look along it; 0: drives look ahead only) [deg]
+# qrnav_navigator navigator.evidence.aligned_drives: drives also along the map's headings as the heaviest hypothesis sees them (put down askew, the plain turns point at walls)
 # qrnav_navigator navigator.evidence.replan_bits: while an action runs: choose again once the sightings have taken this much entropy off the belief since it was chosen (0: finish every action)
 # qrnav_navigator executor.motion: velocity: the built-in local planner drives cmd_vel; goal_pose: drive goals to Nav2's goal_pose topic, looks by cmd_vel; nav2: drive goals to NavigateToPose, looks and drives to Nav2's behaviours
 # qrnav_navigator executor.cruise_speed_m_s: cruise speed (the Create 3 drives 0.306 m/s in safe mode) [m/s]
@@ -293,6 +294,7 @@ qrnav_navigator:
         view_range_m: 0.0
         view_min_range_m: 0.0
         end_looks_deg: 90.0
+        aligned_drives: false
         replan_bits: 0.5
     executor:
       motion: velocity
