@@ -1,3 +1,4 @@
+# size: independent compiled loops, each held to the numpy code it replaced by tests/test_kernels.py
 """Compiled kernels (numba) for the loops numpy pays too much per call for.
 
 Each one replaces a handful of small numpy operations that a profile showed
@@ -387,3 +388,31 @@ def affine_in_free(poses, targets, modes, offsets, factors, used, v, columns, ra
     for i in range(len(poses)):
         a = poses[i, 2]
         poses[i, 2] = a - TWO_PI * math.floor((a + math.pi) * (1.0 / TWO_PI))
+
+
+@numba.njit(cache=True)
+def ranks_within(groups):
+    """Each element's rank among those of its group, in array order (``modes.ranks_within``), by counting."""
+    out = np.empty(len(groups), np.int64)
+    if len(groups) == 0:
+        return out
+    lo = groups.min()
+    counts = np.zeros(groups.max() - lo + 1, np.int64)
+    for i in range(len(groups)):
+        k = groups[i] - lo
+        out[i] = counts[k]
+        counts[k] += 1
+    return out
+
+
+@numba.njit(cache=True)
+def state_index(x, y, yaw, north_yaw, labels_flat, x0, y0, inv_res, width, height):
+    """(node, heading) state per pose (``MapModel.state_index``): the heading nearest the yaw, the node label of
+    the pose's cell for that heading (``raster_flat_index``'s clamping), -1 where the label says not free."""
+    out = np.empty(len(x), np.int64)
+    plane = width * height
+    for i in range(len(x)):
+        h = np.int64(np.floor((north_yaw - yaw[i]) * (2.0 / math.pi) + 0.5)) & 3
+        node = labels_flat[_cell(x[i], y[i], x0, y0, inv_res, width, height) + h * plane]
+        out[i] = node * 4 + h if node >= 0 else -1
+    return out

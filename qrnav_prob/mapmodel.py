@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kernels
 from .angles import wrap
 from .freespace import FreeSpace
 from .headings import MOVE_COMMANDS, Command, Heading
@@ -142,10 +143,11 @@ class MapModel:
 
     def state_index(self, x, y, yaw) -> np.ndarray:
         """Vectorised (node, heading) state index = node_index * 4 + heading; -1 outside free space."""
-        h = self.heading_of_yaw(yaw)
-        flat = self.free.flat_index(np.asarray(x, float), np.asarray(y, float))
-        node = np.take(self._labels_flat, flat + h * (self.free.width * self.free.height))
-        return np.where(node >= 0, node * 4 + h, -1)
+        x, y, yaw = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(yaw, float))
+        f = self.free
+        out = kernels.state_index(x.ravel(), y.ravel(), yaw.ravel(), self.north_yaw, self._labels_flat, f.x_min,
+                                  f.y_min, 1.0 / f.resolution, f.width, f.height)
+        return out.reshape(x.shape)
 
     def state_name(self, index: int) -> tuple[str, Heading]:
         return self.node_names[index // 4], Heading(index % 4)

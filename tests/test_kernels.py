@@ -255,3 +255,44 @@ def test_mode_jitter_is_the_numpy_affine_moves_bit_for_bit(any_map, seed):
     reference_jitter_modes(want, np.full(n, 1.0 / n), *args, np.random.default_rng(seed), ranks)
     assert np.array_equal(got, want)
     assert np.mean(np.any(got != old_poses[keep], axis=1)) > 0.2  # the kernel did move them (not only walls)
+
+
+def _numpy_state_index(model, x, y, yaw):
+    """The numpy look-up ``kernels.state_index`` replaced: nearest heading, the label raster's flat take."""
+    h = model.heading_of_yaw(yaw)
+    flat = model.free.flat_index(np.asarray(x, float), np.asarray(y, float))
+    node = np.take(model._labels_flat, flat + h * (model.free.width * model.free.height))
+    return np.where(node >= 0, node * 4 + h, -1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_state_index_is_the_numpy_lookup(any_map, seed):
+    """Poses on and off the raster, yaws on the heading boundaries (45 deg), float32 inputs, 2-D and scalar
+    shapes, NaN and infinities: the same states, dtype and shape."""
+    rng = np.random.default_rng(seed)
+    f = any_map.free
+    n = int(rng.integers(1, 4000))
+    x = rng.uniform(f.x_min - 5.0, f.x_min + f.width * f.resolution + 5.0, n)
+    y = rng.uniform(f.y_min - 5.0, f.y_min + f.height * f.resolution + 5.0, n)
+    yaw = rng.uniform(-10.0, 10.0, n)
+    yaw[:4] = any_map.north_yaw + np.array([0.25, -0.25, 0.75, 1.0]) * np.pi
+    x[:3], yaw[4:7] = (np.nan, np.inf, -np.inf), (np.nan, np.inf, -np.inf)
+    cases = [(x, y, yaw), (x.astype(np.float32), y, yaw.astype(np.float32)),
+             (x[:60].reshape(6, 10), y[:60].reshape(6, 10), yaw[:60].reshape(6, 10)), (x[7], y[7], yaw[7])]
+    for args in cases:
+        with np.errstate(invalid="ignore"):  # (numpy's cast of NaN to int warns)
+            want = _numpy_state_index(any_map, *args)
+        got = any_map.state_index(*args)
+        assert np.array_equal(got, want) and got.dtype == want.dtype and np.shape(got) == np.shape(want)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_ranks_within_groups_are_the_stable_argsort_ranks(seed):
+    rng = np.random.default_rng(seed)
+    groups = rng.integers(0, int(rng.integers(1, 60)), int(rng.integers(1, 5000)))
+    order = np.argsort(groups, kind="stable")
+    starts = np.r_[0, np.flatnonzero(np.diff(groups[order])) + 1]
+    want = np.empty(len(groups), np.int64)
+    want[order] = np.arange(len(groups)) - np.repeat(starts, np.diff(np.r_[starts, len(groups)]))
+    assert np.array_equal(modes.ranks_within(groups), want)
+    assert len(modes.ranks_within(np.zeros(0, np.int64))) == 0

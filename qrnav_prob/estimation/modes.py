@@ -34,13 +34,7 @@ def ranks_within(groups: np.ndarray) -> np.ndarray:
     signs' clouds do) move, resample and jitter alike and stay congruent: a
     mode's share is then not decided by the chance in its own draws.
     """
-    order = np.argsort(groups, kind="stable")
-    sorted_groups = groups[order]
-    starts = np.r_[0, np.flatnonzero(np.diff(sorted_groups)) + 1]
-    first = np.repeat(starts, np.diff(np.r_[starts, len(groups)]))
-    ranks = np.empty(len(groups), np.int64)
-    ranks[order] = np.arange(len(groups)) - first
-    return ranks
+    return kernels.ranks_within(np.ascontiguousarray(groups, np.int64))
 
 
 def moments(poses, weights, groups, k) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
