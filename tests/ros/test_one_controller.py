@@ -100,7 +100,7 @@ def test_the_ros_node_and_the_stack_give_the_same_commands(graph):
             clock.publish(Clock(clock=stamp(t)))
             assert _spin(ex, 5, lambda n=n: len(got) > n), f"no command at tick {k}"
         assert got == expected
-        assert any(abs(w) > 0.1 for _, w in expected)  # it did something worth comparing
+        assert any(abs(v) > 0.05 or abs(w) > 0.1 for v, w in expected)  # it drove or turned: worth comparing
     finally:
         ex.shutdown()
         nav.destroy_node()
