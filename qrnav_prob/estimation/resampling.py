@@ -67,6 +67,8 @@ def state_stratified_resample(weights: np.ndarray, states: np.ndarray, rng: np.r
     """
     n = len(weights) if n is None else n
     weights = np.ascontiguousarray(weights, float)
+    if len(weights) == 0:
+        return np.zeros(0, np.int64), np.zeros(0)
     u, r = rng.random(), rng.random()  # (the allotment's offset, then the offset within every state)
     keep, new_w = _stratified(weights, np.ascontiguousarray(states, np.int64), float(weights.sum()), n, u, r)
     new_w /= new_w.sum()

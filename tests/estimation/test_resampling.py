@@ -102,3 +102,8 @@ def test_state_stratified_is_the_numpy_expressions_bit_for_bit(case):
     keep, new_w = state_stratified_resample(weights, states, np.random.default_rng(case), n)
     ref_keep, ref_w = _numpy_state_stratified(weights, states, np.random.default_rng(case), n)
     assert np.array_equal(keep, ref_keep) and np.array_equal(new_w, ref_w)
+
+
+def test_state_stratified_of_no_particles_is_empty():
+    keep, new_w = state_stratified_resample(np.zeros(0), np.zeros(0, np.int64), np.random.default_rng(0))
+    assert keep.dtype == np.int64 and len(keep) == 0 and len(new_w) == 0
