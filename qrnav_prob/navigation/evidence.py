@@ -288,12 +288,12 @@ class EvidencePolicy:
                        start[:, None, :])  # (M, D, 3)
         views = np.concatenate([_turned(end.reshape(-1, 3), f) for f in finals])
         codes = self._view_codes(views).reshape(len(finals), m, len(ks))
+        fresh = self._fresh(np.array([(d * math.cos(turn), d * math.sin(turn), turn + f) for d in ks for f in finals]))
         out: dict[float, list] = {}
         for j, d in enumerate(ks):
             for i, f in enumerate(finals):
-                where = np.array([[d * math.cos(turn), d * math.sin(turn), turn + f]])
                 salt = self._step_codes[steps + 1 + len(finals) * j + i]  # (after the drive's own steps)
-                out.setdefault(d, []).append((f, codes[i, :, j] * salt * self._fresh(where)[0]))
+                out.setdefault(d, []).append((f, codes[i, :, j] * salt * fresh[len(finals) * j + i]))
         return out
 
     def _fresh(self, relative: np.ndarray) -> np.ndarray:
