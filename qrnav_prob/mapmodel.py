@@ -19,6 +19,7 @@ across it. The heading is the cardinal heading nearest to the yaw.
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from dataclasses import dataclass, field
@@ -79,6 +80,15 @@ class MapModel:
         self.node_names = list(self.nodes)
         self._labels_flat = self._build_labels().ravel()
         self.index = MapIndex(self)
+
+    def with_signs(self, signs) -> MapModel:
+        """The same map with its signs at other poses (the simulated world's, where the printed signs truly
+        are). It shares the rasters, which do not depend on the signs; the tables derived from the signs are
+        built again on first use."""
+        twin = copy.copy(self)
+        twin.signs = tuple(signs)
+        twin.index = MapIndex(twin)
+        return twin
 
     # -- frame -----------------------------------------------------------------------
     def heading_yaw(self, heading: Heading) -> float:

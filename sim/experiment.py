@@ -188,7 +188,9 @@ def run(args) -> int:
           f"{','.join(cell.estimators)}, policy {','.join(cell.policies)}{' (and the id layout)' * args.id_layout}, "
           f"camera {s.world.camera} {s.world.camera_profile}, odometry "
           f"{s.world.odometry} (estimators assume {s.robot.odometry_profile}), {s.kidnap.kidnaps} kidnap(s) per trial, "
-          f"put-down {s.kidnap.put_down} ({'announced' if s.kidnap.announced else 'silent'}) -> {args.out}", flush=True)
+          f"put-down {s.kidnap.put_down} ({'announced' if s.kidnap.announced else 'silent'}), signs within "
+          f"{s.world.sign_along_sigma_m:g} / {s.world.sign_across_sigma_m:g} m and {s.world.sign_yaw_sigma_deg:g} deg "
+          f"of the map's -> {args.out}", flush=True)
     t0 = time.time()
     stats = RunStats()
     rows = run_cells(cells, args.trials, args.seed, args.first_trial, Path(args.out), args.workers,
@@ -303,6 +305,8 @@ def summarise_cell(rows: list[dict], cell: Cell) -> dict:
             "odometry_drift": load_odometry_profile(_world_drift(s.world.odometry)).drift,
             "filter_odometry_profile": s.robot.odometry_profile, "kidnaps_per_trial": s.kidnap.kidnaps,
             "put_down": s.kidnap.put_down, "announced": s.kidnap.announced, "estimator": ",".join(cell.estimators),
+            "sign_placement_sigma": {"along_m": s.world.sign_along_sigma_m, "across_m": s.world.sign_across_sigma_m,
+                                     "yaw_deg": s.world.sign_yaw_sigma_deg},
             "exact_median_relocalise_s": _median(exact),
             "policy": head_policy, "ours": _public(ours), "baseline": _public(base) if base else None,
             "estimators": {k: _public(v) for k, v in per_estimator.items()},

@@ -32,7 +32,7 @@ from .camera import make_camera
 from .replay import Recorder
 from .scenario import Scenario, TrialPlan
 from .scorer import Scorer, oracle_route, sign_outcome, true_state
-from .world import SimWorld
+from .world import SimWorld, placed_signs
 
 TIMING_KEYS = ("cpu_s", "update_cpu_ms", "policy_decision_ms_median", "policy_decision_ms_max")  # vary run to run
 RELOCALISED_HOLD_S = 10.0  # the exact shadow is relocalised once it has named the truth this long
@@ -114,7 +114,8 @@ class _Trial:
         self.start_pose = (*model.approach_point(node, heading), model.heading_yaw(heading))
         self.world = SimWorld(model, scenario.world, np.random.default_rng([plan.seed, 1]), self.start_pose)
         profile = load_camera_profile(scenario.world.camera_profile)
-        self.camera = make_camera(scenario.world.camera, model, profile, scenario.robot.camera.sign_size_m)
+        signs_as_placed = placed_signs(model, scenario.world, np.random.default_rng([plan.seed, 5]))
+        self.camera = make_camera(scenario.world.camera, signs_as_placed, profile, scenario.robot.camera.sign_size_m)
         self.camera_rng = np.random.default_rng([plan.seed, 4])
         self.camera_dt = 1.0 / (scenario.robot.camera.process_hz or profile.process_hz)
         self.stack = _stack(model, scenario, plan, navigator, self.start_pose)

@@ -46,7 +46,7 @@ from qrnav_prob.ros.conversions import set_yaw, yaw_of
 from qrnav_prob.ros.runner import exit_node, run_node
 from qrnav_prob.settings import Settings, param
 
-from .world import SimWorld, WorldConfig
+from .world import SimWorld, WorldConfig, placed_signs
 
 SCAN_FRAME = "rplidar_link"
 JPEG_QUALITY = 90
@@ -94,7 +94,8 @@ class SimBridge(Node):
                                 static_obstacles=3 if self.cfg.obstacles else 0, moving_obstacles=0)
         self.world = SimWorld(self.model, world_cfg, np.random.default_rng(self.cfg.seed),
                               (x, y, self.model.heading_yaw(heading)))
-        self.renderer = CameraRenderer.for_profile(self.model, self.profile)
+        signs_as_placed = placed_signs(self.model, world_cfg, np.random.default_rng([self.cfg.seed, 5]))
+        self.renderer = CameraRenderer.for_profile(signs_as_placed, self.profile)
         self.nav2 = Executor()  # plays Nav2 for goal_pose: the core executor, on the navigator's estimate
         self.phase = "before"
         self.cmd = (0.0, 0.0)

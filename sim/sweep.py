@@ -18,9 +18,10 @@ Axis names are the flags of ``qrnav experiment kidnap`` with underscores
 ``odometry_drift``, ``filter_drift``, ``camera``, ``kidnaps``, ``put_down``,
 ``silent``, ``max_time``, ``no_baseline``, ``exact_every``, ``exact_cell``),
 plus ``threshold`` (the navigator's confidence threshold), ``particles`` (the
-particle filter's count) and any ``robot.<dotted.path>`` of the robot's
-configuration tree. Every cell runs on the experiment engine (Dask); rows carry
-``cell``, and each swept axis as a column.
+particle filter's count), any ``robot.<dotted.path>`` of the robot's
+configuration tree and any ``world.<name>`` of the simulated world's. Every
+cell runs on the experiment engine (Dask); rows carry ``cell``, and each swept
+axis as a column.
 """
 
 from __future__ import annotations
@@ -112,25 +113,29 @@ def _axis_values(node: Node) -> dict:
 
 def _check_axis(node: Node, key: str) -> None:
     valid = list(_flag_defaults()) + list(EXTRA_AXES)
-    if key not in valid and not key.startswith("robot."):
-        node.fail(f"unknown axis '{key}'{suggest(key, valid)} (or robot.<dotted.path>)")
+    if key not in valid and not key.startswith(("robot.", "world.")):
+        node.fail(f"unknown axis '{key}'{suggest(key, valid)} (or robot.<dotted.path>, world.<name>)")
 
 
 def make_cell(values: dict, defaults: dict) -> Cell:
-    """A cell from axis values: `experiment kidnap`'s flags, then the extra and robot.* overrides."""
+    """A cell from axis values: `experiment kidnap`'s flags, then the extra, robot.* and world.* overrides."""
     args = argparse.Namespace(**defaults)
-    robot_overrides = {}
+    robot_overrides, world_overrides = {}, {}
     for key, value in values.items():
         if key in EXTRA_AXES:
             robot_overrides[EXTRA_AXES[key]] = value
         elif key.startswith("robot."):
             robot_overrides[key[len("robot."):]] = value
+        elif key.startswith("world."):
+            world_overrides[key[len("world."):]] = value
         else:
             setattr(args, key, _as_flag(key, value))
     cell = cell_from_args(args)
-    if robot_overrides:
-        robot = override(cell.scenario.robot, robot_overrides)
-        cell = dataclasses.replace(cell, scenario=dataclasses.replace(cell.scenario, robot=robot))
+    if robot_overrides or world_overrides:
+        scenario = cell.scenario
+        scenario = dataclasses.replace(scenario, robot=override(scenario.robot, robot_overrides),
+                                       world=override(scenario.world, world_overrides))
+        cell = dataclasses.replace(cell, scenario=scenario)
     return cell
 
 

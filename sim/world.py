@@ -14,12 +14,14 @@ is simulated: a trial runs as fast as the CPU allows.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from qrnav_prob.angles import wrap
 from qrnav_prob.defaults import DEFAULT_CAMERA_PROFILE
 from qrnav_prob.mapmodel import MapModel
 from qrnav_prob.profiles.odometry import load_odometry_profile
@@ -47,6 +49,13 @@ class WorldConfig(Settings):
     scan_hz: float = param(5.0, "lidar scans per second", unit="Hz", lo=0.0, hi=50.0, lo_open=True)
     scan_beams: int = param(180, "beams per scan, all around", lo=8, hi=4096)
     lidar_range_m: float = param(12.0, "lidar range", unit="m", lo=0.5, hi=50.0)
+    sign_along_sigma_m: float = param(0.05, "where each printed sign truly is: off its mapped position along its "
+                                            "wall by this much (1-sigma; a sign placed by hand against a map of "
+                                            "0.05 m cells)", unit="m", lo=0.0, hi=0.5)
+    sign_across_sigma_m: float = param(0.02, "... and across its wall (the map's walls are half a cell off)",
+                                       unit="m", lo=0.0, hi=0.2)
+    sign_yaw_sigma_deg: float = param(2.0, "... and its face turned from the mapped yaw (a wall's direction in a "
+                                           "scanned map)", unit="deg", lo=0.0, hi=20.0)
 
 
 @dataclass
@@ -67,6 +76,22 @@ class Obstacle:
             self.vx, self.vy, self.clock = -self.vx, -self.vy, 0.0
         self.x += self.vx * dt
         self.y += self.vy * dt
+
+
+def placed_signs(model: MapModel, cfg: WorldConfig, rng: np.random.Generator) -> MapModel:
+    """The map as the world has it: every sign off its mapped pose by the placement errors of ``cfg``, drawn
+    once per trial. The robot's estimators keep the map's poses, as a robot in a real building does."""
+    if cfg.sign_along_sigma_m == 0.0 and cfg.sign_across_sigma_m == 0.0 and cfg.sign_yaw_sigma_deg == 0.0:
+        return model
+    n = len(model.signs)
+    along = rng.normal(0.0, cfg.sign_along_sigma_m, n)
+    across = rng.normal(0.0, cfg.sign_across_sigma_m, n)
+    turn = rng.normal(0.0, math.radians(cfg.sign_yaw_sigma_deg), n)
+    signs = []
+    for s, a, c, t in zip(model.signs, along, across, turn, strict=True):
+        nx, ny = math.cos(s.yaw), math.sin(s.yaw)  # the face's normal; along the wall is (-ny, nx)
+        signs.append(dataclasses.replace(s, x=s.x - a * ny + c * nx, y=s.y + a * nx + c * ny, yaw=wrap(s.yaw + t)))
+    return model.with_signs(signs)
 
 
 class SimWorld:

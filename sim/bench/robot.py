@@ -44,7 +44,7 @@ from qrnav_prob.robot.stack import STAGES, RobotStack
 from qrnav_prob.settings import override
 
 from ..scenario import load_scenario
-from ..world import SimWorld
+from ..world import SimWorld, placed_signs
 
 ODOMETRY_HZ = 20.0
 LIFT_AT_S, LIFTED_S = 50.0, 5.0
@@ -130,7 +130,7 @@ def record_mission(model, profile, cfg: RobotConfig, seconds: float, seed: int, 
     world = SimWorld(model, world_cfg, np.random.default_rng([seed, 1]), start_pose)
     stack = RobotStack(model, cfg.make_estimator(model, np.random.default_rng(cfg.estimator.seed)),
                        Navigator(model, cfg.navigator_config()), Executor(cfg.executor))
-    renderer = CameraRenderer.for_profile(model, profile)
+    renderer = CameraRenderer.for_profile(placed_signs(model, world_cfg, np.random.default_rng([seed, 5])), profile)
     # OpenCV's threads left as they are: the renderer uses them, and only the replay is measured
     reader = FrameReader(profile.hfov_deg, cfg.camera.sign_size_m, NoiseModel.for_profile(profile.name))
     period = 1.0 / (cfg.camera.process_hz or profile.process_hz)

@@ -35,6 +35,12 @@ def test_robot_dotted_paths_override_the_robot_config(tmp_path):
     assert sorted(c.scenario.robot.estimator.common.unseen.detect_probability for c in s.cells.values()) == [0.5, 0.9]
 
 
+def test_world_names_override_the_simulated_world(tmp_path):
+    s = load_sweep(write(tmp_path, "grid:\n  world.sign_along_sigma_m: [0.0, 0.1]\n"))
+    assert sorted(c.scenario.world.sign_along_sigma_m for c in s.cells.values()) == [0.0, 0.1]
+    assert len({c.scenario.robot for c in s.cells.values()}) == 1  # the world's, not the robot's
+
+
 @pytest.mark.parametrize("text, match", [
     ("grid:\n  mapp: [diem]\n", "unknown axis 'mapp'.*map"),
     ("grid:\n  map: []\n", "at least one value"),
@@ -44,6 +50,8 @@ def test_robot_dotted_paths_override_the_robot_config(tmp_path):
     ("trials: 0\ngrid:\n  map: [diem]\n", "trials"),
     ("seed: 1\n", "needs 'grid' or 'cells'"),
     ("grid:\n  robot.estimator.pf.n_particles: [-3]\n", "n_particles"),
+    ("grid:\n  world.sign_along: [0.1]\n", "sign_along"),
+    ("grid:\n  world.sign_yaw_sigma_deg: [-1]\n", "sign_yaw_sigma_deg"),
     ("cells:\n  - {map: diem}\n  - {map: diem}\n", "appears twice"),
     ("grid: [1, 2\n", "sweep.yaml"),
 ])
