@@ -23,6 +23,7 @@ from ..settings import Settings, param
 from . import inverse_sensor
 from .visibility import SignVisibility
 
+MIN_PLACEMENT_RANGE_M = 0.3  # the placement's bearing noise stops growing closer than this (no sign is read nearer)
 _NO_PAIRS = tuple(np.zeros(0, dtype) for dtype in (np.int64, np.int64, np.float64))
 for _a in _NO_PAIRS:
     _a.flags.writeable = False
@@ -41,6 +42,9 @@ class SightingModelConfig(Settings):
     range_sigma_fraction: float = param(0.03, "range noise floor per metre of range", lo=0.0)
     bearing_sigma_floor_deg: float = param(2.0, "bearing noise floor", unit="deg", lo=0.0, lo_open=True)
     sign_yaw_sigma_floor_deg: float = param(12.0, "sign yaw noise floor", unit="deg", lo=0.0, lo_open=True)
+    sign_position_sigma_m: float = param(0.05, "how far a printed sign may be from where the map puts it (1-sigma, "
+                                               "the survey's error): range noise, and bearing noise of that over "
+                                               "the range", unit="m", lo=0.0, hi=1.0)
     use_sign_yaw: bool = param(True, "use the sign's measured yaw")
     misread_probability: float = param(0.02, "mass of the uniform misread floor", lo=0.0, hi=1.0, lo_open=True,
                                        hi_open=True)
@@ -88,9 +92,11 @@ class SightingModel:
     def sigmas(self, z: Sighting, inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[float, float, float]:
         """Range, bearing and sign-yaw sigmas: reported noise, model floors, plus optional extra variances."""
         c = self.cfg
+        placed = c.sign_position_sigma_m**2  # where the sign is, as seen from the range read
         sr = math.sqrt(z.range_sigma_m**2 + (c.range_sigma_floor_m + c.range_sigma_fraction * z.range_m) ** 2
-                       + inflate[0])
-        sb = math.sqrt(z.bearing_sigma_rad**2 + math.radians(c.bearing_sigma_floor_deg) ** 2 + inflate[1])
+                       + placed + inflate[0])
+        sb = math.sqrt(z.bearing_sigma_rad**2 + math.radians(c.bearing_sigma_floor_deg) ** 2
+                       + placed / max(z.range_m, MIN_PLACEMENT_RANGE_M) ** 2 + inflate[1])
         sy = math.sqrt(z.sign_yaw_sigma_rad**2 + math.radians(c.sign_yaw_sigma_floor_deg) ** 2 + inflate[2])
         return sr, sb, sy
 

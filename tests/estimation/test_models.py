@@ -153,3 +153,19 @@ def test_a_wall_between_the_camera_and_a_sign_hides_it_in_the_model_itself(corri
             assert lik == pytest.approx(sensor.floor(z), rel=1e-6)
         else:
             assert lik > 100 * sensor.floor(z)
+
+
+def test_a_signs_placement_error_is_range_noise_and_bearing_noise_that_grows_as_the_sign_comes_closer(diem):
+    """The map places a printed sign to within sign_position_sigma_m: a reading's range sigma holds that, and its
+    bearing sigma that over the range, so that a near reading does not claim a bearing the map cannot give."""
+    from qrnav_prob.estimation.likelihood import SightingModelConfig
+
+    exact, placed = (SightingModel(diem, SightingModelConfig(sign_position_sigma_m=s)) for s in (0.0, 0.05))
+    for r in (0.5, 1.0, 3.0):
+        z = Sighting("STRAIGHTON", r, 0.1, 0.02, 0.005, 0.0, 0.05)
+        (sr0, sb0, sy0), (sr, sb, sy) = exact.sigmas(z), placed.sigmas(z)
+        assert math.isclose(sr**2 - sr0**2, 0.05**2, rel_tol=1e-9)
+        assert math.isclose(sb**2 - sb0**2, (0.05 / r) ** 2, rel_tol=1e-9)
+        assert sy == sy0
+    far, near = (placed.sigmas(Sighting("STRAIGHTON", r, 0.1, 0.02, 0.005, 0.0, 0.05))[1] for r in (3.0, 0.5))
+    assert near > 1.5 * far

@@ -45,6 +45,7 @@
 # qrnav_navigator estimator.common.sighting.range_sigma_fraction: range noise floor per metre of range
 # qrnav_navigator estimator.common.sighting.bearing_sigma_floor_deg: bearing noise floor [deg]
 # qrnav_navigator estimator.common.sighting.sign_yaw_sigma_floor_deg: sign yaw noise floor [deg]
+# qrnav_navigator estimator.common.sighting.sign_position_sigma_m: how far a printed sign may be from where the map puts it (1-sigma, the survey's error): range noise, and bearing noise of that over the range [m]
 # qrnav_navigator estimator.common.sighting.use_sign_yaw: use the sign's measured yaw
 # qrnav_navigator estimator.common.sighting.misread_probability: mass of the uniform misread floor
 # qrnav_navigator estimator.common.sighting.sign_yaw_flip_probability: a sign yaw the reader decided is the other planar solution this often (IPPE's flip; the profile's measured share, with margin)
@@ -202,6 +203,7 @@ qrnav_navigator:
           range_sigma_fraction: 0.03
           bearing_sigma_floor_deg: 2.0
           sign_yaw_sigma_floor_deg: 12.0
+          sign_position_sigma_m: 0.05
           use_sign_yaw: true
           misread_probability: 0.02
           sign_yaw_flip_probability: 0.05
