@@ -79,7 +79,8 @@ def plot_experiment(rows, model, out: Path) -> list[Path]:
         ax.set_ylabel("share of put-downs")
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3)
-    axes[1].legend(fontsize=7, loc="lower right")
+    if axes[1].get_legend_handles_labels()[0]:  # (no curve when no put-down was relocalised)
+        axes[1].legend(fontsize=7, loc="lower right")
     fig.suptitle(f"{model.name}: after each put-down (kidnapped trials; unrelocalised put-downs never reach 1)")
     fig.tight_layout()
     p = out / "relocalise_cdf.png"
