@@ -126,6 +126,7 @@ def raw_backends() -> list:
 CROP_SCALES = (2.0, 1.5)  # linear upscales of a candidate crop tried before the sharpened one
 MAX_CROP_PX = 480  # ... none made larger than this on a side
 FLAT_STD = 6.0  # grey levels: a candidate spread less than this (at half resolution) is a plain surface's noise
+EDGE_FLOOR = 2.0 * FLAT_STD  # grey levels of gradient: the weakest module edge of a region that is not flat
 
 
 class SignReader:
@@ -187,13 +188,18 @@ class SignReader:
         """Boxes (x, y, w, h) around textured dark-and-light square regions, most QR-like first.
 
         Searched at half resolution (a code small enough to need a crop is still a few pixels there), the
-        boxes scaled back to the frame.
+        boxes scaled back to the frame. The edge threshold is Otsu's, never below ``EDGE_FLOOR``: on a frame of
+        plain walls Otsu splits their noise (a threshold of a few grey levels), and tracing that field of specks
+        cost 1 ms at 640x360, for contours the flatness test would reject one by one; a faint code's edges drown
+        in those specks, and stand out above the floor (module edges of a region of spread >= FLAT_STD).
         """
         half = grey.shape[1] >= 640
         small = cv2.resize(grey, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA) if half else grey
         k = 2 if half else 1
         edges = cv2.morphologyEx(small, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
-        _, mask = cv2.threshold(edges, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+        level, mask = cv2.threshold(edges, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+        if level < EDGE_FLOOR:
+            _, mask = cv2.threshold(edges, EDGE_FLOOR, 255, cv2.THRESH_BINARY)
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5 if not half else 3,) * 2, np.uint8))
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         boxes = []

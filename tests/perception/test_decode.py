@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from qrnav_prob.bench.perception import bench_world
-from qrnav_prob.perception.decode import OpenCVBackend, SignReader, ZxingBackend, to_grey
+from qrnav_prob.perception.decode import EDGE_FLOOR, OpenCVBackend, SignReader, ZxingBackend, to_grey
 from qrnav_prob.perception.render import REALISTIC, CameraRenderer, qr_sheet
 from qrnav_prob.profiles.camera import CameraIntrinsics
 
@@ -99,3 +99,18 @@ def test_a_plain_walls_noise_is_no_candidate_but_a_small_code_is():
     wall[300:340, 600:640] = code
     boxes = SignReader.candidates(wall)
     assert any(x <= 600 and y <= 300 and x + w >= 640 and y + h >= 340 for x, y, w, h in boxes), boxes
+
+
+def test_a_faint_small_code_on_a_noisy_wall_gives_its_candidate():
+    """On a wall's noise Otsu's edge threshold falls to a few grey levels, and a faint code's edges drown in the
+    specks; never below EDGE_FLOOR, the code printed at 30 grey levels of contrast (a dim corridor) stands out."""
+    rng = np.random.default_rng(4)
+    wall = np.clip(rng.normal(140.0, 3.0, (720, 1280)), 0, 255)
+    sheet = cv2.resize(qr_sheet("RIGHT"), (48, 48), interpolation=cv2.INTER_AREA) / 255.0
+    wall[400:448, 200:248] = 125.0 + 30.0 * sheet
+    wall = cv2.GaussianBlur(wall.astype(np.uint8), (0, 0), 1.0)
+    edges = cv2.morphologyEx(cv2.resize(wall, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA),
+                             cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
+    assert cv2.threshold(edges, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)[0] < EDGE_FLOOR  # the floor's case
+    boxes = SignReader.candidates(wall)
+    assert any(x <= 200 and y <= 400 and x + w >= 248 and y + h >= 448 for x, y, w, h in boxes), boxes
