@@ -218,34 +218,48 @@ def _atan2(y, x):
 
 
 @numba.njit(cache=True, inline="always")
-def _sighting_term(r, u, v, cos_t, sin_t, cos_a, sin_a, density):
-    """exp(-e/2) of one (pose, sign) pair's Gaussian range / bearing (/ sign yaw, with its planar flip) error.
+def _sighting_errors(r, u, v, cos_t, sin_t, cos_a, sin_a, range_read, inv_sr, inv_sb, cos_b, sin_b):
+    """One (pose, sign) pair's squared range and bearing error in sigmas, and its sign-yaw error (rad): the
+    part of its Gaussian term without a call or a branch, which the compiler vectorises over poses.
 
-    ``density``: (range read, 1/range sigma, 1/bearing sigma, cos and sin of the bearing read, 1 to use the yaw,
-    1/yaw sigma, the yaw read - its planar flip, the straight and the flipped solution's weights); ``cos_a`` /
-    ``sin_a``: of the sign's yaw - pi - the yaw read. The bearing and yaw errors are one atan2 each of rotated
-    vectors (the wrapped difference without a wrap), by ``_atan2``.
+    ``cos_a`` / ``sin_a``: of the sign's yaw - pi - the yaw read; ``cos_b`` / ``sin_b``: of the bearing read;
+    ``inv_sr`` / ``inv_sb``: 1 / the range and bearing sigmas. The bearing and yaw errors are one atan2 each of
+    rotated vectors (the wrapped difference without a wrap), by ``_atan2``. Scalars only: an array passed in
+    costs reference counting per pose, which stops the vectorising.
     """
-    bearing_error = _atan2(v * density[3] - u * density[4], u * density[3] + v * density[4])
-    e = ((r - density[0]) * density[1]) ** 2 + (bearing_error * density[2]) ** 2
-    if density[5] == 0.0:
-        return math.exp(-0.5 * e)
+    bearing_error = _atan2(v * cos_b - u * sin_b, u * cos_b + v * sin_b)
+    e = ((r - range_read) * inv_sr) ** 2 + (bearing_error * inv_sb) ** 2
     yaw_error = _atan2(sin_a * cos_t - cos_a * sin_t, cos_a * cos_t + sin_a * sin_t)
-    term = density[8] * math.exp(-0.5 * (e + (yaw_error * density[6]) ** 2))
-    if density[9] > 0.0:  # the other planar solution: the error against the yaw read's flip
-        a = yaw_error + density[7]
+    return e, yaw_error
+
+
+@numba.njit(cache=True, inline="always")
+def _term_of_errors(e, yaw_error, use_yaw, inv_sy, flip, straight, flipped):
+    """exp(-e/2) of a pair's Gaussian range / bearing (/ sign yaw, with its planar flip: ``flip`` = the yaw
+    read - its flip, ``straight`` / ``flipped`` the two solutions' weights) error."""
+    if use_yaw == 0.0:
+        return math.exp(-0.5 * e)
+    term = straight * math.exp(-0.5 * (e + (yaw_error * inv_sy) ** 2))
+    if flipped > 0.0:  # the other planar solution: the error against the yaw read's flip
+        a = yaw_error + flip
         other = a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
-        term += density[9] * math.exp(-0.5 * (e + (other * density[6]) ** 2))
+        term += flipped * math.exp(-0.5 * (e + (other * inv_sy) ** 2))
     return term
 
 
 @numba.njit(cache=True)
 def sighting_terms(d2, u, v, cos_t, sin_t, kj, cos_a, sin_a, density):
-    """``_sighting_term`` for gated pairs (``SightingModel.pair_likelihoods``): kj indexes cos_a / sin_a."""
+    """The Gaussian term of each gated pair (``SightingModel.pair_likelihoods``): kj indexes cos_a / sin_a.
+
+    ``density``: (range read, 1/range sigma, 1/bearing sigma, cos and sin of the bearing read, 1 to use the yaw,
+    1/yaw sigma, the yaw read - its planar flip, the straight and the flipped solution's weights).
+    """
+    range_read, inv_sr, inv_sb, cos_b, sin_b, use_yaw, inv_sy, flip, straight, flipped = density
     out = np.empty(len(d2))
     for m in range(len(d2)):
-        out[m] = _sighting_term(math.sqrt(d2[m]), u[m], v[m], cos_t[m], sin_t[m], cos_a[kj[m]], sin_a[kj[m]],
-                                density)
+        e, yaw_error = _sighting_errors(math.sqrt(d2[m]), u[m], v[m], cos_t[m], sin_t[m], cos_a[kj[m]],
+                                        sin_a[kj[m]], range_read, inv_sr, inv_sb, cos_b, sin_b)
+        out[m] = _term_of_errors(e, yaw_error, use_yaw, inv_sy, flip, straight, flipped)
     return out
 
 
@@ -254,19 +268,37 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
                         los_x0, los_y0, los_res, los_width, los_height, los_origin_x, los_origin_y, los_size,
                         los_windows, cos_a, sin_a, density, peak, floor):
     """p(z | pose) per pose (``SightingModel.likelihood``): the gates, line of sight and Gaussian terms of every
-    candidate sign, summed, in one pass (``gate_pairs`` then ``sighting_terms`` without the pair arrays)."""
+    candidate sign, summed (``gate_pairs`` then ``sighting_terms`` without the pair arrays; ``density`` as
+    there).
+
+    Two passes per sign: the gates and errors of every pose, with no call and no branch (vectorised: half the
+    time of one pass that called exp per pose), then the line of sight and the exps of the poses that pass.
+    The same float operations per pose, summed over the signs in the same order, as that one pass.
+    """
+    range_read, inv_sr, inv_sb, cos_b, sin_b, use_yaw, inv_sy, flip, straight, flipped = density
     n, k = len(x), len(sx)
     out = np.full(n, floor)
     inv = 1.0 / los_res
+    total = np.zeros(n)
+    e = np.empty(n)
+    yaw_error = np.empty(n)
+    ok = np.empty(n, np.bool_)
+    for j in range(k):
+        sxj, syj, nxj, nyj, caj, saj = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j]
+        for i in range(n):
+            passed, d2, u, v, _ = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sxj, syj, nxj, nyj, max_range_sq,
+                                             tan_half_fov, cos_readable_sq)
+            ei, yi = _sighting_errors(math.sqrt(d2), u, v, cos_t[i], sin_t[i], caj, saj, range_read, inv_sr,
+                                      inv_sb, cos_b, sin_b)
+            ok[i] = passed
+            e[i] = ei
+            yaw_error[i] = yi
+        for i in range(n):
+            if ok[i] and _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
+                                   los_origin_y, los_size, los_windows):
+                total[i] += _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped)
     for i in range(n):
-        total = 0.0
-        for j in range(k):
-            ok, d2, u, v, w = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sx[j], sy[j], nx[j], ny[j], max_range_sq,
-                                         tan_half_fov, cos_readable_sq)
-            if ok and _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
-                                los_origin_y, los_size, los_windows):
-                total += _sighting_term(math.sqrt(d2), u, v, cos_t[i], sin_t[i], cos_a[j], sin_a[j], density)
-        out[i] += peak * total
+        out[i] += peak * total[i]
     return out
 
 

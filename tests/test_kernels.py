@@ -296,3 +296,31 @@ def test_ranks_within_groups_are_the_stable_argsort_ranks(seed):
     want[order] = np.arange(len(groups)) - np.repeat(starts, np.diff(np.r_[starts, len(groups)]))
     assert np.array_equal(modes.ranks_within(groups), want)
     assert len(modes.ranks_within(np.zeros(0, np.int64))) == 0
+
+
+@pytest.mark.parametrize("yaw", [(0.3, True), (-0.2, False), (None, False)], ids=["ambiguous", "signed", "no yaw"])
+def test_the_fused_likelihood_is_the_pair_terms_summed_bit_for_bit(any_map, yaw):
+    """``sighting_likelihood`` (two passes per sign, the first vectorised) against the pair path it fuses:
+    ``gate_pairs``, then ``sighting_terms``, summed per pose in the pairs' order; the same floats to the bit."""
+    from qrnav_prob import kernels
+    from qrnav_prob.estimation.likelihood import SightingModel
+    from qrnav_prob.records import Sighting
+
+    sensor = SightingModel(any_map)
+    rng = np.random.default_rng(7)
+    payload = any_map.signs[0].payload
+    z = Sighting(payload, 1.7, 0.25, 0.03, 0.01, yaw[0], 0.05, yaw_ambiguous=yaw[1])
+    signs = np.flatnonzero([s.payload == payload for s in any_map.signs])
+    implied = sensor.sample_poses(z, signs, 3000, rng)  # many poses that see one of the signs, some that do not
+    anywhere = np.column_stack([any_map.free.sample(1000, rng), rng.uniform(-np.pi, np.pi, 1000)])
+    x, y, t = np.ascontiguousarray(np.concatenate([implied, anywhere]).T, dtype=np.float32)
+    cos_t, sin_t = np.cos(t), np.sin(t)
+    gate_args = sensor.visibility.gate_args(signs)
+    cos_a, sin_a, density, peak = sensor._density(z, signs)
+    rows, kj, d2, u, v, _, visible = kernels.gate_pairs(x, y, cos_t, sin_t, *gate_args)
+    terms = kernels.sighting_terms(d2, u, v, cos_t[rows], sin_t[rows], kj, cos_a, sin_a, density)
+    total = np.zeros(len(x))
+    np.add.at(total, rows, np.where(visible, terms, 0.0))  # in order: pose-major, the signs ascending
+    fused = kernels.sighting_likelihood(x, y, cos_t, sin_t, *gate_args, cos_a, sin_a, density, peak, 1e-9)
+    assert visible.sum() > 500 and len(signs) >= 2  # many visible pairs, several candidate signs
+    assert np.array_equal(fused, 1e-9 + peak * total)

@@ -184,8 +184,9 @@ class SightingModel:
         return g.rows, g.near[g.kj], lik * (peak * vis)
 
     def _density(self, z: Sighting, signs: np.ndarray, inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)):
-        """The compiled Gaussian terms' arguments (``kernels._sighting_term``) for a sighting and candidate signs
-        (map indices): per-sign cos / sin of sign yaw - pi - yaw read, the density vector, and the peak density."""
+        """The compiled Gaussian terms' arguments (``kernels._sighting_errors``, ``kernels._term_of_errors``) for a
+        sighting and candidate signs (map indices): per-sign cos / sin of sign yaw - pi - yaw read, the density
+        vector, and the peak density."""
         sr, sb, sy = self.sigmas(z, inflate)
         peak = 1.0 / (TWO_PI * sr * sb)
         if self.uses_yaw(z):
