@@ -147,12 +147,7 @@ class ParticleFilter(Estimator):
         change the wheels), or from the prior at first."""
         if self.scales is None:
             return draw_scales(self.config.motion, n, self.rng)
-        out = self.scales[self.rng.integers(0, len(self.scales), n)]
-        share = self.pf.put_down.scale_prior_share
-        if share > 0:
-            fresh = self.rng.random(n) < share
-            out[fresh] = draw_scales(self.config.motion, int(fresh.sum()), self.rng)
-        return out
+        return self.scales[self.rng.integers(0, len(self.scales), n)]
 
     def _go_global(self, lift_pose):
         self._enter(Phase.GLOBAL)

@@ -43,9 +43,6 @@ class PutDownConfig(Settings):
     settle_sightings: int = param(4, "sightings after the first for which those draws are kept", lo=0)
     settle_motion_steps: int = param(100, "... and at most this many odometry updates (a turn after a look: ~60)",
                                      lo=1)
-    scale_prior_share: float = param(0.0, "share of a put-down cloud's odometry scale errors drawn from their prior "
-                                          "rather than from what the cloud had learnt (a hedge on a learnt scale "
-                                          "that is sure and wrong)", lo=0.0, hi=1.0)
 
 
 @dataclass

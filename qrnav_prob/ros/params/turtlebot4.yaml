@@ -85,7 +85,6 @@
 # qrnav_navigator estimator.pf.put_down.first_sighting_oversample: proposal draws per particle for the first sighting after a put-down
 # qrnav_navigator estimator.pf.put_down.settle_sightings: sightings after the first for which those draws are kept
 # qrnav_navigator estimator.pf.put_down.settle_motion_steps: ... and at most this many odometry updates (a turn after a look: ~60)
-# qrnav_navigator estimator.pf.put_down.scale_prior_share: share of a put-down cloud's odometry scale errors drawn from their prior rather than from what the cloud had learnt (a hedge on a learnt scale that is sure and wrong)
 # qrnav_navigator estimator.pf.rivals.moments: rival modes take their posterior mean / covariance from quasi-Monte Carlo
 # qrnav_navigator estimator.pf.rivals.points: quasi-Monte Carlo points per rival mode (512: the same TV figures, 1.5x the cost)
 # qrnav_navigator estimator.pf.rivals.tracking: while rivals compete: their masses from the same integral, moments through motion
@@ -247,7 +246,6 @@ qrnav_navigator:
           first_sighting_oversample: 8
           settle_sightings: 4
           settle_motion_steps: 100
-          scale_prior_share: 0.0
         rivals:
           moments: true
           points: 256
