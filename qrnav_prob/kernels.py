@@ -303,6 +303,116 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
 
 
 @numba.njit(cache=True)
+def pairwise_block_sum(a, lo, n):
+    """numpy's pairwise summation of a[lo:lo + n] for n <= 128 (``pairwise_sum_DOUBLE``'s leaf: one running sum
+    below 8 terms, else eight accumulators), so that a kernel's short sums are the ones ``np.sum`` gives. Not
+    recursive: numba cannot load a cached recursive function called from another module."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r = a[lo:lo + 8].copy()
+    i = 8
+    while i < n - n % 8:
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def pairwise_sum(a, lo, n):
+    """numpy's pairwise summation of a[lo:lo + n] for any n: halves (the first a multiple of 8 long) down to
+    blocks of at most 128 (``pairwise_block_sum``), added up the same tree. By an explicit stack rather than
+    recursion, for the same reason."""
+    if n <= 128:
+        return pairwise_block_sum(a, lo, n)
+    depth = 64  # halving: log2(n / 128) levels, far below 64 for any array
+    los = np.empty(depth, np.int64)
+    ns = np.empty(depth, np.int64)
+    stage = np.zeros(depth, np.int64)  # 0: left half next, 1: right half next, 2: both summed
+    left = np.empty(depth)
+    los[0], ns[0], top, value = lo, n, 1, 0.0
+    while top > 0:
+        f = top - 1
+        if ns[f] <= 128 or stage[f] == 2:
+            value = pairwise_block_sum(a, los[f], ns[f]) if ns[f] <= 128 else left[f] + value
+            top -= 1
+            if top > 0:  # hand the value to the parent: its left half, or (then summed) its right
+                p = top - 1
+                if stage[p] == 0:
+                    left[p] = value
+                stage[p] += 1
+            continue
+        half = ns[f] // 2
+        half -= half % 8
+        if stage[f] == 0:
+            los[top], ns[top], stage[top] = los[f], half, 0
+        else:
+            los[top], ns[top], stage[top] = los[f] + half, ns[f] - half, 0
+        top += 1
+    return value
+
+
+@numba.njit(cache=True)
+def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_half_fov, cos_readable_sq,
+                          los_x0, los_y0, los_res, los_width, los_height, los_origin_x, los_origin_y, los_size,
+                          los_windows, cos_a, sin_a, density, peak, columns, n_columns, px, py, weights, floor,
+                          centre_x, centre_y, radius):
+    """Per candidate sign, the sum over poses of the responsibility w_i L_k / (floor + sum_j L_j), and of the same
+    where the pose is within the sign's node radius: ``Estimator._associate``'s P(k) and P(k, at its node), with
+    the pair terms of ``sighting_likelihood`` (the same two passes; ``columns``: each gated sign's column of the
+    S candidates) and numpy's order of sums (pairwise along a row; down the columns row after row, or pairwise
+    when there is one), so the floats are the ones the (N, S) pair arrays gave. ``px`` / ``py``: the poses in float64, for the node radius."""
+    range_read, inv_sr, inv_sb, cos_b, sin_b, use_yaw, inv_sy, flip, straight, flipped = density
+    n, k = len(x), len(sx)
+    inv = 1.0 / los_res
+    lik = np.zeros((n, n_columns))
+    e = np.empty(n)
+    yaw_error = np.empty(n)
+    ok = np.empty(n, np.bool_)
+    for j in range(k):
+        sxj, syj, nxj, nyj, caj, saj, c = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j], columns[j]
+        for i in range(n):
+            passed, d2, u, v, _ = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sxj, syj, nxj, nyj, max_range_sq,
+                                             tan_half_fov, cos_readable_sq)
+            ei, yi = _sighting_errors(math.sqrt(d2), u, v, cos_t[i], sin_t[i], caj, saj, range_read, inv_sr,
+                                      inv_sb, cos_b, sin_b)
+            ok[i] = passed
+            e[i] = ei
+            yaw_error[i] = yi
+        for i in range(n):
+            if ok[i] and _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
+                                   los_origin_y, los_size, los_windows):
+                lik[i, c] = _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped) * peak
+    p = np.zeros(n_columns)
+    p_near = np.zeros(n_columns)
+    column = np.empty(n) if n_columns == 1 else np.empty(0)  # numpy sums an (N, 1) array's column pairwise
+    column_near = np.empty(n) if n_columns == 1 else np.empty(0)
+    for i in range(n):
+        row = lik[i]
+        denominator = pairwise_sum(row, 0, n_columns) + floor
+        for c in range(n_columns):
+            r = weights[i] * row[c] / denominator
+            r_near = r if r != 0.0 and math.hypot(px[i] - centre_x[c], py[i] - centre_y[c]) <= radius else 0.0
+            if n_columns == 1:
+                column[i] = r
+                column_near[i] = r_near
+            else:  # ... and the columns of a wider one row after row
+                p[c] += r
+                p_near[c] += r_near
+    if n_columns == 1:
+        p[0] = pairwise_sum(column, 0, n)
+        p_near[0] = pairwise_sum(column_near, 0, n)
+    return p, p_near
+
+
+@numba.njit(cache=True)
 def group_moments(x, y, t, sin_t, cos_t, weights, groups, k):
     """Per group: weighted mass, count, mean (circular in yaw from the given sin / cos) and covariance (yaw
     residuals wrapped) in two passes over the particles (``estimation.modes.moments``)."""

@@ -324,3 +324,44 @@ def test_the_fused_likelihood_is_the_pair_terms_summed_bit_for_bit(any_map, yaw)
     fused = kernels.sighting_likelihood(x, y, cos_t, sin_t, *gate_args, cos_a, sin_a, density, peak, 1e-9)
     assert visible.sum() > 500 and len(signs) >= 2  # many visible pairs, several candidate signs
     assert np.array_equal(fused, 1e-9 + peak * total)
+
+
+def test_the_pairwise_sum_is_numpys_at_every_size():
+    """``pairwise_sum`` (an explicit stack, not recursion) against numpy's sum of a row: sizes where its blocks
+    change shape (8, 128, each halving) and beyond, offsets into the array included."""
+    from qrnav_prob import kernels
+
+    rng = np.random.default_rng(11)
+    for n in [*range(0, 300), 1000, 1023, 4096, 10001, 100003]:
+        a = rng.random(n + 3) * 10 ** rng.uniform(-3, 3, n + 3)
+        a[::4] = 0.0
+        assert kernels.pairwise_sum(a, 2, n) == np.add.reduce(a[2:2 + n]), n
+
+
+@pytest.mark.parametrize("yaw", [(0.3, True), (None, False)], ids=["ambiguous", "no yaw"])
+@pytest.mark.parametrize("single", [False, True], ids=["twins", "one sign"])
+def test_sign_responsibilities_are_the_pair_arrays_sums_bit_for_bit(any_map, yaw, single):
+    """``SightingModel.responsibilities`` against the numpy association it replaced: the (N, S) per-sign
+    likelihood, each row over its sum plus the floor, weighted, summed down the columns (and inside the node
+    radius); the same floats to the bit, with one candidate sign (numpy sums that column pairwise) or several."""
+    from qrnav_prob.estimation.likelihood import SightingModel
+    from qrnav_prob.records import Sighting
+
+    sensor = SightingModel(any_map)
+    rng = np.random.default_rng(5)
+    payload = any_map.signs[0].payload
+    z = Sighting(payload, 1.7, 0.25, 0.03, 0.01, yaw[0], 0.05, yaw_ambiguous=yaw[1])
+    signs = np.flatnonzero([s.payload == payload for s in any_map.signs])
+    signs = signs[:1] if single else signs
+    implied = sensor.sample_poses(z, signs, 3000, rng)
+    poses = np.concatenate([implied, np.column_stack([any_map.free.sample(1000, rng),
+                                                      rng.uniform(-np.pi, np.pi, 1000)])])
+    w = rng.random(len(poses))
+    w /= w.sum()
+    centres = np.array([any_map.nodes[any_map.signs[k].node].centre for k in signs], float)
+    lik = sensor.per_sign_likelihood(poses, z, signs)
+    resp = w[:, None] * lik / (lik.sum(1, keepdims=True) + sensor.floor(z))
+    near = np.hypot(poses[:, 0:1] - centres[None, :, 0], poses[:, 1:2] - centres[None, :, 1]) <= any_map.node_radius_m
+    p, p_near = sensor.responsibilities(poses, w, z, signs, centres, any_map.node_radius_m)
+    assert (lik > 0).sum() > 500 and (single or len(signs) >= 2) and 0 < p_near.sum() < p.sum()
+    assert np.array_equal(p, resp.sum(0)) and np.array_equal(p_near, (resp * near).sum(0))

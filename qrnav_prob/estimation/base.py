@@ -292,12 +292,8 @@ class Estimator(ABC):
         poses, w = self.weighted_poses()
         if len(idx) == 0 or len(poses) == 0:
             return SignAssociation()
-        lik = self.sensor.per_sign_likelihood(poses, z, idx)
-        resp = w[:, None] * lik / (lik.sum(1, keepdims=True) + self.sensor.floor(z))
-        centres = np.array([self.map.nodes[self.map.signs[k].node].centre for k in idx])
-        near = np.hypot(poses[:, 0:1] - centres[None, :, 0], poses[:, 1:2] - centres[None, :, 1]) \
-            <= self.map.node_radius_m
-        p, p_near = resp.sum(0), (resp * near).sum(0)
+        centres = np.array([self.map.nodes[self.map.signs[k].node].centre for k in idx], float)
+        p, p_near = self.sensor.responsibilities(poses, w, z, idx, centres, self.map.node_radius_m)
         keep = np.nonzero(p > 0)[0]
         return SignAssociation({int(idx[j]): float(p[j]) for j in keep}, {int(idx[j]): float(p_near[j]) for j in keep})
 

@@ -216,6 +216,22 @@ class SightingModel:
         return kernels.sighting_likelihood(x, y, np.cos(t), np.sin(t), *self.visibility.gate_args(signs), cos_a,
                                            sin_a, density, peak, self.floor(z))
 
+    def responsibilities(self, poses: np.ndarray, weights: np.ndarray, z: Sighting, idx: np.ndarray,
+                         centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per candidate sign k of idx, sum_i w_i L_k(x_i) / (floor + sum_j L_j(x_i)), and the same sum over the x_i
+        within ``radius`` of ``centres[k]``: the association of ``per_sign_likelihood``'s (N, S) array in one
+        compiled pass, the same floats (``kernels.sign_responsibilities``)."""
+        n, k = len(poses), len(idx)
+        x, y, t = np.ascontiguousarray(poses.T, dtype=np.float32)
+        near = self.visibility.near(x, y, idx, self.cfg.max_range_m) if n and k else np.zeros(0, np.int64)
+        signs = idx[near]
+        cos_a, sin_a, density, peak = self._density(z, signs)
+        px, py = np.ascontiguousarray(poses[:, 0], float), np.ascontiguousarray(poses[:, 1], float)
+        return kernels.sign_responsibilities(
+            x, y, np.cos(t), np.sin(t), *self.visibility.gate_args(signs), cos_a, sin_a, density, peak,
+            np.ascontiguousarray(near, np.int64), k, px, py, np.ascontiguousarray(weights, float), self.floor(z),
+            np.ascontiguousarray(centres[:, 0], float), np.ascontiguousarray(centres[:, 1], float), float(radius))
+
     # -- the sensor proposal ----------------------------------------------------------------------
     def sample_poses(self, z: Sighting, idx: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
         """n poses from the inverse sensor model: the poses the sighting implies for each candidate sign."""

@@ -13,6 +13,8 @@ import math
 import numba
 import numpy as np
 
+from ..kernels import pairwise_sum
+
 
 def systematic_resample(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
     """Low-variance resampling (Probabilistic Robotics Table 4.4): n indices (default len(weights)), one draw."""
@@ -76,32 +78,6 @@ def state_stratified_resample(weights: np.ndarray, states: np.ndarray, rng: np.r
 
 
 @numba.njit(cache=True)
-def _pairwise_sum(a, lo, n):
-    """numpy's pairwise summation of a[lo:lo + n] (``pairwise_sum_DOUBLE``: eight accumulators per block of
-    128), so that the kernel's sums are the ones ``np.add.reduceat`` and ``np.sum`` give."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i]
-        return res
-    if n <= 128:
-        r = a[lo:lo + 8].copy()
-        i = 8
-        while i < n - n % 8:
-            for j in range(8):
-                r[j] += a[lo + i + j]
-            i += 8
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-        while i < n:
-            res += a[lo + i]
-            i += 1
-        return res
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pairwise_sum(a, lo, n2) + _pairwise_sum(a, lo + n2, n - n2)
-
-
-@numba.njit(cache=True)
 def _stable_order(states):
     """``np.argsort(states, kind="stable")`` of small integers, by counting: equal states keep their order."""
     lo, hi = states.min(), states.max()
@@ -148,7 +124,7 @@ def _stratified(weights, states, total, n, u, r):
     acc = 0.0
     prev = math.floor(0.0 * n + u)
     for k in range(g):
-        mass[k] = w_sorted[starts[k]] + _pairwise_sum(w_sorted, starts[k] + 1, ends[k] - starts[k] - 1)
+        mass[k] = w_sorted[starts[k]] + pairwise_sum(w_sorted, starts[k] + 1, ends[k] - starts[k] - 1)
         acc += mass[k]
         cur = math.floor(acc * n + u)
         alloc[k] = max(int(cur - prev), 0)
