@@ -368,7 +368,8 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
     where the pose is within the sign's node radius: ``Estimator._associate``'s P(k) and P(k, at its node), with
     the pair terms of ``sighting_likelihood`` (the same two passes; ``columns``: each gated sign's column of the
     S candidates) and numpy's order of sums (pairwise along a row; down the columns row after row, or pairwise
-    when there is one), so the floats are the ones the (N, S) pair arrays gave. ``px`` / ``py``: the poses in float64, for the node radius."""
+    when there is one), so the floats are the ones the (N, S) pair arrays gave. ``px`` / ``py``: the poses in
+    float64, for the node radius."""
     range_read, inv_sr, inv_sb, cos_b, sin_b, use_yaw, inv_sy, flip, straight, flipped = density
     n, k = len(x), len(sx)
     inv = 1.0 / los_res

@@ -7,14 +7,18 @@ them, paired. Rows go to OUT/rows.jsonl as each finishes (a rerun skips those do
 
 python hard_cases.py --seed 4 --drift 0.10 --candidates 2000 --z 1.8 --cells '[{}, {"robot.x.y": 0.5}]' --out DIR
 """
-import argparse, json, os, sys
+import argparse
+import json
+import os
+import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from sim.sweep import _flag_defaults, make_cell
 from sim.scenario import plan_trial
+from sim.sweep import _flag_defaults, make_cell
 from sim.trials import cell_map, trial_rows
+
 
 def cell_for(drift, overrides, profile):
     values = {"map": "diem", "no_baseline": True, "odometry_drift": drift, **overrides}
