@@ -59,6 +59,7 @@ class RunStats:
     interrupted: bool = False
     backend: str = "in-process"
     environment: dict = field(default_factory=dict)  # this run's installation and commit (``provenance``)
+    worker_settings: dict = field(default_factory=dict)  # a worker's values of ``QUIET_WORKERS``' keys (dask runs)
     row_environments: list[str] = field(default_factory=list)  # the installations of the rows returned
     errors: list = field(default_factory=list)
 
@@ -260,8 +261,24 @@ def _run_here(cells, seed, batches, record, out, stats, total, finished, progres
         finished = _record_done(out, name, indices, rows, compute, 0.0, stats, total, finished, t0, progress, cells)
 
 
+# A trial is pure Python on one core: every wake-up of a worker's event loop takes the GIL from it. dask's defaults
+# (a 20 ms tick, a stack-sampling profiler every 10 ms, a system monitor every 0.5 s) made each trial 1.35x
+# slower on two workers than alone, 1.08x with these (``qrnav bench engine``), which keep the heartbeats and lose
+# only the dashboard's profile page and its fine-grained CPU plots. A cluster of your own takes them in its dask config
+# (README: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False and the like).
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "10s"}
+
+
+def _quiet_settings() -> dict:
+    import dask
+
+    return {key: dask.config.get(key) for key in QUIET_WORKERS}
+
+
 def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, total, finished, progress,
               replays) -> None:
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed  # distributed: only runs on a cluster need it
 
     cluster = None
@@ -269,8 +286,9 @@ def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, tota
         client = Client(scheduler, timeout="20s")
         stats.backend = f"scheduler {scheduler}"
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=40, env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+        with dask.config.set(QUIET_WORKERS):  # the scheduler's here; each nanny hands its worker this config
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                   silence_logs=40, env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
         client = Client(cluster)
         stats.backend = f"LocalCluster of {workers} worker processes"
     stats.dashboard = client.dashboard_link
@@ -278,6 +296,11 @@ def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, tota
         print(f"  {stats.backend}; dashboard {stats.dashboard}", file=sys.stderr, flush=True)
     t0 = time.time()
     try:
+        stats.worker_settings = next(iter(client.run(_quiet_settings).values()), {})
+        if progress and stats.worker_settings and stats.worker_settings != QUIET_WORKERS:
+            print(f"qrnav: the cluster's workers run {stats.worker_settings}: dask's profiler and tick take the GIL "
+                  f"from the trials (~1.3x slower); docs/experiments.md says how to start them with {QUIET_WORKERS}",
+                  file=sys.stderr, flush=True)
         slots = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         queue = list(batches)
         started = {}
