@@ -263,6 +263,21 @@ def sighting_terms(d2, u, v, cos_t, sin_t, kj, cos_a, sin_a, density):
     return out
 
 
+@numba.njit(cache=True, inline="always")
+def _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov, cos_readable_sq,
+                      range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error):
+    """The first pass over poses for one sign: its view gates and Gaussian errors at every pose (no call and no
+    branch: vectorised), into ``ok``, ``e`` and ``yaw_error``."""
+    for i in range(len(x)):
+        passed, d2, u, v, _ = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sxj, syj, nxj, nyj, max_range_sq,
+                                         tan_half_fov, cos_readable_sq)
+        ei, yi = _sighting_errors(math.sqrt(d2), u, v, cos_t[i], sin_t[i], caj, saj, range_read, inv_sr, inv_sb,
+                                  cos_b, sin_b)
+        ok[i] = passed
+        e[i] = ei
+        yaw_error[i] = yi
+
+
 @numba.njit(cache=True)
 def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_half_fov, cos_readable_sq,
                         los_x0, los_y0, los_res, los_width, los_height, los_origin_x, los_origin_y, los_size,
@@ -285,14 +300,8 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
     ok = np.empty(n, np.bool_)
     for j in range(k):
         sxj, syj, nxj, nyj, caj, saj = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j]
-        for i in range(n):
-            passed, d2, u, v, _ = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sxj, syj, nxj, nyj, max_range_sq,
-                                             tan_half_fov, cos_readable_sq)
-            ei, yi = _sighting_errors(math.sqrt(d2), u, v, cos_t[i], sin_t[i], caj, saj, range_read, inv_sr,
-                                      inv_sb, cos_b, sin_b)
-            ok[i] = passed
-            e[i] = ei
-            yaw_error[i] = yi
+        _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
+                          cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error)
         for i in range(n):
             if ok[i] and _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
                                    los_origin_y, los_size, los_windows):
@@ -379,14 +388,8 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
     ok = np.empty(n, np.bool_)
     for j in range(k):
         sxj, syj, nxj, nyj, caj, saj, c = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j], columns[j]
-        for i in range(n):
-            passed, d2, u, v, _ = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sxj, syj, nxj, nyj, max_range_sq,
-                                             tan_half_fov, cos_readable_sq)
-            ei, yi = _sighting_errors(math.sqrt(d2), u, v, cos_t[i], sin_t[i], caj, saj, range_read, inv_sr,
-                                      inv_sb, cos_b, sin_b)
-            ok[i] = passed
-            e[i] = ei
-            yaw_error[i] = yi
+        _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
+                          cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error)
         for i in range(n):
             if ok[i] and _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
                                    los_origin_y, los_size, los_windows):
