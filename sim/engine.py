@@ -271,14 +271,14 @@ QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin
 
 
 def _quiet_settings() -> dict:
-    import dask
+    import dask  # on the worker it runs on (dask: only runs on a cluster import it)
 
     return {key: dask.config.get(key) for key in QUIET_WORKERS}
 
 
 def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, total, finished, progress,
               replays) -> None:
-    import dask
+    import dask  # (as distributed below)
     from dask.distributed import Client, LocalCluster, as_completed  # distributed: only runs on a cluster need it
 
     cluster = None
