@@ -59,7 +59,7 @@ class RunStats:
     interrupted: bool = False
     backend: str = "in-process"
     environment: dict = field(default_factory=dict)  # this run's installation and commit (``provenance``)
-    worker_settings: dict = field(default_factory=dict)  # a worker's values of ``QUIET_WORKERS``' keys (dask runs)
+    worker_settings: dict = field(default_factory=dict)  # a worker's ``worker_settings()`` (dask runs)
     row_environments: list[str] = field(default_factory=list)  # the installations of the rows returned
     errors: list = field(default_factory=list)
 
@@ -264,16 +264,24 @@ def _run_here(cells, seed, batches, record, out, stats, total, finished, progres
 # A trial is pure Python on one core: every wake-up of a worker's event loop takes the GIL from it. dask's defaults
 # (a 20 ms tick, a stack-sampling profiler every 10 ms, a system monitor every 0.5 s) made each trial 1.35x
 # slower on two workers than alone, 1.08x with these (``qrnav bench engine``), which keep the heartbeats and lose
-# only the dashboard's profile page and its fine-grained CPU plots. A cluster of your own takes them in its dask config
-# (README: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False and the like).
+# only the dashboard's profile page and its fine-grained CPU plots.
 QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
                  "distributed.admin.system-monitor.interval": "10s"}
+# And a nanny starts its worker with MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's mmap threshold at 128 KiB:
+# every particle array beyond it (a put-down cloud's 16000 poses) is a fresh mmap and its page faults. With
+# these the arrays come from the heap again: 1.03x (docs/results/2026-12-24.md).
+WORKER_MALLOC = {"MALLOC_TRIM_THRESHOLD_": "1073741824", "MALLOC_MMAP_THRESHOLD_": "268435456"}
 
 
-def _quiet_settings() -> dict:
-    import dask  # on the worker it runs on (dask: only runs on a cluster import it)
+def worker_settings() -> dict:
+    """This process's values of ``QUIET_WORKERS``' keys and of ``WORKER_MALLOC``'s variables (run on a worker)."""
+    import dask  # (dask: only runs on a cluster import it)
 
-    return {key: dask.config.get(key) for key in QUIET_WORKERS}
+    return {**{key: dask.config.get(key) for key in QUIET_WORKERS},
+            **{name: os.environ.get(name) for name in WORKER_MALLOC}}
+
+
+WANTED_WORKER_SETTINGS = {**QUIET_WORKERS, **WORKER_MALLOC}
 
 
 def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, total, finished, progress,
@@ -286,7 +294,8 @@ def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, tota
         client = Client(scheduler, timeout="20s")
         stats.backend = f"scheduler {scheduler}"
     else:
-        with dask.config.set(QUIET_WORKERS):  # the scheduler's here; each nanny hands its worker this config
+        spawn = {f"distributed.nanny.pre-spawn-environ.{name}": value for name, value in WORKER_MALLOC.items()}
+        with dask.config.set({**QUIET_WORKERS, **spawn}):  # the scheduler's here; each nanny hands its worker these
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=40, env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
         client = Client(cluster)
@@ -296,11 +305,11 @@ def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, tota
         print(f"  {stats.backend}; dashboard {stats.dashboard}", file=sys.stderr, flush=True)
     t0 = time.time()
     try:
-        stats.worker_settings = next(iter(client.run(_quiet_settings).values()), {})
-        if progress and stats.worker_settings and stats.worker_settings != QUIET_WORKERS:
-            print(f"qrnav: the cluster's workers run {stats.worker_settings}: dask's profiler and tick take the GIL "
-                  f"from the trials (~1.3x slower); docs/experiments.md says how to start them with {QUIET_WORKERS}",
-                  file=sys.stderr, flush=True)
+        stats.worker_settings = next(iter(client.run(worker_settings).values()), {})
+        if progress and stats.worker_settings and stats.worker_settings != WANTED_WORKER_SETTINGS:
+            print(f"qrnav: the cluster's workers run {stats.worker_settings}: dask's profiler, its tick and the "
+                  f"nanny's malloc settings slow the trials (~1.3x); docs/experiments.md says how to start them with "
+                  f"{WANTED_WORKER_SETTINGS}", file=sys.stderr, flush=True)
         slots = max(1, len(client.scheduler_info().get("workers", {})) or workers)
         queue = list(batches)
         started = {}

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.engine import QUIET_WORKERS, RunStats, read_parts, run_cells
+from sim.engine import WANTED_WORKER_SETTINGS, RunStats, read_parts, run_cells
 from sim.mission import untimed
 from sim.scenario import load_scenario
 from sim.trials import Cell
@@ -40,7 +40,7 @@ def test_in_process_and_two_local_workers_give_the_same_rows(tmp_path):
     assert comparable(here) == comparable(there)
     assert len(here) == 2 * 3 * 2  # cells x trials x (ours, the original)
     assert stats.backend.startswith("LocalCluster") and stats.dashboard
-    assert stats.worker_settings == QUIET_WORKERS  # no profiler or 20 ms tick taking the GIL from the trials
+    assert stats.worker_settings == WANTED_WORKER_SETTINGS  # no profiler or 20 ms tick, arrays from the heap
     assert 0.0 <= stats.scheduler_overhead_pct < 50.0  # (tiny trials: the overhead share of a real run is bench's)
 
 
