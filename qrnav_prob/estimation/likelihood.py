@@ -221,9 +221,13 @@ class SightingModel:
         """Per candidate sign k of idx, sum_i w_i L_k(x_i) / (floor + sum_j L_j(x_i)), and the same sum over the x_i
         within ``radius`` of ``centres[k]``: the association of ``per_sign_likelihood``'s (N, S) array in one
         compiled pass, the same floats (``kernels.sign_responsibilities``)."""
-        n, k = len(poses), len(idx)
+        k = len(idx)
+        if len(poses) == 0 or k == 0:
+            return np.zeros(k), np.zeros(k)
         x, y, t = np.ascontiguousarray(poses.T, dtype=np.float32)
-        near = self.visibility.near(x, y, idx, self.cfg.max_range_m) if n and k else np.zeros(0, np.int64)
+        near = self.visibility.near(x, y, idx, self.cfg.max_range_m)
+        if len(near) == 0:  # no candidate in reach of the cloud: every responsibility is 0 (as likelihood's floor)
+            return np.zeros(k), np.zeros(k)
         signs = idx[near]
         cos_a, sin_a, density, peak = self._density(z, signs)
         px, py = np.ascontiguousarray(poses[:, 0], float), np.ascontiguousarray(poses[:, 1], float)
