@@ -562,3 +562,18 @@ def state_index(x, y, yaw, north_yaw, labels_flat, x0, y0, inv_res, width, heigh
         node = labels_flat[_cell(x[i], y[i], x0, y0, inv_res, width, height) + h * plane]
         out[i] = node * 4 + h if node >= 0 else -1
     return out
+
+
+@numba.njit(cache=True)
+def scan_log_likelihood(x, y, yaw, px, py, table, x0, y0, inv_res, width, height):
+    """Per pose, the sum over returns (px, py: robot frame) of the likelihood field's table at each endpoint
+    put in the map frame (``estimation.scan_model``): one pass instead of five (N, B) arrays."""
+    out = np.empty(len(x))
+    for i in range(len(x)):
+        c, s = math.cos(yaw[i]), math.sin(yaw[i])
+        total = 0.0
+        for j in range(len(px)):
+            total += table[_cell(x[i] + c * px[j] - s * py[j], y[i] + s * px[j] + c * py[j], x0, y0, inv_res,
+                                 width, height)]
+        out[i] = total
+    return out

@@ -182,11 +182,16 @@ class Scan:
     def clearance(self, rel_angle: float, half_width: float = 0.06) -> float:
         return float(self.clearances([rel_angle], half_width)[0])
 
+    @property
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        """The returns (finite, short of max_range_m) as x and y arrays in the robot frame."""
+        return self._points
+
     def free_along(self, rel_angles, half_width_m: float) -> np.ndarray:
         """How far the robot can drive along each direction (robot frame): the nearest return inside the band
         of +-half_width_m around that line, ahead of the robot; max_range_m where there is none."""
         a = np.ascontiguousarray(np.atleast_1d(np.asarray(rel_angles, float)))
-        px, py = self._points
+        px, py = self.points
         return kernels.free_along(px, py, a, float(half_width_m), float(self.max_range_m))
 
 

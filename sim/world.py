@@ -7,7 +7,7 @@ forth); a step that would hit either is refused and counted as a collision
 every approach point stays reachable from every other in the robot's
 configuration space (free space shrunk by its radius and a margin). A
 put-down never lands on an obstacle or against a wall. The wheel odometry
-drifts as its profile says; the lidar scans walls and obstacles; the camera
+drifts as its profile says; the lidar (``sim.lidar``) scans walls and obstacles; the camera
 is ``sim.camera``'s (analytic or rendered), with views of its own. The clock
 is simulated: a trial runs as fast as the CPU allows.
 """
@@ -29,6 +29,7 @@ from qrnav_prob.records import OdometryIncrement, Scan
 from qrnav_prob.settings import Settings, param
 
 from .kinematics import MAX_SPEED_M_S, MAX_TURN_RAD_S, WheelOdometry, increment, unicycle_step
+from .lidar import noisy_ranges, surveyed_walls
 
 ROBOT_RADIUS_M = 0.17  # Create 3 base
 PASSAGE_MARGIN_M = 0.08  # a passage must be this much wider than the robot on each side
@@ -49,6 +50,14 @@ class WorldConfig(Settings):
     scan_hz: float = param(5.0, "lidar scans per second", unit="Hz", lo=0.0, hi=50.0, lo_open=True)
     scan_beams: int = param(180, "beams per scan, all around", lo=8, hi=4096)
     lidar_range_m: float = param(12.0, "lidar range", unit="m", lo=0.5, hi=50.0)
+    lidar_sigma_m: float = param(0.01, "lidar range noise, base part (1-sigma)", unit="m", lo=0.0, hi=0.5)
+    lidar_sigma_share: float = param(0.01, "... plus this share of the range (RPLIDAR A1: 1% to 3 m, 2% beyond)",
+                                     lo=0.0, hi=0.2)
+    lidar_dropout: float = param(0.05, "share of beams that return nothing (glass, dark or glossy surfaces)",
+                                 lo=0.0, hi=0.9)
+    wall_sigma_m: float = param(0.03, "the building's walls off the map's: each corridor corner moved by this "
+                                      "much (1-sigma, once per trial); the lidar sees these walls", unit="m",
+                                lo=0.0, hi=0.5)
     sign_along_sigma_m: float = param(0.05, "where each printed sign truly is: off its mapped position along its "
                                             "wall by this much (1-sigma; a sign placed by hand against a map of "
                                             "0.05 m cells)", unit="m", lo=0.0, hi=0.5)
@@ -110,6 +119,8 @@ class SimWorld:
         self._reachable = _ConfigurationSpace(model)
         self.obstacles = self._place_obstacles()
         self._scan_angles = np.linspace(-math.pi, math.pi, config.scan_beams, endpoint=False)
+        self._lidar_rng = rng.spawn(1)[0]  # its own stream: the world's draws stay what they were without it
+        self.walls = surveyed_walls(model.free, config.wall_sigma_m, self._lidar_rng)
         self._next_scan = 0.0
 
     # -- obstacles ------------------------------------------------------------------------------
@@ -173,10 +184,10 @@ class SimWorld:
         return increment(o0, o1, t0, self.t)
 
     def clearances(self, rel_angles: np.ndarray, max_m: float = 3.0) -> np.ndarray:
-        """Free distance along yaw + each relative angle (walls and obstacles, each grown by nothing)."""
+        """Free distance along yaw + each relative angle (the building's walls and obstacles, grown by nothing)."""
         x, y = float(self.pose[0]), float(self.pose[1])
         a = self.pose[2] + np.asarray(rel_angles, float)
-        d = self.map.free.clearances(x, y, a, max_m)
+        d = self.walls.clearances(x, y, a, max_m)
         near = [o for o in self.obstacles if abs(o.x - x) < max_m + o.r and abs(o.y - y) < max_m + o.r]
         if not near:
             return d
@@ -198,9 +209,10 @@ class SimWorld:
         return True
 
     def scan(self) -> Scan:
-        """A lidar scan around the robot in its own frame (base_link), ranges to walls and obstacles."""
-        ranges = self.clearances(self._scan_angles, self.cfg.lidar_range_m)
-        ranges = np.where(ranges >= self.cfg.lidar_range_m, np.inf, ranges)
+        """A lidar scan around the robot in its own frame (base_link), ranges to walls and obstacles (``lidar``)."""
+        cfg = self.cfg
+        ranges = noisy_ranges(self.clearances(self._scan_angles, cfg.lidar_range_m), cfg.lidar_range_m,
+                              cfg.lidar_sigma_m, cfg.lidar_sigma_share, cfg.lidar_dropout, self._lidar_rng)
         return Scan(float(self._scan_angles[0]), float(self._scan_angles[1] - self._scan_angles[0]), ranges,
                     self.cfg.lidar_range_m, self.t)
 

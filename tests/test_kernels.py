@@ -8,6 +8,7 @@ import pytest
 from qrnav_prob.angles import wrap
 from qrnav_prob.estimation import modes
 from qrnav_prob.estimation.motion import MotionModelConfig, sample_motion, standard_normal
+from qrnav_prob.estimation.scan_model import ScanModel, ScanModelConfig, endpoint_cells
 from qrnav_prob.freespace import raster_flat_index
 from qrnav_prob.records import Scan
 
@@ -365,3 +366,17 @@ def test_sign_responsibilities_are_the_pair_arrays_sums_bit_for_bit(any_map, yaw
     p, p_near = sensor.responsibilities(poses, w, z, signs, centres, any_map.node_radius_m)
     assert (lik > 0).sum() > 500 and (single or len(signs) >= 2) and 0 < p_near.sum() < p.sum()
     assert np.array_equal(p, resp.sum(0)) and np.array_equal(p_near, (resp * near).sum(0))
+
+
+@pytest.mark.parametrize("beams", [1, 7, 36])
+def test_the_scan_likelihood_kernel_sums_the_field_at_numpys_endpoint_cells(any_map, beams):
+    rng = np.random.default_rng(beams)
+    model = ScanModel(any_map.free, ScanModelConfig(beams=beams))
+    poses = np.column_stack([any_map.free.sample(500, rng), rng.uniform(-np.pi, np.pi, 500)])
+    poses[:5, :2] = [[np.nan, 0.0], [1e6, -1e6], [-1e6, 1e6], [0.0, np.nan], [any_map.free.x_max, 0.0]]
+    scan = Scan(-np.pi, 2 * np.pi / 90, rng.uniform(0.2, 14.0, 90), 12.0)
+    px, py = model.endpoints(scan)
+    expected = model.table[endpoint_cells(any_map.free, poses, px, py)].sum(1, dtype=np.float64)
+    got = model.log_likelihood(poses, scan) * len(px) / model.cfg.effective_beams
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
+    assert len(px) == min(beams, len(scan.points[0]))

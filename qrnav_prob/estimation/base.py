@@ -29,10 +29,11 @@ from ..angles import wrap
 from ..errors import InputError
 from ..mapmodel import MapModel
 from ..payload import parse_payload
-from ..records import Belief, OdometryIncrement, Pose2D, Sighting, SignAssociation, motion_deltas, then_move
+from ..records import Belief, OdometryIncrement, Pose2D, Scan, Sighting, SignAssociation, motion_deltas, then_move
 from ..settings import Settings, param, section
 from .likelihood import SightingModel, SightingModelConfig
 from .motion import MotionModelConfig
+from .scan_model import ScanModel, ScanModelConfig
 from .unseen import UnseenConfig, UnseenModel, UnseenWindow, ViewWindows
 
 
@@ -51,6 +52,7 @@ class EstimatorConfig(Settings):
     motion: MotionModelConfig = section(MotionModelConfig, "odometry noise the estimators assume")
     sighting: SightingModelConfig = section(SightingModelConfig, "the estimators' camera and reading model")
     unseen: UnseenConfig = section(UnseenConfig, "negative information: the signs the camera did not read")
+    scan: ScanModelConfig = section(ScanModelConfig, "the lidar's fit to the map's walls as evidence")
     update_min_d: float = param(0.10, "apply accumulated odometry after this much travel (AMCL: 0.25)", unit="m",
                                 lo=0.0)
     update_min_a: float = param(0.10, "... or this much rotation (AMCL: 0.2)", unit="rad", lo=0.0)
@@ -84,13 +86,15 @@ class Estimator(ABC):
         self.config = config or EstimatorConfig()
         self.sensor = SightingModel(model, self.config.sighting)
         self.unseen = UnseenModel(model, self.sensor.half_fov, self.config.unseen)
+        self.scan_model = ScanModel(model.free, self.config.scan)
         self.lifted = False
         self.lift_pose: np.ndarray | None = None
         self._pending = (0.0, 0.0, 0.0)  # accumulated (rot1, trans, rot2)-free increment: dx, dy, dyaw in robot frame
         self._pending_moved = (0.0, 0.0)
         self._since_sighting = (0.0, 0.0)  # travel and turn since sightings were last fused
+        self._since_scan: tuple[float, float] | None = None  # ... since a scan was last fused (None: never)
         self._fused_here: set[str] = set()  # payloads fused since the robot last moved enough
-        self.stats = {"predicts": 0, "updates": 0, "refused": 0, "unknown_payloads": 0, "unseen": 0}
+        self.stats = {"predicts": 0, "updates": 0, "refused": 0, "unknown_payloads": 0, "unseen": 0, "scans": 0}
         self.views = ViewWindows(self.unseen, self._signs_of)
         self.version = 0  # bumped whenever the belief may have changed (callers cache on it)
         self._associations: dict[tuple, tuple[int, SignAssociation]] = {}
@@ -114,6 +118,9 @@ class Estimator(ABC):
         d, a = self._since_sighting
         self._since_sighting = (d + abs(trans), a + abs(rot1) + abs(rot2))
         self.views.moved(rot1, trans, rot2)
+        if self._since_scan is not None:
+            d, a = self._since_scan
+            self._since_scan = (d + abs(trans), a + abs(rot1) + abs(rot2))
         if self._since_sighting[0] >= self.config.sighting_min_d or \
                 self._since_sighting[1] >= self.config.sighting_min_a:
             self._fused_here.clear()
@@ -166,6 +173,26 @@ class Estimator(ABC):
         self._apply_unseen(window)
         self.version += 1
         self.stats["unseen"] += 1
+        return True
+
+    def scan_update(self, scan: Scan) -> bool:
+        """A lidar scan (robot frame) weighs the belief by its fit to the map's walls (``scan_model``): once per
+        ``scan.min_d`` / ``scan.min_a`` of motion (a still robot's scans are one reading), not while global or
+        lifted. True when fused."""
+        if not isinstance(scan, Scan):
+            raise InputError("scan", f"expected a Scan, got {type(scan).__name__}")
+        cfg = self.config.scan
+        if self.lifted or not cfg.enabled or self.is_global:
+            return False
+        if self._since_scan is not None and self._since_scan[0] < cfg.min_d and self._since_scan[1] < cfg.min_a:
+            return False
+        self._flush_motion()
+        self._since_scan = (0.0, 0.0)
+        if len(scan.points[0]) == 0:
+            return False
+        self._apply_scan(scan)
+        self.version += 1
+        self.stats["scans"] += 1
         return True
 
     def _signs_of(self, text) -> list[int]:
@@ -239,15 +266,7 @@ class Estimator(ABC):
         sightings that contradict the pose send the belief global: a wrong
         pose is overruled by what the camera reads.
         """
-        if not isinstance(pose, Pose2D):
-            raise InputError("initial pose", f"expected a Pose2D, got {type(pose).__name__}")
-        if not self.map.free.contains_point(pose.x, pose.y):
-            raise InputError("initial pose", f"({pose.x:.2f}, {pose.y:.2f}) is not in the map's free space")
-        cov = np.asarray(covariance, float)
-        if cov.shape != (3, 3) or not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) < -1e-12):
-            raise InputError("initial pose", "covariance must be a finite, positive semi-definite 3x3 matrix")
-        if np.max(np.diag(cov)) > 1e6:
-            raise InputError("initial pose", "covariance too wide to be a pose (variance over 1e6)")
+        cov = checked_pose_prior(self.map, pose, covariance)
         self._pending = (0.0, 0.0, 0.0)
         self._fused_here.clear()  # a new prior: what was seen may be fused into it
         self._contradicting = 0
@@ -319,6 +338,10 @@ class Estimator(ABC):
     def _apply_sighting(self, z: Sighting, idx: np.ndarray) -> None: ...
 
     @abstractmethod
+    def _apply_scan(self, scan: Scan) -> None:
+        """Weigh the belief by the scan (``scan_model.log_likelihood`` at each hypothesis)."""
+
+    @abstractmethod
     def _apply_unseen(self, window: UnseenWindow) -> None:
         """Weigh the belief by the window's silence (``unseen.log_factor`` at each hypothesis)."""
 
@@ -349,6 +372,20 @@ class Estimator(ABC):
         converged = p >= self.config.converged_probability and pos_std <= self.config.converged_std_m
         return Belief(node, heading.name, p, dist, list(self.map.state_names), mean, cov, ess,
                       bool(converged and not self.lifted), global_uncertainty)
+
+
+def checked_pose_prior(model: MapModel, pose: Pose2D, covariance) -> np.ndarray:
+    """The covariance of an operator's pose as a (3, 3) array; InputError when the pose or it is unusable."""
+    if not isinstance(pose, Pose2D):
+        raise InputError("initial pose", f"expected a Pose2D, got {type(pose).__name__}")
+    if not model.free.contains_point(pose.x, pose.y):
+        raise InputError("initial pose", f"({pose.x:.2f}, {pose.y:.2f}) is not in the map's free space")
+    cov = np.asarray(covariance, float)
+    if cov.shape != (3, 3) or not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) < -1e-12):
+        raise InputError("initial pose", "covariance must be a finite, positive semi-definite 3x3 matrix")
+    if np.max(np.diag(cov)) > 1e6:
+        raise InputError("initial pose", "covariance too wide to be a pose (variance over 1e6)")
+    return cov
 
 
 def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -38,6 +38,9 @@ class DeadReckoning(Estimator):
     def _apply_unseen(self, window) -> None:
         pass  # nor what it did not see
 
+    def _apply_scan(self, scan) -> None:
+        pass  # its lidar only kept it off the walls
+
     def _go_global(self, lift_pose):
         pass  # the original never doubted its pose
 

@@ -46,7 +46,17 @@ import numpy as np
 
 from ..records import Belief, Sighting
 from .base import Estimator, EstimatorConfig
-from .fg_bank import Hypothesis, log_weights, normalise, pruned_and_merged, uniform_evidence, weighed_anywhere
+from .fg_bank import (
+    Hypothesis,
+    bank_state_mass,
+    log_weights,
+    new_hypothesis,
+    normalise,
+    pruned_and_merged,
+    read_back,
+    uniform_evidence,
+    weighed_anywhere,
+)
 from .fg_config import FactorGraphConfig
 from .fg_measurements import (
     adjoint_of_inverse,
@@ -146,31 +156,9 @@ class FactorGraphEstimator(Estimator):
     def _set_gaussian(self, mean, cov):
         cov = cov + SET_POSE_MIN_VAR * np.eye(3)
         self._reset_increment()
-        self.hypotheses = [self._new_hypothesis(np.asarray(mean, float), cov, 0.0)]
+        self.hypotheses = [new_hypothesis(np.asarray(mean, float), cov, 0.0, self.fg.lag_keys)]
         self.anywhere = self.config.operator_pose_doubt  # the operator's pose is evidence: a share stays anywhere
         self._global = False
-
-    def _new_hypothesis(self, pose: np.ndarray, cov: np.ndarray, log_weight: float,
-                        factors: gtsam.NonlinearFactorGraph | None = None) -> Hypothesis:
-        """A fresh smoother with a Gaussian prior on its first key (plus any sighting factors on it)."""
-        graph = gtsam.NonlinearFactorGraph()
-        graph.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(*pose), gtsam.noiseModel.Gaussian.Covariance(cov)))
-        if factors is not None:
-            graph.push_back(factors)
-        values = gtsam.Values()
-        values.insert(0, gtsam.Pose2(*pose))
-        stamps = gtsam.FixedLagSmootherKeyTimestampMap()
-        stamps.insert((0, 0.0))
-        smoother = gtsam.IncrementalFixedLagSmoother(float(self.fg.lag_keys))
-        smoother.update(graph, values, stamps)
-        h = Hypothesis(smoother, 0, pose, cov, log_weight)
-        self._read_back(h)
-        return h
-
-    def _read_back(self, h: Hypothesis) -> None:
-        est = h.smoother.calculateEstimatePose2(h.key)
-        h.key_pose = np.array([est.x(), est.y(), est.theta()])
-        h.key_cov = np.asarray(h.smoother.marginalCovariance(h.key))
 
     def _add_key(self, h: Hypothesis, z: Sighting | None, sign: int, pose: np.ndarray) -> None:
         """Odometry since the last key and the sighting of ``sign`` (if any) into h's smoother.
@@ -194,7 +182,7 @@ class FactorGraphEstimator(Estimator):
             h.signs.append(int(sign))
         h.smoother.update(graph, values, stamps)
         h.key = k
-        self._read_back(h)
+        read_back(h)
         h.free_fraction = 1.0
 
     # -- sightings ---------------------------------------------------------------------------------
@@ -246,11 +234,23 @@ class FactorGraphEstimator(Estimator):
         if self._global:
             self._history.append(window)
             return
+        self._weigh_by(lambda poses: self.unseen.factor(poses, window), 1.0)
+
+    def _apply_scan(self, scan) -> None:
+        """Each hypothesis weighed by the scan's mean likelihood over its Gaussian; "anywhere" keeps its share
+        (a scan says nothing of where no hypothesis is)."""
+        self._weigh_by(lambda poses: np.exp(self.scan_model.log_likelihood(poses, scan)), None)
+
+    def _weigh_by(self, factor_at, anywhere_factor: float | None) -> None:
+        """Each hypothesis weighed by ``factor_at``'s mean over its Gaussian (through the fixed normals),
+        "anywhere" by ``anywhere_factor`` against the bank's (None: it keeps its share)."""
         if not self.hypotheses:
             return
         pts = self._samples(*self._predicted())
-        factor = self.unseen.factor(pts.reshape(-1, 3), window).reshape(pts.shape[:2]).mean(1)
-        self.anywhere = weighed_anywhere(self.anywhere, 1.0, float(np.exp(self._log_weights()) @ factor))
+        factor = factor_at(pts.reshape(-1, 3)).reshape(pts.shape[:2]).mean(1)
+        if anywhere_factor is not None:
+            self.anywhere = weighed_anywhere(self.anywhere, anywhere_factor,
+                                             float(np.exp(self._log_weights()) @ factor))
         for h, f in zip(self.hypotheses, factor, strict=True):
             h.log_weight += math.log(max(float(f), 1e-300))
         self._normalise()
@@ -265,7 +265,7 @@ class FactorGraphEstimator(Estimator):
 
     def _branch(self, h: Hypothesis, pose: np.ndarray, cov: np.ndarray) -> Hypothesis:
         """A copy of h for another association: a fresh smoother starting from h's Gaussian now."""
-        child = self._new_hypothesis(pose, cov, h.log_weight)
+        child = new_hypothesis(pose, cov, h.log_weight, self.fg.lag_keys)
         child.signs = list(h.signs)
         return child
 
@@ -296,7 +296,7 @@ class FactorGraphEstimator(Estimator):
                 continue
             centre = p[good].mean(0) if good.any() else p.mean(0)
             centre[2] = math.atan2(np.sin(p[good, 2]).mean(), np.cos(p[good, 2]).mean()) if good.any() else p[0, 2]
-            h = self._new_hypothesis(centre, np.diag(PRIOR_SIGMAS) ** 2, math.log(w),
+            h = new_hypothesis(centre, np.diag(PRIOR_SIGMAS) ** 2, math.log(w), self.fg.lag_keys,
                                      sighting_factors(self.sensor, self._huber, 0, z, int(sign), centre[2]))
             h.signs.append(int(sign))
             self.hypotheses.append(h)
@@ -344,11 +344,7 @@ class FactorGraphEstimator(Estimator):
         states = self.map.state_index(pts[..., 0].ravel(), pts[..., 1].ravel(), pts[..., 2].ravel())
         states = states.reshape(pts.shape[:2])
         w = np.exp(self._log_weights())
-        dist = np.zeros(n)
-        for i in range(len(self.hypotheses)):
-            s = states[i][states[i] >= 0]
-            if len(s):
-                dist += w[i] * np.bincount(s, minlength=n) / len(s)
+        dist = bank_state_mass(states, w, n)
         dist = dist / dist.sum() if dist.sum() > 0 else self._uniform_distribution()
         if self.anywhere > 0:
             dist = (1.0 - self.anywhere) * dist + self.anywhere * self._uniform_distribution()

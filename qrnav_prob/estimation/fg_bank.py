@@ -83,3 +83,39 @@ def weighed_anywhere(anywhere: float, anywhere_evidence: float, bank_evidence: f
     a = anywhere * anywhere_evidence
     total = a + (1.0 - anywhere) * bank_evidence
     return a / total if anywhere > 0 and total > 0 else anywhere
+
+
+def bank_state_mass(states: np.ndarray, weights: np.ndarray, n_states: int) -> np.ndarray:
+    """(n_states,) unnormalised mass per (node, heading): each hypothesis's weight shared out over the states of
+    its samples (``states``: (H, S), -1 off every state)."""
+    dist = np.zeros(n_states)
+    for i in range(len(states)):
+        s = states[i][states[i] >= 0]
+        if len(s):
+            dist += weights[i] * np.bincount(s, minlength=n_states) / len(s)
+    return dist
+
+
+def new_hypothesis(pose: np.ndarray, cov: np.ndarray, log_weight: float, lag_keys: int,
+                   factors: gtsam.NonlinearFactorGraph | None = None) -> Hypothesis:
+    """A fresh smoother with a Gaussian prior on its first key (plus any sighting factors on it)."""
+    graph = gtsam.NonlinearFactorGraph()
+    graph.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(*pose), gtsam.noiseModel.Gaussian.Covariance(cov)))
+    if factors is not None:
+        graph.push_back(factors)
+    values = gtsam.Values()
+    values.insert(0, gtsam.Pose2(*pose))
+    stamps = gtsam.FixedLagSmootherKeyTimestampMap()
+    stamps.insert((0, 0.0))
+    smoother = gtsam.IncrementalFixedLagSmoother(float(lag_keys))
+    smoother.update(graph, values, stamps)
+    h = Hypothesis(smoother, 0, pose, cov, log_weight)
+    read_back(h)
+    return h
+
+
+def read_back(h: Hypothesis) -> None:
+    """The hypothesis's key pose and covariance from its smoother's estimate."""
+    est = h.smoother.calculateEstimatePose2(h.key)
+    h.key_pose = np.array([est.x(), est.y(), est.theta()])
+    h.key_cov = np.asarray(h.smoother.marginalCovariance(h.key))

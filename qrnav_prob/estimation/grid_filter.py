@@ -208,6 +208,20 @@ class GridBayesFilter(Estimator):
         self.P *= np.exp(counts * self.unseen.log_miss)
         self._normalise()
 
+    def _apply_scan(self, scan) -> None:
+        """The scan's fit at every (bin, cell) holding mass; the rest (below 1e-9 of the peak) takes the lowest
+        factor found, so that no state gains by not being looked at."""
+        live = np.nonzero(self.P.max(0) > 1e-9 * self.P.max())[0]
+        if len(live) == 0:
+            return
+        ll = self.scan_model.log_likelihood(self._poses_of(live), scan).reshape(self.K, -1)
+        factor = np.exp(ll - ll.max())
+        rest = np.ones(self.P.shape[1], bool)
+        rest[live] = False
+        self.P[:, rest] *= factor.min()
+        self.P[:, live] *= factor
+        self._normalise()
+
     @property
     def is_global(self) -> bool:
         return self._global_prior

@@ -30,7 +30,7 @@ from ..settings import Settings, param, section
 from .base import Estimator, EstimatorConfig, weighted_pose_stats
 from .modes import groups_of, jitter_modes, ranks_within
 from .motion import draw_scales, sample_motion
-from .putdown import PutDown, PutDownConfig, SettlingCloud, first_sighting_cloud, sample_prior
+from .putdown import PutDown, PutDownConfig, SettlingCloud, first_sighting_cloud, operator_cloud, sample_prior
 from .recovery import AugmentedMCL
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
 from .rivals import RivalConfig, RivalTracker
@@ -164,15 +164,8 @@ class ParticleFilter(Estimator):
 
     def _set_gaussian(self, mean, cov):
         self._enter(Phase.TRACKING)
-        poses = self.rng.multivariate_normal(mean, cov, size=self.pf.n_particles, method="eigh")
-        doubt = int(round(self.config.operator_pose_doubt * self.pf.n_particles))
-        if doubt:  # the operator's pose is evidence, not truth: a share stays anywhere
-            poses[:doubt] = self._sample_prior(doubt, None)
-        self.poses = poses
-        self.poses[:, 2] = (self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
-        free = self.map.free.contains(self.poses[:, 0], self.poses[:, 1])
-        self.weights = np.where(free, 1.0, 0.0) if free.any() else np.ones(self.n)
-        self.weights /= self.weights.sum()
+        self.poses, self.weights = operator_cloud(mean, cov, self.pf.n_particles, self.config.operator_pose_doubt,
+                                                  self.map.free, self._sample_prior, self.rng)
         self.scales = self._scale_population(self.n)
         self.recovery.reset()
         self._ranks = None
@@ -257,11 +250,24 @@ class ParticleFilter(Estimator):
         total = float(w.sum())
         if total <= 0.0:  # (exp of a finite log factor is positive: only an empty cloud gets here)
             return
-        self.weights = w / total
-        self.rivals.reset()
         if self.phase == Phase.GLOBAL:
+            self.weights = w / total
+            self.rivals.reset()
             self.put_down.record_unseen(window, total)
             return
+        self._take_weights(w / total)
+
+    def _apply_scan(self, scan) -> None:
+        """The scan's fit to the walls at each particle (``scan_model``); a scan proposes nothing (augmented MCL
+        is left to the sightings). Its factors are positive and bounded: the weights keep a positive sum."""
+        ll = self.scan_model.log_likelihood(self.poses, scan)
+        w = self.weights * np.exp(ll - ll.max())
+        self._take_weights(w / w.sum())
+
+    def _take_weights(self, weights: np.ndarray) -> None:
+        """Weights from evidence that moved no particle (silence, a scan); resample when the ESS asks."""
+        self.weights = weights
+        self.rivals.reset()
         limit = self.pf.n_particles if self.phase == Phase.SETTLING else self.n
         if effective_sample_size(self.weights) < self.pf.resample_ess_fraction * limit:
             self._resample_with_recovery(None, np.zeros(0, np.int64))

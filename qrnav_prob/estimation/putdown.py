@@ -89,6 +89,20 @@ def sample_prior(free, n: int, lift_pose: np.ndarray | None, near_mass: float, n
     return np.column_stack([xy, yaw])
 
 
+def operator_cloud(mean: np.ndarray, cov: np.ndarray, n: int, doubt: float, free, sample_prior,
+                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(poses, normalised weights) for an operator's pose: n draws from its Gaussian, ``doubt`` of them from
+    ``sample_prior(k, None)`` instead (the pose is evidence, not truth), those off free space at no weight."""
+    poses = rng.multivariate_normal(mean, cov, size=n, method="eigh")
+    k = int(round(doubt * n))
+    if k:
+        poses[:k] = sample_prior(k, None)
+    poses[:, 2] = (poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    inside = free.contains(poses[:, 0], poses[:, 1])
+    weights = np.where(inside, 1.0, 0.0) if inside.any() else np.ones(n)
+    return poses, weights / weights.sum()
+
+
 def first_sighting_cloud(z: Sighting, idx: np.ndarray, poses: np.ndarray, weights: np.ndarray, put_down: PutDown,
                          cfg: PutDownConfig, n_particles: int, sensor, motion: MotionModelConfig, free, prior_density,
                          resample, rng: np.random.Generator, unseen=None):

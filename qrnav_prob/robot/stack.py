@@ -154,8 +154,18 @@ class RobotStack:
             if plan is not None:
                 self._set_plan(t, plan)
 
-    def scan(self, scan: Scan) -> None:
+    def scan(self, scan: Scan) -> str | None:
+        """A lidar scan (base_link): the executor's and the policy's view of the walls, and evidence for the
+        belief; returns a warning when it is refused or the estimator could not weigh it (the belief is left
+        alone)."""
+        if not isinstance(scan, Scan):
+            return f"scan: expected a Scan, got {type(scan).__name__}; dropped"
         self.scan_ = scan
+        try:
+            self._timed("estimator_update", self.estimator.scan_update, scan)
+        except (ArithmeticError, ValueError, RuntimeError) as exc:
+            return f"scan: the estimator could not weigh it ({type(exc).__name__}: {exc}); skipped"
+        return None
 
     def kidnap(self, t: float, lifted: bool) -> None:
         """The base's kidnap status: lifted (odometry no longer trusted) or put down (the belief goes global)."""

@@ -165,7 +165,9 @@ class NavigatorNode(Node):
     def _on_scan(self, msg: LaserScan) -> None:
         frame = msg.header.frame_id
         yaw = 0.0 if frame in ("", self.cfg.base_frame_id) else self._frame_yaw(frame)
-        self.stack.scan(scan_to_robot(msg, yaw))
+        problem = self.stack.scan(scan_to_robot(msg, yaw))
+        if problem:
+            self._warn(problem)
 
     def _frame_yaw(self, frame: str) -> float:
         """The scan frame's yaw in base_link: from TF where tf2 runs, else the scan_frame_yaw_deg parameter."""

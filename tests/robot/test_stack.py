@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from qrnav_prob.navigation.navigator import Navigator
-from qrnav_prob.records import Pose2D, Sighting
+from qrnav_prob.records import Pose2D, Scan, Sighting
 from qrnav_prob.robot.config import RobotConfig
 from qrnav_prob.robot.stack import RobotStack
 from qrnav_prob.settings import override
@@ -47,3 +47,13 @@ def test_a_bad_sighting_is_a_warning_and_the_frame_still_counts(corridor):
     assert out.outcomes and not out.warnings
     assert stack.odometry(0.1, Pose2D(0.0, 0.0, 0.0)) is None
     assert "odom" in stack.odometry(0.05, Pose2D(0.0, 0.0, 0.0))  # backwards in time: refused, one line
+
+
+def test_a_scan_steers_the_executor_and_weighs_the_belief_and_garbage_is_a_warning(corridor):
+    stack = stack_on(corridor)
+    stack.estimator.set_pose(Pose2D(20.0, 0.0, 0.0), np.diag([0.04, 0.04, 0.01]))
+    scan = Scan(0.0, 0.5, np.full(12, 2.0), 12.0)
+    assert stack.scan(scan) is None and stack.scan_ is scan
+    assert stack.estimator.stats["scans"] == 1
+    assert "scan" in stack.scan([2.0] * 12) and stack.scan_ is scan  # refused: the last good scan stays
+    assert stack.estimator.stats["scans"] == 1

@@ -60,6 +60,14 @@
 # qrnav_navigator estimator.common.unseen.spacing_rad: ... or this much turn [rad]
 # qrnav_navigator estimator.common.unseen.min_frames: frames a window needs, taken at about one pose
 # qrnav_navigator estimator.common.unseen.read_memory_frames: a payload read in this many recent frames is exempt
+# qrnav_navigator estimator.common.scan.enabled: weigh the belief by each scan's fit to the map's walls once a sign has been read since the put-down (a global belief waits: a corridor's scan fits along all of it)
+# qrnav_navigator estimator.common.scan.beams: returns used per scan, evenly spaced over those it has
+# qrnav_navigator estimator.common.scan.sigma_m: spread of a return's endpoint about the mapped wall (map error, range noise and the lidar's offset from base_link together) [m]
+# qrnav_navigator estimator.common.scan.clutter: likelihood of a return far from every wall (people, furniture, a map's missing door), relative to one on a wall
+# qrnav_navigator estimator.common.scan.max_distance_m: the field is clipped here: farther from a wall is clutter alike [m]
+# qrnav_navigator estimator.common.scan.effective_beams: a scan's log-likelihood counts as this many independent returns
+# qrnav_navigator estimator.common.scan.min_d: fuse a scan only after this much travel since the last (AMCL's update_min_d) [m]
+# qrnav_navigator estimator.common.scan.min_a: ... or this much rotation: turning on the spot, a 360 degree lidar sees the same walls (at AMCL's 0.2 rad a discovery turn fused the same error a dozen times) [rad]
 # qrnav_navigator estimator.common.update_min_d: apply accumulated odometry after this much travel (AMCL: 0.25) [m]
 # qrnav_navigator estimator.common.update_min_a: ... or this much rotation (AMCL: 0.2) [rad]
 # qrnav_navigator estimator.common.sighting_min_d: fuse a payload again only after this much travel: the frames of one sign from about one viewpoint share their error (AMCL's update_min_d) [m]
@@ -219,6 +227,15 @@ qrnav_navigator:
           spacing_rad: 0.3
           min_frames: 3
           read_memory_frames: 30
+        scan:
+          enabled: true
+          beams: 36
+          sigma_m: 0.1
+          clutter: 0.15
+          max_distance_m: 0.6
+          effective_beams: 4.0
+          min_d: 0.25
+          min_a: 1.0
         update_min_d: 0.1
         update_min_a: 0.1
         sighting_min_d: 0.25

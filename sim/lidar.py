@@ -1,0 +1,36 @@
+"""The simulated lidar: the building's walls as they are, not as the map has them, and a real sensor's errors.
+
+The estimators weigh scans against the map's walls (``estimation.scan_model``);
+the world's lidar must not see those same walls, or the two would agree by
+construction. Here the walls are the map's corridors with every corner moved
+by ``wall_sigma_m`` (drawn once per trial: a scanned map is a few centimetres
+off the building, and its walls are not quite straight where it joined
+scans), rasterised at half the map's cell; the ranges carry the RPLIDAR A1's
+range noise (a base plus a share of the range) and a share of beams return
+nothing (dark or glossy surfaces, glass). Obstacles come from the world.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qrnav_prob.freespace import Corridor, FreeSpace
+
+
+def surveyed_walls(free: FreeSpace, sigma_m: float, rng: np.random.Generator) -> FreeSpace:
+    """The building's free space: each corridor polygon's corners off the map's by N(0, sigma_m) in x and y,
+    at half the map's resolution."""
+    corridors = [Corridor(c.name, c.polygon + rng.normal(0.0, sigma_m, c.polygon.shape)) for c in free.corridors]
+    return FreeSpace(corridors, resolution_m=free.resolution / 2)
+
+
+def noisy_ranges(ranges: np.ndarray, max_range_m: float, sigma_m: float, sigma_share: float, dropout: float,
+                 rng: np.random.Generator) -> np.ndarray:
+    """Ranges with Gaussian noise (sigma_m + sigma_share * range) and ``dropout`` of the beams unread (NaN);
+    beyond max_range_m (or no return) stays inf."""
+    r = np.asarray(ranges, float)
+    returned = r < max_range_m
+    noise = rng.standard_normal(len(r)) * (sigma_m + sigma_share * np.where(returned, r, 0.0))
+    out = np.where(returned, np.clip(r + noise, 0.0, max_range_m), np.inf)
+    out[rng.random(len(r)) < dropout] = np.nan
+    return out
