@@ -143,6 +143,50 @@ def test_a_sightings_message_is_read_or_refused_and_never_poisons_the_belief(gri
     assert np.isfinite(b.mean).all()
 
 
+@pytest.fixture(scope="module")
+def grid3_tracked_pf():
+    """A tracked belief that fuses every scan it is given (no motion gate)."""
+    from qrnav_prob.estimation import EstimatorConfig, Pose2D
+    from qrnav_prob.estimation.scan_model import ScanModelConfig
+
+    model = load_map("grid3")
+    est = make_estimator("pf", model, np.random.default_rng(0), EstimatorConfig(scan=ScanModelConfig(min_d=0.0,
+                                                                                                    min_a=0.0)),
+                         n_particles=300)
+    x, y = model.approach_point(*model.arrival_states()[0])
+    est.set_pose(Pose2D(x, y, 0.0), np.diag([0.1, 0.1, 0.05]))
+    return est
+
+
+F32 = st.floats(width=32, allow_nan=True, allow_infinity=True)
+
+
+def _mostly(lo: float, hi: float):
+    """float32 values, mostly plausible ones in [lo, hi], the rest anything (NaN and infinities included)."""
+    return st.one_of(st.floats(lo, hi, width=32), st.floats(lo, hi, width=32), F32)
+
+
+@FUZZ
+@given(st.lists(_mostly(0.0, 15.0), max_size=300), _mostly(-4.0, 4.0), _mostly(0.0078125, 0.125), _mostly(0.0, 0.25),
+       _mostly(5.0, 20.0), _mostly(-4.0, 4.0))
+def test_a_laser_scan_message_is_a_scan_or_refused_and_never_poisons_the_belief(grid3_tracked_pf, ranges, angle_min,
+                                                                                increment, range_min, range_max,
+                                                                                mount_yaw):
+    from sensor_msgs.msg import LaserScan
+
+    from qrnav_prob.ros.conversions import scan_to_robot
+
+    msg = LaserScan(ranges=ranges, angle_min=angle_min, angle_increment=increment, range_min=range_min,
+                    range_max=range_max)
+    try:
+        grid3_tracked_pf.scan_update(scan_to_robot(msg, mount_yaw if math.isfinite(mount_yaw) else 0.0))
+    except QrnavError as exc:
+        _one_line(exc)
+    b = grid3_tracked_pf.belief()
+    assert np.isfinite(b.distribution).all() and math.isclose(float(b.distribution.sum()), 1.0, rel_tol=1e-6)
+    assert np.isfinite(b.mean).all() and np.isfinite(grid3_tracked_pf.weights).all()
+
+
 @FUZZ
 @given(st.sampled_from(["bgr8", "rgb8", "mono8", "bgra8", "rgba8", "16UC1", "", "BGR8 "]),
        st.integers(-2, 5000), st.integers(-2, 5000), st.integers(-1, 20000), st.integers(0, 200000))
