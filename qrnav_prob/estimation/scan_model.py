@@ -17,6 +17,7 @@ non-free cell (or, inside a wall, to the nearest free one), clipped at
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -64,7 +65,8 @@ class ScanModel:
     def table(self) -> np.ndarray:
         """Per raster cell (flat), the log-likelihood of a return ending in it, 0 on a wall."""
         if self._table is None:
-            self._table = log_field(self.free, self.cfg)
+            cfg = self.cfg
+            self._table = _shared_log_field(self.free, cfg.sigma_m, cfg.clutter, cfg.max_distance_m)
         return self._table
 
     def endpoints(self, scan: Scan) -> tuple[np.ndarray, np.ndarray]:
@@ -94,6 +96,15 @@ def endpoint_cells(free: FreeSpace, poses: np.ndarray, px: np.ndarray, py: np.nd
     ex = poses[:, 0, None] + c * px - s * py
     ey = poses[:, 1, None] + s * px + c * py
     return raster_flat_index(ex, ey, free.x_min, free.y_min, free.resolution, free.width, free.height)
+
+
+@functools.lru_cache(maxsize=8)
+def _shared_log_field(free: FreeSpace, sigma_m: float, clutter: float, max_distance_m: float) -> np.ndarray:
+    """``log_field`` once per map and setting, read-only: every estimator of a simulator process (one per trial)
+    looks up the same table."""
+    table = log_field(free, ScanModelConfig(sigma_m=sigma_m, clutter=clutter, max_distance_m=max_distance_m))
+    table.flags.writeable = False
+    return table
 
 
 def log_field(free: FreeSpace, cfg: ScanModelConfig) -> np.ndarray:
