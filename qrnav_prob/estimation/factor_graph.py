@@ -297,7 +297,7 @@ class FactorGraphEstimator(Estimator):
             centre = p[good].mean(0) if good.any() else p.mean(0)
             centre[2] = math.atan2(np.sin(p[good, 2]).mean(), np.cos(p[good, 2]).mean()) if good.any() else p[0, 2]
             h = new_hypothesis(centre, np.diag(PRIOR_SIGMAS) ** 2, math.log(w), self.fg.lag_keys,
-                                     sighting_factors(self.sensor, self._huber, 0, z, int(sign), centre[2]))
+                               sighting_factors(self.sensor, self._huber, 0, z, int(sign), centre[2]))
             h.signs.append(int(sign))
             self.hypotheses.append(h)
         self._reset_increment()
