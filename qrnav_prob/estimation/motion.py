@@ -184,9 +184,15 @@ def survives_history(poses: np.ndarray, history: list, motion: MotionModelConfig
     they were taken. A pose from which the robot's odometry runs through a
     wall is not where it was (factor 0); one from which a window should have
     read a sign that it did not read is less likely by ``unseen``'s factor.
+    Each pose is driven back with its own draw of the wheels' systematic
+    error (``draw_scales``: a scale and a turn bias for the whole history), as
+    the real odometry errs: with the random part alone, a long history driven
+    back from the true pose grazes a wall and only poses beside it survive.
     """
     weight = np.ones(len(poses))
     p = poses.copy()
+    scales = draw_scales(motion, len(poses), rng)
+    move, turn = (1.0, 1.0) if scales is None else (1.0 + scales[:, 0], 1.0 + scales[:, 1])
     for item in reversed(_runs(history)):
         if not isinstance(item, list):  # a window, at the pose the drive back has reached
             if unseen is not None:
@@ -195,9 +201,9 @@ def survives_history(poses: np.ndarray, history: list, motion: MotionModelConfig
         for rot1, trans, rot2 in reversed(chunked(item)):
             noise = rng.standard_normal((len(p), 3))
             sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in motion.variances(rot1, trans, rot2))
-            r1 = rot1 + sd_rot1 * noise[:, 0]
-            tr = trans + sd_trans * noise[:, 1]
-            r2 = rot2 + sd_rot2 * noise[:, 2]
+            r1 = rot1 * turn + sd_rot1 * noise[:, 0]
+            tr = trans * move + sd_trans * noise[:, 1]
+            r2 = rot2 * turn + sd_rot2 * noise[:, 2]
             heading = p[:, 2] - r2
             p[:, 0] -= tr * np.cos(heading)
             p[:, 1] -= tr * np.sin(heading)

@@ -1,5 +1,6 @@
 """The odometry motion model: its samples spread as its configuration says (Probabilistic Robotics, Table 5.6)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -37,3 +38,20 @@ def test_a_put_down_pose_whose_drive_since_runs_through_a_wall_is_not_where_the_
                       [15.0, 10.0, 0.0]])  # in the middle row heading east: 2 m back west is still the row
     factor = survives_history(poses, history, still, grid3.free, np.random.default_rng(0))
     assert factor.tolist() == [1.0, 0.0, 1.0]
+
+
+def test_a_history_is_driven_back_with_the_wheels_systematic_error_so_the_true_pose_survives_it(grid3):
+    """Real odometry errs systematically (a turn scale for the whole run): GRID3's middle row driven west for
+    9.5 m, a right turn the odometry reports 10% short, 5 m north. Driven back with the reported turn, the
+    true pose's path ends 1.35 m off the row's centre, in its wall; with the prior's turn-scale error drawn per
+    pose, the draws whose turn comes near enough survive (about half at sigma 0.05), as they must for the
+    put-down prior to keep the truth."""
+    from qrnav_prob.estimation.motion import survives_history
+
+    history = [(0.0, 0.5, 0.0)] * 19 + [(-math.pi / 2 / 1.1, 0.0, 0.0)] + [(0.0, 0.5, 0.0)] * 10
+    truth = np.tile([10.0, 15.0, math.pi / 2], (2000, 1))
+    still = MotionModelConfig(alpha1=0.0, alpha2=0.0, alpha3=0.0, alpha4=0.0)
+    biased = dataclasses.replace(still, turn_scale_sigma=0.05)
+    assert survives_history(truth, history, still, grid3.free, np.random.default_rng(0)).mean() == 0.0
+    share = survives_history(truth, history, biased, grid3.free, np.random.default_rng(0)).mean()
+    assert 0.2 < share < 0.8
