@@ -76,6 +76,8 @@ MUTANTS = [
     Mutant("scan-fused-while-still", "qrnav_prob/estimation/base.py",
            "if self._since_scan is not None and self._since_scan[0] < cfg.min_d and self._since_scan[1] < cfg.min_a:",
            "if False:", (f"{E}/test_scan_model.py",)),
+    Mutant("history-driven-back-without-wheel-bias", "qrnav_prob/estimation/motion.py",
+           "scales = draw_scales(motion, len(poses), rng)", "scales = None", (f"{E}/test_motion.py",)),
     Mutant("looked-here-always", "qrnav_prob/estimation/unseen.py",
            "return self._frames >= self.cfg.min_frames or self._since == (0.0, 0.0)", "return True",
            (f"{E}/test_unseen.py",)),
