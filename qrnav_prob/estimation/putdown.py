@@ -8,9 +8,8 @@ weighted by prior x likelihood / proposal, so that every consistent
 hypothesis keeps its correct mass instead of the ones a uniform cloud
 happened to hit. The prior of a proposed pose accounts for the odometry since
 the put-down: the pose is driven back along it (with motion noise and a draw
-of the wheels' systematic error) and loses
-its prior if that path leaves free space, as the exact filter's walls would
-have removed it.
+of the wheels' systematic error) and loses its prior if that path leaves free
+space, as the exact filter's walls would have removed it.
 
 Those draws (first_sighting_oversample x n) stay the cloud for the next
 settle_sightings sightings (at most settle_motion_steps odometry updates)
