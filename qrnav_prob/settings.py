@@ -23,7 +23,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-from .config import Node, require, suggest
+from .config import Node, parse_yaml, read_text_file, require, suggest
 from .errors import ConfigError
 
 _SCALARS = (bool, int, float, str)
@@ -205,6 +205,24 @@ def read_settings(cls: type[Settings], node: Node, base: Settings | None = None)
         field_name = exc.what.split("=", 1)[0]
         at = children[field_name] if field_name in children else node
         at.fail(exc.what)
+
+
+_READ_FILES: dict = {}  # (class, path, text) -> its settings: a process reads each file's text once per content
+
+
+def read_settings_file(cls: type[Settings], path: str) -> Settings:
+    """``read_settings`` of a YAML file, parsed once per process while its text is the same.
+
+    Every trial of an experiment loads the same profiles (pure-Python YAML:
+    ~10 ms each, several per trial); the text is still read each time, so an
+    edited file is read anew and a missing one fails as before. The records
+    are frozen, so sharing one between callers is safe.
+    """
+    text = read_text_file(path)
+    key = (cls, str(path), text)
+    if key not in _READ_FILES:
+        _READ_FILES[key] = read_settings(cls, Node(parse_yaml(text, str(path)), str(path), ""))
+    return _READ_FILES[key]
 
 
 def _read_leaf(node: Node, hint):

@@ -14,10 +14,10 @@ from importlib import resources
 
 import numpy as np
 
-from ..config import Node, parse_yaml, read_text_file, require, suggest
+from ..config import require, suggest
 from ..defaults import camera_profile_names
 from ..errors import ConfigError
-from ..settings import Settings, param, read_settings
+from ..settings import Settings, param, read_settings_file
 
 
 @dataclass(frozen=True)
@@ -92,5 +92,4 @@ def load_camera_profile(name_or_path: str) -> CameraProfile:
     else:
         raise ConfigError("camera profile", f"unknown profile '{name_or_path}'{suggest(name_or_path, names)}; "
                                             f"one of {', '.join(names)} or a YAML file")
-    data = parse_yaml(read_text_file(path), path)
-    return read_settings(CameraProfile, Node(data, path, ""))
+    return read_settings_file(CameraProfile, path)

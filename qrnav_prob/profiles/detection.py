@@ -160,8 +160,15 @@ class DetectionModel:
                 raise ConfigError("detection model", f"no fitted detection model for camera profile "
                                                      f"'{profile_or_path}' (qrnav bench perception --profile "
                                                      f"{profile_or_path} --fit FILE makes one)")
+        text = read_text_file(path)
+        if (path, text) not in _LOADED:  # every trial's config asks for the same fit: parse each content once
+            _LOADED[path, text] = cls._parse(text, path, profile_or_path)
+        return _LOADED[path, text]
+
+    @classmethod
+    def _parse(cls, text: str, path: str, profile_or_path: str) -> DetectionModel:
         try:
-            data = json.loads(read_text_file(path))
+            data = json.loads(text)
             fit = data["fit"]
             return cls(str(data.get("profile", profile_or_path)),
                        **{k: float(fit[k]) for k in ("a", "b", "c", "d", "range_fraction", "bearing_rad",
@@ -171,6 +178,9 @@ class DetectionModel:
                        table=RateTable.from_cells(data.get("cells", []), _fitted_from(data)))
         except (ValueError, KeyError, TypeError) as exc:
             raise ConfigError(path, f"not a detection model file ({type(exc).__name__}: {exc})") from None
+
+
+_LOADED: dict = {}  # (path, text) -> its DetectionModel (frozen; its table is never written)
 
 
 def _fitted_from(data: dict) -> float:

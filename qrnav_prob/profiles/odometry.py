@@ -24,10 +24,10 @@ import math
 from dataclasses import dataclass
 from importlib import resources
 
-from ..config import Node, parse_yaml, read_text_file, suggest
+from ..config import suggest
 from ..defaults import odometry_profile_names
 from ..errors import ConfigError
-from ..settings import Settings, param, read_settings
+from ..settings import Settings, param, read_settings_file
 
 DEFAULT_DRIFT = 0.05
 
@@ -94,4 +94,4 @@ def load_odometry_profile(name_path_or_drift: str | float) -> OdometryProfile:
     else:
         raise ConfigError("odometry profile", f"unknown profile '{text}'{suggest(text, names)}; one of "
                                               f"{', '.join(names)}, a YAML file or a drift fraction")
-    return read_settings(OdometryProfile, Node(parse_yaml(read_text_file(path), path), path, ""))
+    return read_settings_file(OdometryProfile, path)

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
 
+from qrnav_prob.errors import ConfigError
 from qrnav_prob.perception.render import code_modules
 from qrnav_prob.profiles.camera import load_camera_profile
 from qrnav_prob.profiles.detection import DetectionModel
+from qrnav_prob.profiles.odometry import load_odometry_profile
 from qrnav_prob.robot.config import RobotConfig, sighting_config_for, unseen_config_for
 from qrnav_prob.settings import override
 
@@ -68,3 +71,28 @@ def test_the_policys_view_is_the_confident_one_by_default_and_reaches_farther_at
         assert (view is est.unseen) == same
         assert view.cfg.range_m == cfg.navigator_config().evidence.view_range_m
     assert est.unseen.cfg.range_m == base.estimator_config().unseen.range_m  # the estimator's view is its own
+
+
+def test_profile_and_model_files_are_parsed_once_per_content_and_an_edit_is_read_anew(tmp_path):
+    """Every trial loads the same files: the second load of unchanged text is the first's record, while an edit
+    (or a breakage) of the file is seen at the next load."""
+    assert load_camera_profile("tb4-preview") is load_camera_profile("tb4-preview")
+    assert load_odometry_profile("drift-5pct") is load_odometry_profile("drift-5pct")
+    profile = tmp_path / "cam.yaml"
+    profile.write_text("name: mine\nprocess_hz: 10.0\n")
+    assert load_camera_profile(str(profile)).process_hz == 10.0
+    profile.write_text("name: mine\nprocess_hz: 5.0\n")
+    assert load_camera_profile(str(profile)).process_hz == 5.0
+    profile.write_text("name: mine\nprocess_hz: 50.0\n")  # more than the 30 frames/s the camera publishes
+    with pytest.raises(ConfigError, match="process_hz"):
+        load_camera_profile(str(profile))
+    model = tmp_path / "model.json"
+    fitted = json.loads(open(DetectionModel.load("vga").source).read())
+    model.write_text(json.dumps(fitted))
+    assert DetectionModel.load(str(model)) is DetectionModel.load(str(model))
+    fitted["fit"]["range_fraction"] = 0.5
+    model.write_text(json.dumps(fitted))
+    assert DetectionModel.load(str(model)).range_fraction == 0.5
+    model.write_text("{")
+    with pytest.raises(ConfigError, match="model.json"):
+        DetectionModel.load(str(model))
