@@ -38,23 +38,6 @@ def raster_flat_index(x, y, x0: float, y0: float, resolution: float, width: int,
     return fy.astype(np.int64) * width + fx.astype(np.int64)  # truncation is floor for these non-negatives
 
 
-def raster_box_all(raster: np.ndarray, lo_x, hi_x, lo_y, hi_y, x0: float, y0: float, resolution: float) -> bool:
-    """Whether every cell of a (height, width) boolean raster that a point in the box can land on is True.
-
-    The box's corners go through raster_flat_index itself (same arithmetic,
-    same dtype: float32 corners stay float32), which is monotonic, so every
-    point within the box looks up a cell inside this window: True here means
-    True for each of them, and a cloud well inside a corridor is answered by one
-    small window instead of a look-up per particle.
-    """
-    height, width = raster.shape
-    iy, ix = np.divmod(raster_flat_index(np.array([lo_x, hi_x]), np.array([lo_y, hi_y]), x0, y0, resolution,
-                                         width, height), width)
-    if ix[1] < ix[0] or iy[1] < iy[0]:  # not a box (lo > hi): an empty window would say True
-        return False
-    return bool(raster[iy[0]:iy[1] + 1, ix[0]:ix[1] + 1].all())
-
-
 class FreeSpace:
     def __init__(self, corridors: list[Corridor], resolution_m: float = 0.05, margin_m: float = 1.0):
         if margin_m < 2 * resolution_m:  # raster_flat_index relies on a border of non-free cells
@@ -94,9 +77,11 @@ class FreeSpace:
         """Boolean array: which points lie in free space (NaN counts as outside)."""
         return np.take(self._raster_flat, self.flat_index(np.asarray(x, float), np.asarray(y, float)))
 
-    def contains_box(self, lo_x, hi_x, lo_y, hi_y) -> bool:
-        """True when every point of the box [lo_x, hi_x] x [lo_y, hi_y] is in free space (as contains() says)."""
-        return raster_box_all(self.raster, lo_x, hi_x, lo_y, hi_y, self.x_min, self.y_min, self.resolution)
+    def contains_all(self, x, y) -> bool:
+        """Whether every point is in free space (as contains() says), in one compiled pass: the filters ask it of
+        their whole cloud after each move, and the answer is nearly always yes."""
+        return kernels.count_outside(self._raster_flat, self.width, self.height, self.x_min, self.y_min,
+                                     1.0 / self.resolution, x, y) == 0
 
     def contains_point(self, x: float, y: float) -> bool:
         """contains() for one finite point, in plain Python (the simulator asks this every step)."""

@@ -537,6 +537,41 @@ def affine_in_free(poses, targets, modes, offsets, factors, used, v, columns, ra
 
 
 @numba.njit(cache=True)
+def signs_near_box(x, y, sx, sy, reach_sq):
+    """Positions k of the signs (sx, sy) within reach of the bounding box of points (x, y): squared gap to the box
+    <= reach_sq (``Visibility.near``), the box in one pass; none when a point is NaN (numpy's min and max
+    propagate it)."""
+    if len(x) == 0:
+        return np.zeros(0, np.int64)
+    lo_x = hi_x = x[0]
+    lo_y = hi_y = y[0]
+    for i in range(len(x)):
+        if x[i] != x[i] or y[i] != y[i]:
+            return np.zeros(0, np.int64)
+        lo_x, hi_x = min(lo_x, x[i]), max(hi_x, x[i])
+        lo_y, hi_y = min(lo_y, y[i]), max(hi_y, y[i])
+    out = np.empty(len(sx), np.int64)
+    n = 0
+    for k in range(len(sx)):
+        gap_x = max(max(lo_x - sx[k], sx[k] - hi_x), np.float32(0.0))
+        gap_y = max(max(lo_y - sy[k], sy[k] - hi_y), np.float32(0.0))
+        if gap_x * gap_x + gap_y * gap_y <= reach_sq:
+            out[n] = k
+            n += 1
+    return out[:n]
+
+
+@numba.njit(cache=True)
+def count_outside(raster_flat, width, height, x0, y0, inv_res, x, y):
+    """How many points land on a non-free cell (``FreeSpace.contains``'s look-up): one pass, no index array."""
+    n = 0
+    for i in range(len(x)):
+        if not raster_flat[_cell(x[i], y[i], x0, y0, inv_res, width, height)]:
+            n += 1
+    return n
+
+
+@numba.njit(cache=True)
 def ranks_within(groups):
     """Each element's rank among those of its group, in array order (``modes.ranks_within``), by counting."""
     out = np.empty(len(groups), np.int64)

@@ -209,8 +209,9 @@ def test_free_space_lookups_agree_with_plain_python(diem):
     assert fan.min() < 1.5 and fan.max() == 3.0  # walls on some sides, open corridor on others
 
 
-def test_a_box_that_is_wholly_free_or_in_sight_means_every_point_in_it_is(diem):
-    """The filters' shortcut for compact clouds: one raster window instead of a look-up per particle."""
+def test_a_cloud_is_wholly_free_exactly_when_each_point_is_and_a_box_in_sight_means_every_point_in_it_is(diem):
+    """The filters' shortcuts for compact clouds: one compiled pass for "all free", one raster window for "all in
+    sight" (instead of a look-up per particle)."""
     from qrnav_prob.estimation.likelihood import SightingModel
 
     sensor, free, rng = SightingModel(diem), diem.free, np.random.default_rng(8)
@@ -220,17 +221,18 @@ def test_a_box_that_is_wholly_free_or_in_sight_means_every_point_in_it_is(diem):
         centre = np.array([diem.signs[sign].x, diem.signs[sign].y]) + rng.normal(0, 1.5, 2)
         for dtype in (np.float64, np.float32):
             pts = (centre + rng.normal(0, rng.uniform(0.01, 0.4), (300, 2))).astype(dtype)
-            x, y = pts[:, 0], pts[:, 1]
-            whole_free = free.contains_box(x.min(), x.max(), y.min(), y.max())
+            x, y = pts[:, 0], pts[:, 1]  # (strided views, as the filter passes its pose columns)
+            whole_free = free.contains_all(x, y)
             whole_seen = sensor.visibility.sees_from_box(sign, x.min(), x.max(), y.min(), y.max())
             answers["free"].add(whole_free)
             answers["seen"].add(whole_seen)
-            assert not whole_free or free.contains(x, y).all()
+            assert whole_free == bool(free.contains(x, y).all())
             assert not whole_seen or sensor.visibility.line_of_sight(sign, x, y).all()
     assert answers == {"free": {True, False}, "seen": {True, False}}  # both answers were exercised
-    assert not free.contains_box(np.nan, np.nan, 0.0, 0.0)
     x, y = diem.nodes["C"].centre
-    assert free.contains_box(x - 0.1, x + 0.1, y - 0.1, y + 0.1) and not free.contains_box(x + 0.1, x - 0.1, y, y)
+    assert free.contains_all(np.array([x]), np.array([y])) and free.contains_all(np.zeros(0), np.zeros(0))
+    assert not free.contains_all(np.array([x, np.nan]), np.array([y, y]))  # NaN is outside, as contains() says
+    assert not free.contains_all(np.array([x, 1e9]), np.array([y, -1e9]))  # ... and so is off the raster
 
 
 def test_free_space_needs_a_border_of_non_free_cells():

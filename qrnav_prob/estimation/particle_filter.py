@@ -180,9 +180,8 @@ class ParticleFilter(Estimator):
         if self.phase == Phase.GLOBAL:
             self.put_down.record(rot1, trans, rot2)
         x, y = self.poses[:, 0], self.poses[:, 1]
-        # the common case, a cloud inside a corridor: one window of the raster, and the weights stand
-        free = None if self.map.free.contains_box(x.min(), x.max(), y.min(), y.max()) else self.map.free.contains(x, y)
-        if free is not None and not free.all():
+        if not self.map.free.contains_all(x, y):  # (the common case, a cloud inside a corridor: the weights stand)
+            free = self.map.free.contains(x, y)
             self.rivals.cut_by(~free, self.weights)
             w = np.where(free, self.weights, 0.0)
             total = w.sum()

@@ -96,9 +96,9 @@ class SignVisibility:
     def near(self, x: np.ndarray, y: np.ndarray, idx: np.ndarray, reach: float) -> np.ndarray:
         """Positions in idx of the signs within reach of the bounding box of points (x, y)."""
         sx, sy = self._sign_xy32[idx, 0], self._sign_xy32[idx, 1]
-        gap_x = np.maximum(np.maximum(x.min() - sx, sx - x.max()), 0.0)
-        gap_y = np.maximum(np.maximum(y.min() - sy, sy - y.max()), 0.0)
-        return np.nonzero(gap_x * gap_x + gap_y * gap_y <= reach**2)[0]
+        # (the squared gaps are float32 for float32 points, as numpy compares them: with reach**2 rounded to it)
+        reach_sq = np.result_type(x.dtype, y.dtype, np.float32).type(reach**2)
+        return kernels.signs_near_box(x, y, sx, sy, reach_sq)
 
     def gate_args(self, signs: np.ndarray) -> tuple:
         """The compiled gates' arguments after the poses (``kernels.gate_pairs``) for these signs (map indices)."""

@@ -169,3 +169,30 @@ def test_a_signs_placement_error_is_range_noise_and_bearing_noise_that_grows_as_
         assert sy == sy0
     far, near = (placed.sigmas(Sighting("STRAIGHTON", r, 0.1, 0.02, 0.005, 0.0, 0.05))[1] for r in (3.0, 0.5))
     assert near > 1.5 * far
+
+
+def reference_near(sign_xy32, x, y, idx, reach):
+    """Visibility.near as numpy computed it before the kernel."""
+    sx, sy = sign_xy32[idx, 0], sign_xy32[idx, 1]
+    gap_x = np.maximum(np.maximum(x.min() - sx, sx - x.max()), 0.0)
+    gap_y = np.maximum(np.maximum(y.min() - sy, sy - y.max()), 0.0)
+    return np.nonzero(gap_x * gap_x + gap_y * gap_y <= reach**2)[0]
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_the_signs_near_a_cloud_are_the_numpy_bounding_box_test(any_map, dtype):
+    """The compiled box test picks the same signs as the numpy one, at the reach's edge, and none for a NaN."""
+    vis, rng = SightingModel(any_map).visibility, np.random.default_rng(3)
+    idx = np.arange(len(any_map.signs))
+    picked = set()
+    for _ in range(300):
+        centre = vis.sign_xy[rng.integers(len(idx))] + rng.normal(0, 4.0, 2)
+        pts = (centre + rng.normal(0, rng.uniform(0.01, 2.0), (int(rng.integers(1, 400)), 2))).astype(dtype)
+        x, y, sub = pts[:, 0], pts[:, 1], np.sort(rng.choice(idx, int(rng.integers(1, len(idx) + 1)), False))
+        for reach in (rng.uniform(0.5, 8.0), 5.0):
+            got = vis.near(x, y, sub, reach)
+            assert np.array_equal(got, reference_near(vis._sign_xy32, x, y, sub, reach))
+            picked.add(0 < len(got) < len(sub))
+    assert picked == {True, False}  # some clouds had only part of the signs near
+    x[0] = np.nan
+    assert len(vis.near(x, y, idx, 5.0)) == 0 == len(reference_near(vis._sign_xy32, x, y, idx, 5.0))
