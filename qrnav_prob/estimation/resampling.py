@@ -23,9 +23,23 @@ def systematic_resample(weights: np.ndarray, rng: np.random.Generator, n: int | 
     total = cumulative[-1]
     if not np.isfinite(total) or total <= 0:
         raise ValueError("weights must be finite with a positive sum")
-    positions = (rng.random() + np.arange(n)) * (total / n)
-    idx = np.searchsorted(cumulative, positions, side="right")
-    return np.minimum(idx, len(weights) - 1)
+    return _systematic(cumulative, rng.random(), n)
+
+
+@numba.njit(cache=True)
+def _systematic(cumulative, u, n):
+    """``np.searchsorted(cumulative, (u + arange(n)) * (total / n), side="right")``, clipped to the last index,
+    as one merge walk: the positions rise, so each search starts where the last one ended."""
+    m = len(cumulative)
+    step = cumulative[m - 1] / n
+    out = np.empty(n, np.int64)
+    k = 0
+    for i in range(n):
+        pos = (u + i) * step
+        while k < m and cumulative[k] <= pos:
+            k += 1
+        out[i] = min(k, m - 1)
+    return out
 
 
 def filterpy_systematic(weights: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:

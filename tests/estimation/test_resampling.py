@@ -107,3 +107,21 @@ def test_state_stratified_is_the_numpy_expressions_bit_for_bit(case):
 def test_state_stratified_of_no_particles_is_empty():
     keep, new_w = state_stratified_resample(np.zeros(0), np.zeros(0, np.int64), np.random.default_rng(0))
     assert keep.dtype == np.int64 and len(keep) == 0 and len(new_w) == 0
+
+
+@pytest.mark.parametrize("case", range(40))
+def test_systematic_is_the_numpy_search_bit_for_bit(case):
+    """The compiled merge walk picks what ``np.searchsorted`` of the positions picked: sizes 1 to 6000, weights
+    skewed, many zero (ties in the cumulative sum), unnormalised, to the same or another size."""
+    rng = np.random.default_rng(case)
+    m = int(rng.integers(1, 6000))
+    weights = rng.random(m) ** rng.uniform(0.5, 8.0) * rng.uniform(0.1, 10.0)
+    if case % 3 == 0:
+        weights[rng.random(m) < 0.5] = 0.0
+        weights[-1] = 0.0  # trailing zeros: the clip to the last index
+        weights[0] = 1.0
+    n = m if case % 2 else int(rng.integers(1, 8000))
+    cumulative = np.cumsum(weights, dtype=float)
+    positions = (np.random.default_rng(case).random() + np.arange(n)) * (cumulative[-1] / n)
+    reference = np.minimum(np.searchsorted(cumulative, positions, side="right"), m - 1)
+    assert np.array_equal(systematic_resample(weights, np.random.default_rng(case), n), reference)
