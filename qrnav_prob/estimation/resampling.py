@@ -112,7 +112,7 @@ def _stable_order(states):
 def _stratified(weights, states, total, n, u, r):
     """``state_stratified_resample`` after its draws: a stable counting sort by state, the states' masses
     (``np.add.reduceat``: the first element plus the pairwise sum of the rest), the systematic allotment of n
-    particles by mass, the systematic draws inside each state (a binary search of the sorted weights'
+    particles by mass, the systematic draws inside each state (a merge walk along the sorted weights'
     cumulative sum, clipped to the state), and the weights that keep each state's mass."""
     m = len(weights)
     order = _stable_order(states)
@@ -149,16 +149,13 @@ def _stratified(weights, states, total, n, u, r):
     o = 0
     for k in range(g):
         before = cum[starts[k] - 1] if starts[k] > 0 else 0.0
+        a = starts[k]  # searchsorted(cum, pos, side="right") clipped to the state, as a merge walk: every
+        last = ends[k] - 1  # cum before the state is <= before <= pos, and the positions rise with j
         for j in range(alloc[k]):
             pos = before + (j + r) / alloc[k] * mass[k]
-            a, b = 0, m  # searchsorted(cum, pos, side="right")
-            while a < b:
-                mid = (a + b) // 2
-                if cum[mid] <= pos:
-                    a = mid + 1
-                else:
-                    b = mid
-            keep[o] = order[min(max(a, starts[k]), ends[k] - 1)]
+            while a < last and cum[a] <= pos:
+                a += 1
+            keep[o] = order[a]
             new_w[o] = mass[k] / alloc[k]
             o += 1
     return keep, new_w
