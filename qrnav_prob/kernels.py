@@ -539,7 +539,7 @@ def affine_in_free(poses, targets, modes, offsets, factors, used, v, columns, ra
 @numba.njit(cache=True)
 def signs_near_box(x, y, sx, sy, reach_sq):
     """Positions k of the signs (sx, sy) within reach of the bounding box of points (x, y): squared gap to the box
-    <= reach_sq (``Visibility.near``), the box in one pass; none when a point is NaN (numpy's min and max
+    <= reach_sq (``SignVisibility.near``), the box in one pass; none when a point is NaN (numpy's min and max
     propagate it)."""
     if len(x) == 0:
         return np.zeros(0, np.int64)

@@ -207,7 +207,7 @@ def read_settings(cls: type[Settings], node: Node, base: Settings | None = None)
         at.fail(exc.what)
 
 
-_READ_FILES: dict = {}  # (class, path, text) -> its settings: a process reads each file's text once per content
+_READ_FILES: dict = {}  # (class, path, text) -> its settings: each content of a file is parsed once per process
 
 
 def read_settings_file(cls: type[Settings], path: str) -> Settings:
