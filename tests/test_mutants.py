@@ -15,6 +15,5 @@ def test_every_mutant_names_text_that_occurs_once_and_tests_that_exist():
     spec.loader.exec_module(mutants)
     assert len(mutants.MUTANTS) >= 40 and len({m.name for m in mutants.MUTANTS}) == len(mutants.MUTANTS)
     for m in mutants.MUTANTS:
-        count = (REPO / m.path).read_text().count(m.old)
-        assert count == 1, f"mutant {m.name}: its text occurs {count} times in {m.path}"
+        assert mutants.check(m) is None, f"mutant {m.name}: {mutants.check(m)}"  # the tool's own refusal
         assert m.new != m.old and all((REPO / t.split("::")[0]).exists() for t in m.tests), m.name
