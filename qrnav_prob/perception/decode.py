@@ -137,8 +137,9 @@ class SignReader:
     others read upscaled images, whose downscaled copies repeat what the passes before them read); a frame
     without a code also the candidate search (a few morphology passes at quarter the pixels) and at most
     ``max_candidates`` crops, each read at 2x and 1.5x (what a full-frame 2x pass would read there), then
-    sharpened at 3x. The full-frame 2x upscale is kept only for frames narrower than ``full_upscale_below_px``
-    (the VGA and preview profiles, where it is cheap); at 1280x720 it cost 5 ms a frame.
+    sharpened at 3x, then (only if that does not read) binarised. The full-frame 2x upscale is kept only for
+    frames narrower than ``full_upscale_below_px`` (the VGA and preview profiles, where it is cheap); at
+    1280x720 it cost 5 ms a frame.
     """
 
     name = "qrnav"
@@ -176,7 +177,8 @@ class SignReader:
             big = cv2.resize(crop, None, fx=up, fy=up, interpolation=cv2.INTER_CUBIC)
             blur = cv2.GaussianBlur(big, (0, 0), up * 0.6)
             sharp = cv2.addWeighted(big, 1.8, blur, -0.8, 0)
-            for img in (sharp, _binarise(sharp)):
+            for binarise in (False, True):  # (binarised only when the sharpened crop does not read)
+                img = _binarise(sharp) if binarise else sharp
                 found = _zxing(self._zx, img, 1.0 / up, (float(x), float(y)), self.name, printed=True,
                                downscale=False)
                 if found:
@@ -223,6 +225,22 @@ class SignReader:
         return [b for _, b in boxes]
 
 
+BINARISE_OFFSET = 5  # grey levels below the local mean that still count as light
+BINARISE_REDUCTION = 4  # the local mean is computed at this fraction of the crop's resolution
+
+
 def _binarise(img: np.ndarray) -> np.ndarray:
+    """Adaptive threshold against a Gaussian local mean over about an eighth of the crop (uneven light).
+
+    OpenCV's ``adaptiveThreshold`` convolves the full crop with that Gaussian: 3 ms on a 480 px crop, which
+    set the reader's p95 frame. A mean that smooth is as good at a quarter of the resolution, for a sixth of
+    the time: of the 832 crops of the 720p mission stream that reach this pass it reads 70, the full-resolution
+    mean 63 (it differs on 2.4% of the pixels).
+    """
     block = max(15, (min(img.shape) // 8) | 1)
-    return cv2.adaptiveThreshold(img, 255, cv2.ADAPTIVE_THRESH_GAUSSIAN_C, cv2.THRESH_BINARY, block, 5)
+    sigma = 0.3 * ((block - 1) * 0.5 - 1) + 0.8  # OpenCV's sigma for that kernel size
+    small = cv2.resize(img, None, fx=1.0 / BINARISE_REDUCTION, fy=1.0 / BINARISE_REDUCTION,
+                       interpolation=cv2.INTER_AREA)
+    mean = cv2.GaussianBlur(small, (0, 0), sigma / BINARISE_REDUCTION, borderType=cv2.BORDER_REPLICATE)
+    mean = cv2.resize(mean, (img.shape[1], img.shape[0]), interpolation=cv2.INTER_LINEAR)
+    return cv2.compare(cv2.subtract(img, mean, dtype=cv2.CV_16S), -BINARISE_OFFSET, cv2.CMP_GT)

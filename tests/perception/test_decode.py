@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from qrnav_prob.bench.perception import bench_world
+from qrnav_prob.perception import decode
 from qrnav_prob.perception.decode import EDGE_FLOOR, OpenCVBackend, SignReader, ZxingBackend, to_grey
 from qrnav_prob.perception.render import REALISTIC, CameraRenderer, qr_sheet
 from qrnav_prob.profiles.camera import CameraIntrinsics
@@ -114,3 +115,33 @@ def test_a_faint_small_code_on_a_noisy_wall_gives_its_candidate():
     assert cv2.threshold(edges, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)[0] < EDGE_FLOOR  # the floor's case
     boxes = SignReader.candidates(wall)
     assert any(x <= 200 and y <= 400 and x + w >= 248 and y + h >= 448 for x, y, w, h in boxes), boxes
+
+
+def _reads_and_binarised(monkeypatch, frame):
+    """What the reader reads in a frame, and the crops it binarised on the way."""
+    binarised = []
+    real = decode._binarise
+    monkeypatch.setattr(decode, "_binarise", lambda img: binarised.append(img) or real(img))
+    return [d.text for d in SignReader().decode(frame)], binarised
+
+
+def test_a_crop_is_binarised_only_when_its_sharpened_copy_does_not_read(monkeypatch):
+    """The binarised pass cost 3 ms on a 480 px crop, and was paid on every sharpened crop, read or not."""
+    assert _reads_and_binarised(monkeypatch, frame_at("STRAIGHTON", 3.0, 10, REALISTIC, seed=0)) == (["STRAIGHTON"],
+                                                                                                      [])
+    texts, binarised = _reads_and_binarised(monkeypatch, frame_at("STRAIGHTON", 3.0, 10, REALISTIC, seed=2))
+    assert texts == ["STRAIGHTON"] and len(binarised) == 1  # this one reads only binarised
+
+
+def test_the_binarised_crop_is_opencvs_adaptive_threshold_within_a_few_pixels(monkeypatch):
+    """The local mean at a quarter of the resolution, against OpenCV's full-resolution Gaussian mean (block an
+    eighth of the crop, offset 5): the same light / dark call on all but a few percent of the pixels (measured on
+    the mission stream's 832 crops: 2.4% on average), and the crop still reads."""
+    _, binarised = _reads_and_binarised(monkeypatch, frame_at("STRAIGHTON", 3.0, 10, REALISTIC, seed=2))
+    sharp = binarised[0]
+    ours = decode._binarise(sharp)
+    block = max(15, (min(sharp.shape) // 8) | 1)
+    full = cv2.adaptiveThreshold(sharp, 255, cv2.ADAPTIVE_THRESH_GAUSSIAN_C, cv2.THRESH_BINARY, block, 5)
+    assert ours.shape == sharp.shape and ours.dtype == np.uint8 and set(np.unique(ours)) <= {0, 255}
+    assert np.mean(ours != full) < 0.05
+    assert [d.text for d in ZxingBackend().decode(ours)] == ["STRAIGHTON"]
