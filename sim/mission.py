@@ -96,7 +96,7 @@ def _stack(model: MapModel, scenario: Scenario, plan: TrialPlan, navigator: str,
     else:
         est = robot.make_estimator(model, np.random.default_rng([plan.seed, 2]))
         nav = Navigator(model, robot.navigator_config())
-    return RobotStack(model, est, nav, Executor(robot.executor))
+    return RobotStack(model, est, nav, Executor(robot.executor), timed_stages=("estimator_update",))  # (the row's)
 
 
 def run_trial(model: MapModel, scenario: Scenario, plan: TrialPlan, navigator: str = "ours", record: bool = False,

@@ -7,7 +7,8 @@ odometry pose), ``frame`` (one camera frame's sightings, an empty list
 included), ``scan``, ``kidnap``, ``initial_pose``, ``remote_result`` (Nav2's
 verdict); ``tick`` returns the motion command for now. Bad input never
 reaches the belief: each event validates and returns a warning line instead
-of raising. The CPU each stage takes is accumulated in ``cpu_s``.
+of raising. The CPU each stage takes is accumulated in ``cpu_s`` (for the stages in ``timed_stages``: a
+CPU clock read costs ~3 us here, and the simulator, which needs one stage's, would pay ~3% of a trial).
 """
 
 from __future__ import annotations
@@ -51,7 +52,10 @@ class FrameResult:
 
 
 class RobotStack:
-    def __init__(self, model, estimator: Estimator, navigator, executor: Executor | None = None):
+    def __init__(self, model, estimator: Estimator, navigator, executor: Executor | None = None,
+                 timed_stages: tuple[str, ...] = STAGES):
+        if not set(timed_stages) <= set(STAGES):
+            raise ValueError(f"timed_stages {timed_stages}: each one of {STAGES}")
         self.map = model
         self.estimator = estimator
         self.navigator = navigator
@@ -67,6 +71,7 @@ class RobotStack:
         self.discoveries = 0  # discovery routines started (the ROS node announces each on `discovery`)
         self.cpu_s = dict.fromkeys(STAGES, 0.0)
         self.calls = dict.fromkeys(STAGES, 0)
+        self.timed_stages = frozenset(timed_stages)
         if hasattr(navigator, "use_evidence"):  # the active policy decides on the estimator's hypotheses
             unseen = policy_view(model, estimator, navigator.config.evidence)
             navigator.use_evidence(EvidencePolicy(model, unseen, unseen.cfg.detect_probability,
@@ -86,6 +91,9 @@ class RobotStack:
         return self._belief[1]
 
     def _timed(self, stage: str, fn, *args):
+        if stage not in self.timed_stages:
+            self.calls[stage] += 1
+            return fn(*args)
         c0 = time.process_time()
         try:
             return fn(*args)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from qrnav_prob.navigation.navigator import Navigator
 from qrnav_prob.records import Pose2D, Scan, Sighting
 from qrnav_prob.robot.config import RobotConfig
-from qrnav_prob.robot.stack import RobotStack
+from qrnav_prob.robot.stack import STAGES, RobotStack
 from qrnav_prob.settings import override
 
 
@@ -57,3 +58,24 @@ def test_a_scan_steers_the_executor_and_weighs_the_belief_and_garbage_is_a_warni
     assert stack.estimator.stats["scans"] == 1
     assert "scan" in stack.scan([2.0] * 12) and stack.scan_ is scan  # refused: the last good scan stays
     assert stack.estimator.stats["scans"] == 1
+
+
+def test_only_the_stages_asked_for_are_timed_and_every_call_is_counted(corridor):
+    """The simulator times only the estimator's updates (its rows' figure); the robot bench times every stage."""
+    model, cfg = corridor, override(RobotConfig(), {"estimator.pf.n_particles": 300})
+    stacks = {timed: RobotStack(model, cfg.make_estimator(model, np.random.default_rng(0)),
+                                Navigator(model, cfg.navigator), timed_stages=timed)
+              for timed in (("estimator_update",), STAGES)}
+    for stack in stacks.values():
+        stack.start(0.0)
+        for k in range(20):
+            stack.odometry(0.05 * k, Pose2D(0.02 * k, 0.0, 0.0))
+            stack.frame(0.05 * k, [Sighting("GOBACK", 2.0, 0.0, 0.05, 0.01)])
+            stack.tick(0.05 * k)
+    one, every = stacks[("estimator_update",)], stacks[STAGES]
+    assert one.calls == every.calls and all(n > 0 for n in one.calls.values())
+    assert one.cpu_s["estimator_update"] > 0 and all(one.cpu_s[s] == 0.0 for s in STAGES if s != "estimator_update")
+    assert all(v > 0 for v in every.cpu_s.values())
+    with pytest.raises(ValueError, match="reader"):
+        RobotStack(model, cfg.make_estimator(model, np.random.default_rng(0)), Navigator(model, cfg.navigator),
+                   timed_stages=("reader",))
