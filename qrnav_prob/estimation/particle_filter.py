@@ -362,9 +362,10 @@ class ParticleFilter(Estimator):
         s = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
         dist = self._distribution(s)
         best = int(np.argmax(dist))
-        sel = s == best
-        if sel.sum() >= 2 and self.weights[sel].sum() > 0:
-            mean, cov = weighted_pose_stats(self.poses[sel], self.weights[sel])
+        sel = np.flatnonzero(s == best)
+        w = self.weights[sel]
+        if len(sel) >= 2 and w.sum() > 0:  # (take: a third of a mask's time on these columns, the same rows)
+            mean, cov = weighted_pose_stats(np.take(self.poses, sel, axis=0), w)
         else:
             mean, cov = weighted_pose_stats(self.poses, self.weights + 1e-300)
         return self._belief_from(dist, mean, cov, effective_sample_size(self.weights), self.phase == Phase.GLOBAL)
