@@ -55,7 +55,6 @@ class FreeSpace:
             cv2.fillPoly(raster, [cells.reshape(-1, 1, 2)], 1)
         self.raster = raster.astype(bool)  # raster[row=iy, col=ix]
         self._raster_flat = self.raster.ravel()
-        self._ray_steps: dict[float, np.ndarray] = {}
         iy, ix = np.nonzero(self.raster)
         self._free_cells = np.stack([ix, iy], 1)
         self.area_m2 = float(len(ix)) * self.resolution**2
