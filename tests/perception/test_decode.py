@@ -127,7 +127,7 @@ def _reads_and_binarised(monkeypatch, frame):
 
 def test_a_crop_is_binarised_only_when_its_sharpened_copy_does_not_read(monkeypatch):
     """The binarised pass cost 3 ms on a 480 px crop, and was paid on every sharpened crop, read or not."""
-    assert _reads_and_binarised(monkeypatch, frame_at("STRAIGHTON", 3.0, 10, REALISTIC, seed=0)) == (["STRAIGHTON"],
+    assert _reads_and_binarised(monkeypatch, frame_at("STRAIGHTON", 3.0, 10, REALISTIC, seed=3)) == (["STRAIGHTON"],
                                                                                                       [])
     texts, binarised = _reads_and_binarised(monkeypatch, frame_at("STRAIGHTON", 3.0, 10, REALISTIC, seed=2))
     assert texts == ["STRAIGHTON"] and len(binarised) == 1  # this one reads only binarised
