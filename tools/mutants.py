@@ -158,6 +158,14 @@ MUTANTS = [
            '    elif path.suffix.lower() != ".png":\n', "    elif False:\n", ("tests/test_cli_map.py",)),
     Mutant("kernel-segment-skips-its-end", "qrnav_prob/kernels.py",
            "t = 1.0 if k == samples - 1 else k * dt", "t = k * dt * 0.5", ("tests/test_kernels.py",)),
+    Mutant("crop-binarised-before-it-is-needed", "qrnav_prob/perception/decode.py",
+           "img = _binarise(sharp) if binarise else sharp", "img = _binarise(sharp) if binarise else "
+           "(sharp, _binarise(sharp))[0]", (f"{P}/test_decode.py",)),
+    Mutant("binarised-against-a-flat-mean", "qrnav_prob/perception/decode.py",
+           "mean = cv2.resize(mean, (img.shape[1], img.shape[0]), interpolation=cv2.INTER_LINEAR)",
+           "mean = np.full_like(img, int(img.mean()))", (f"{P}/test_decode.py",)),
+    Mutant("every-stage-timed", "qrnav_prob/robot/stack.py",
+           "        if stage not in self.timed_stages:\n", "        if False:\n", ("tests/robot/test_stack.py",)),
 ]
 
 
