@@ -245,8 +245,8 @@ def _binarise(img: np.ndarray) -> np.ndarray:
 
     OpenCV's ``adaptiveThreshold`` convolves the full crop with that Gaussian: 3 ms on a 480 px crop, which
     set the reader's p95 frame. A mean that smooth is as good at a quarter of the resolution, for a sixth of
-    the time: of the 832 crops of the 720p mission stream that reach this pass it reads 70, the full-resolution
-    mean 63 (it differs on 2.4% of the pixels).
+    the time: of the 832 crops of the 720p mission stream that reached this pass when it came (691b3a7, before
+    the stack blur of ``_sharpen``) it read 70, the full-resolution mean 63 (it differs on 2.4% of the pixels).
     """
     block = max(15, (min(img.shape) // 8) | 1)
     sigma = 0.3 * ((block - 1) * 0.5 - 1) + 0.8  # OpenCV's sigma for that kernel size
