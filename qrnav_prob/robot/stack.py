@@ -91,15 +91,14 @@ class RobotStack:
         return self._belief[1]
 
     def _timed(self, stage: str, fn, *args):
+        self.calls[stage] += 1
         if stage not in self.timed_stages:
-            self.calls[stage] += 1
             return fn(*args)
         c0 = time.process_time()
         try:
             return fn(*args)
         finally:
             self.cpu_s[stage] += time.process_time() - c0
-            self.calls[stage] += 1
 
     # -- events ----------------------------------------------------------------------------------------
     def start(self, t: float) -> None:
