@@ -36,6 +36,9 @@ class NavState(enum.Enum):
 class NavigatorConfig(Settings):
     confidence_threshold: float = param(0.97, "act on the belief only at or above this probability", lo=0.5,
                                         hi=1.0, lo_open=True, live=True)
+    transition_threshold: float = param(0.99, "execute a sign's command only at or above this probability of its "
+                                              "outcome (never below confidence_threshold)", lo=0.5, hi=1.0,
+                                        lo_open=True, live=True)
     sign_wait_s: float = param(1.5, "at an intersection, wait this long for its sign before discovery", unit="s",
                                lo=0.0, hi=60.0)
     max_discoveries: int = param(2, "discovery routines at one intersection before moving on", lo=1, hi=20)

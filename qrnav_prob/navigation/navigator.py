@@ -8,8 +8,9 @@ KIDNAPPED, STOPPED, FAILED. Events: start, tick, sighting, done (the executor fi
 failed, kidnapped, released.
 
 What decides a transition is which sign the robot reads (``Estimator.sign_probabilities``), summed over the
-signs that lead to the same outcome, read from within the node's radius, at ``confidence_threshold``: below
-it, the navigator gathers evidence and never executes a transition on a guess. The tables take the heading
+signs that lead to the same outcome, read from within the node's radius, at ``transition_threshold``: below
+it, the navigator gathers evidence and never executes a transition on a guess. The other decisions (sure of
+the node, driving on) take ``confidence_threshold``, the lower: a wrong one costs a leg, not the mission. The tables take the heading
 the robot arrived with: after a leg only the sign facing that arrival counts; after a discovery rotation the
 side of the sign read gives it. Decisions at a node need the node to be that sure; driving on to the node
 ahead needs the (node, heading) to be. The output is a goal pose in the map frame.
@@ -104,7 +105,7 @@ class Navigator:
             return None
         if self.state == NavState.READING_SIGN and not meant_for(self.map, sign, self._arrived_heading):
             return None  # another side's sign, read askew: the tables apply to the heading the leg arrived with
-        if p_near >= self.config.confidence_threshold:
+        if p_near >= self._transition_threshold():
             return self._execute(t, sign, parsed.command, p_near, reading, belief)
         if self.state == NavState.APPROACHING:  # on its way to the sign: what decides is read on arrival
             return None
@@ -132,7 +133,8 @@ class Navigator:
             return self._arrived(t, belief)
         if self.state == NavState.APPROACHING:
             approached, self._approached = self._approached, None
-            if approached is not None and approached[0].node == belief.node and self._sure_at_node(belief):
+            if (approached is not None and approached[0].node == belief.node and self._sure_at_node(belief)
+                    and belief.node_probability() >= self._transition_threshold()):
                 # in front of the sign it was sure of, and now sure of being at its node: that is the
                 # reading from within the node (the camera does not repeat a payload it has just sent)
                 sign, command, p, reading = approached
@@ -231,7 +233,12 @@ class Navigator:
                 and self._at_node(belief))
 
     def _sure_reading(self, signs: SignAssociation, command: Command) -> tuple[Sign, float, float] | None:
-        return sure_reading(self.map, signs, command, self.config.confidence_threshold)
+        return sure_reading(self.map, signs, command, self._transition_threshold())
+
+    def _transition_threshold(self) -> float:
+        """A wrong transition loses the mission; a wrong drive on costs a leg that the next sign corrects. So a
+        reading is acted on at the stricter threshold, never below the one for the rest."""
+        return max(self.config.transition_threshold, self.config.confidence_threshold)
 
     def _at_node(self, belief: Belief) -> bool:
         cx, cy = self.map.nodes[belief.node].centre

@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -79,6 +80,21 @@ def test_never_executes_a_transition_on_a_guess(diem):
     assert nav.transitions == [] and nav.state == NavState.LOCALISING
     plan = nav.on_done(12.0, unsure)  # still unsure after looking around: gather evidence
     assert isinstance(plan[0], Rotate | Wait | DriveForward) and nav.transitions == []
+
+
+def test_a_transition_takes_the_stricter_threshold(diem):
+    """Sure of the node at 0.97 suffices to wait for its sign; its command is executed only at 0.99."""
+    nav, b, pose = at_approach(diem, "C", Heading.NORTH)
+    z = sighting_of(diem, "C/DOWN", pose)
+    assert nav.on_sighting(0.5, z, b, reading(diem, ("C/DOWN", 0.985))) is None
+    assert nav.transitions == [] and nav.state == NavState.READING_SIGN
+    nav.on_sighting(0.6, z, b, reading(diem, ("C/DOWN", 0.99)))
+    assert [t.next_node for t in nav.transitions] == ["E"] and nav.state == NavState.DRIVING
+    lax, b, pose = at_approach(diem, "C", Heading.NORTH)
+    lax.config = dataclasses.replace(lax.config, transition_threshold=0.6)  # never below confidence_threshold
+    assert lax.on_sighting(0.5, z, b, reading(diem, ("C/DOWN", 0.96))) is None and lax.transitions == []
+    lax.on_sighting(0.6, z, b, reading(diem, ("C/DOWN", 0.97)))
+    assert [t.next_node for t in lax.transitions] == ["E"]
 
 
 def test_a_sign_of_another_node_is_not_obeyed(diem):

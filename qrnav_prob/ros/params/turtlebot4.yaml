@@ -112,6 +112,7 @@
 # qrnav_navigator estimator.exact.cell_m: grid cell side [m]
 # qrnav_navigator estimator.exact.heading_bins: heading bins (4 more than a multiple of 8: the four headings on bin centres, 45 degrees on bin edges)
 # qrnav_navigator navigator.confidence_threshold: act on the belief only at or above this probability (live)
+# qrnav_navigator navigator.transition_threshold: execute a sign's command only at or above this probability of its outcome (never below confidence_threshold) (live)
 # qrnav_navigator navigator.sign_wait_s: at an intersection, wait this long for its sign before discovery [s]
 # qrnav_navigator navigator.max_discoveries: discovery routines at one intersection before moving on
 # qrnav_navigator navigator.explore_distance_m: drive this far ahead (or to a wall) when the belief is not sure [m]
@@ -286,6 +287,7 @@ qrnav_navigator:
         heading_bins: 76
     navigator:
       confidence_threshold: 0.97
+      transition_threshold: 0.99
       sign_wait_s: 1.5
       max_discoveries: 2
       explore_distance_m: 10.0
