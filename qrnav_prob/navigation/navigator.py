@@ -9,11 +9,11 @@ failed, kidnapped, released.
 
 What decides a transition is which sign the robot reads (``Estimator.sign_probabilities``), summed over the
 signs that lead to the same outcome, read from within the node's radius, at ``transition_threshold``: below
-it, the navigator gathers evidence and never executes a transition on a guess. The other decisions (sure of
-the node, driving on) take ``confidence_threshold``, the lower: a wrong one costs a leg, not the mission. The tables take the heading
+it, the navigator gathers evidence and never executes a transition on a guess. The tables take the heading
 the robot arrived with: after a leg only the sign facing that arrival counts; after a discovery rotation the
-side of the sign read gives it. Decisions at a node need the node to be that sure; driving on to the node
-ahead needs the (node, heading) to be. The output is a goal pose in the map frame.
+side of the sign read gives it. Decisions at a node need the node to be sure at ``confidence_threshold``,
+the lower (a wrong one costs a leg, not the mission); driving on to the node ahead needs the (node, heading)
+to be. The output is a goal pose in the map frame.
 """
 
 from __future__ import annotations
