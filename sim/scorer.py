@@ -226,9 +226,8 @@ class Scorer:
             if believed is not None and true_sign is not None:
                 return sign_outcome(self.model, believed) == sign_outcome(self.model, self.model.signs[true_sign])
             return truth is not None and truth[0] == d.node
-        if d.kind == "at_node":
-            cx, cy = self.model.nodes[d.node].centre
-            return math.hypot(pose[0] - cx, pose[1] - cy) <= self.model.node_radius_m
+        if d.kind == "at_node":  # its probability is of the node (any heading): that is what is judged
+            return truth is not None and truth[0] == d.node
         return truth is not None and (truth[0], truth[1].name) == (d.node, d.heading)
 
     # -- the row ----------------------------------------------------------------------------------------

@@ -97,6 +97,22 @@ def _scored(model, believed_key, true_keys, truth_pose, kind="transition", beari
     return scorer
 
 
+def test_an_at_node_decision_is_judged_by_the_node_its_probability_is_of(grid3):
+    """Sure of being at C: right wherever the true state's node is C, also just outside C's radius driving towards
+    it (the navigator tests the radius on the belief's mean; the probability is of the state); wrong there facing
+    away (the state is B, ahead), and at B."""
+    cx, cy = grid3.nodes["C"].centre
+    bx, by = grid3.nodes["B"].centre
+    outside = cx - grid3.node_radius_m - 0.2
+    verdicts = []
+    for pose in [(cx - 0.5, cy, math.pi), (outside, cy, 0.0), (outside, cy, math.pi), (bx, by, math.pi)]:
+        scorer, nav = Scorer(grid3, 0.97), _Nav()
+        nav.decisions.append(Decision(5.0, "at_node", "C", None, None, 0.99))
+        scorer.navigator(nav, 5.0, np.array(pose), 1.0)
+        verdicts.append((scorer.sure_decisions, scorer.sure_right))
+    assert verdicts == [(1, 1), (1, 1), (1, 0), (1, 0)]
+
+
 def test_the_scorer_tells_two_signs_with_one_payload_in_a_frame_apart_by_bearing(grid3):
     """At E's west approach the camera reads E/W (left, 0.42 rad) and E/N (ahead, -0.1 rad), both STRAIGHTON,
     leading to different nodes: a transition is scored against the reading it was decided on."""
