@@ -133,8 +133,8 @@ class Navigator:
             return self._arrived(t, belief)
         if self.state == NavState.APPROACHING:
             approached, self._approached = self._approached, None
-            if (approached is not None and approached[0].node == belief.node and self._sure_at_node(belief)
-                    and belief.node_probability() >= self._transition_threshold()):
+            if (approached is not None and approached[0].node == belief.node
+                    and self._sure_at_node(belief, self._transition_threshold())):
                 # in front of the sign it was sure of, and now sure of being at its node: that is the
                 # reading from within the node (the camera does not repeat a payload it has just sent)
                 sign, command, p, reading = approached
@@ -227,10 +227,11 @@ class Navigator:
         """Sure of the (node, heading): enough to drive on to the node ahead."""
         return belief.probability >= self.config.confidence_threshold and not belief.global_uncertainty
 
-    def _sure_at_node(self, belief: Belief) -> bool:
-        """Sure of the node (any heading) and within its radius: enough to wait for or look for its sign."""
-        return (belief.node_probability() >= self.config.confidence_threshold and not belief.global_uncertainty
-                and self._at_node(belief))
+    def _sure_at_node(self, belief: Belief, threshold: float | None = None) -> bool:
+        """Sure of the node (any heading; at ``threshold``, by default confidence_threshold) and within its
+        radius: enough to wait for or look for its sign."""
+        threshold = self.config.confidence_threshold if threshold is None else threshold
+        return belief.node_probability() >= threshold and not belief.global_uncertainty and self._at_node(belief)
 
     def _sure_reading(self, signs: SignAssociation, command: Command) -> tuple[Sign, float, float] | None:
         return sure_reading(self.map, signs, command, self._transition_threshold())
