@@ -7,6 +7,7 @@ these two points" cheap numpy indexing for thousands of particles at once.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -117,5 +118,14 @@ class FreeSpace:
         """Free distance from (x, y) along each direction (a lidar fan in one call), up to max_m: sampled one
         cell apart (walls are at least a cell thick)."""
         a = np.ascontiguousarray(np.atleast_1d(np.asarray(directions_rad, float)))
-        return kernels.ray_clearances(self._raster_flat, self.width, self.height, self.x_min, self.y_min,
+        return kernels.ray_clearances(self.ray_skips, self.width, self.height, self.x_min, self.y_min,
                                       self.resolution, float(x), float(y), a, float(max_m))
+
+    @functools.cached_property
+    def ray_skips(self) -> np.ndarray:
+        """Per cell (flat, one byte), 0 where it is not free, else how many samples one cell apart a ray may move
+        on from a point in it, every sample in between free: a point in a cell at chessboard distance D from every
+        non-free cell is at least (D - 1) cells from each (two squares whose centres are D apart along an axis), so
+        the D - 2 samples after it are free (at least 1, at most 255). Built on first use (~10 ms a DIEM raster)."""
+        d = kernels.chessboard_distances(self.raster)
+        return np.clip(d - 1, 1, 255).astype(np.uint8).ravel() * self._raster_flat

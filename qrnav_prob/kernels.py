@@ -20,31 +20,86 @@ TWO_PI = 2.0 * math.pi
 
 
 @numba.njit(cache=True, inline="always")
-def _cell(x, y, x0, y0, inv_res, width, height):
-    """raster_flat_index for one point: clamped onto the raster (whose border is never free)."""
+def _column_row(x, y, x0, y0, inv_res, width, height):
+    """The raster column and row of one point: clamped onto the raster (whose border is never free)."""
     fx = min(max((x - x0) * inv_res, 0.0), width - 0.5)
     fy = min(max((y - y0) * inv_res, 0.0), height - 0.5)
     if fx != fx:  # NaN
         fx = 0.0
     if fy != fy:
         fy = 0.0
-    return int(fy) * width + int(fx)
+    return int(fx), int(fy)
+
+
+@numba.njit(cache=True, inline="always")
+def _cell(x, y, x0, y0, inv_res, width, height):
+    """raster_flat_index for one point (``_column_row``'s cell)."""
+    ix, iy = _column_row(x, y, x0, y0, inv_res, width, height)
+    return iy * width + ix
 
 
 @numba.njit(cache=True)
-def ray_clearances(raster_flat, width, height, x0, y0, res, x, y, angles, max_m):
-    """Free distance from (x, y) along each angle, sampled every ``res`` from 0 (``FreeSpace.clearances``)."""
+def chessboard_distances(raster):
+    """Per cell of a boolean raster, the chessboard (L-infinity) distance in cells from its centre to the nearest
+    False cell's (0 on False cells; off the raster counts as False): two chamfer passes, exact for this metric
+    (``scipy.ndimage.distance_transform_cdt(..., "chessboard")``, a test holds them equal)."""
+    h, w = raster.shape
+    d = np.empty((h, w), np.int32)
+    for iy in range(h):
+        for ix in range(w):
+            if not raster[iy, ix]:
+                d[iy, ix] = 0
+                continue
+            best = min(iy, ix, h - 1 - iy, w - 1 - ix) + 1  # (the raster's edge)
+            if iy > 0:
+                best = min(best, d[iy - 1, ix] + 1)
+                if ix > 0:
+                    best = min(best, d[iy - 1, ix - 1] + 1)
+                if ix < w - 1:
+                    best = min(best, d[iy - 1, ix + 1] + 1)
+            if ix > 0:
+                best = min(best, d[iy, ix - 1] + 1)
+            d[iy, ix] = best
+    for iy in range(h - 1, -1, -1):
+        for ix in range(w - 1, -1, -1):
+            best = d[iy, ix]
+            if best == 0:
+                continue
+            if iy < h - 1:
+                best = min(best, d[iy + 1, ix] + 1)
+                if ix > 0:
+                    best = min(best, d[iy + 1, ix - 1] + 1)
+                if ix < w - 1:
+                    best = min(best, d[iy + 1, ix + 1] + 1)
+            if ix < w - 1:
+                best = min(best, d[iy, ix + 1] + 1)
+            d[iy, ix] = best
+    return d
+
+
+@numba.njit(cache=True)
+def ray_clearances(skips_flat, width, height, x0, y0, res, x, y, angles, max_m):
+    """Free distance from (x, y) along each angle, sampled every ``res`` from 0 (``FreeSpace.clearances``).
+
+    ``skips_flat`` (``FreeSpace.ray_skips``): 0 on a cell that is not free; on a free one, how many samples a
+    ray moves on from it, the ones in between sure to be free. A ray down a corridor tests a few samples, not
+    every cell; the first sample not free, and so the distance, are those of the march that tests them all.
+    One byte a cell, so the look-ups stay in cache (a second array beside the raster cost its gain).
+    """
     out = np.empty(len(angles))
     inv = 1.0 / res
     steps = int(math.ceil(max_m / res - 1e-12))
     for i in range(len(angles)):
         c, s = math.cos(angles[i]), math.sin(angles[i])
         out[i] = max_m
-        for k in range(steps):
+        k = 0
+        while k < steps:
             d = k * res
-            if not raster_flat[_cell(x + c * d, y + s * d, x0, y0, inv, width, height)]:
+            skip = skips_flat[_cell(x + c * d, y + s * d, x0, y0, inv, width, height)]
+            if skip == 0:
                 out[i] = d
                 break
+            k += skip
     return out
 
 
@@ -133,15 +188,21 @@ def _view_gate(xi, yi, cos_ti, sin_ti, sxj, syj, nxj, nyj, max_range_sq, tan_hal
 
 
 @numba.njit(cache=True, inline="always")
+def _window_cell(x, y, x0, y0, inv_res, width, height, origin_x, origin_y, size):
+    """(x, y)'s column and row in a sign's line-of-sight window (``mapindex.SignLineOfSight``), and whether it is
+    inside the window."""
+    ix, iy = _column_row(x, y, x0, y0, inv_res, width, height)  # (not a flat cell's // and %: ~20 ns a pose)
+    lx = ix - origin_x
+    ly = iy - origin_y
+    return lx, ly, 0 <= lx < size and 0 <= ly < size
+
+
+@numba.njit(cache=True, inline="always")
 def _in_sight(x, y, sign, x0, y0, inv_res, width, height, origin_x, origin_y, size, windows):
-    """Line of sight from (x, y) to a sign: its window of the map index (``mapindex.SignLineOfSight``)."""
-    cell = _cell(x, y, x0, y0, inv_res, width, height)
-    iy, ix = cell // width, cell % width
-    lx = ix - origin_x[sign]
-    ly = iy - origin_y[sign]
-    if 0 <= lx < size and 0 <= ly < size:
-        return windows[sign, ly, lx]
-    return False
+    """Line of sight from (x, y) to a sign: its window of the map index. A loop over the poses of one sign takes
+    the sign's origin and window out of the loop (``_window_cell``): a third of the time of this per-pair look."""
+    lx, ly, inside = _window_cell(x, y, x0, y0, inv_res, width, height, origin_x[sign], origin_y[sign], size)
+    return inside and windows[sign, ly, lx]
 
 
 @numba.njit(cache=True)
@@ -302,9 +363,12 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
         sxj, syj, nxj, nyj, caj, saj = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j]
         _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
                           cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error)
+        o_x, o_y, window = los_origin_x[sign_ids[j]], los_origin_y[sign_ids[j]], los_windows[sign_ids[j]]
         for i in range(n):
-            if ok[i] and _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
-                                   los_origin_y, los_size, los_windows):
+            if not ok[i]:
+                continue
+            lx, ly, inside = _window_cell(x[i], y[i], los_x0, los_y0, inv, los_width, los_height, o_x, o_y, los_size)
+            if inside and window[ly, lx]:
                 total[i] += _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped)
     for i in range(n):
         out[i] += peak * total[i]
@@ -390,9 +454,12 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
         sxj, syj, nxj, nyj, caj, saj, c = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j], columns[j]
         _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
                           cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error)
+        o_x, o_y, window = los_origin_x[sign_ids[j]], los_origin_y[sign_ids[j]], los_windows[sign_ids[j]]
         for i in range(n):
-            if ok[i] and _in_sight(x[i], y[i], sign_ids[j], los_x0, los_y0, inv, los_width, los_height, los_origin_x,
-                                   los_origin_y, los_size, los_windows):
+            if not ok[i]:
+                continue
+            lx, ly, inside = _window_cell(x[i], y[i], los_x0, los_y0, inv, los_width, los_height, o_x, o_y, los_size)
+            if inside and window[ly, lx]:
                 lik[i, c] = _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped) * peak
     p = np.zeros(n_columns)
     p_near = np.zeros(n_columns)
@@ -602,13 +669,20 @@ def state_index(x, y, yaw, north_yaw, labels_flat, x0, y0, inv_res, width, heigh
 @numba.njit(cache=True)
 def scan_log_likelihood(x, y, yaw, px, py, table, x0, y0, inv_res, width, height):
     """Per pose, the sum over returns (px, py: robot frame) of the likelihood field's table at each endpoint
-    put in the map frame (``estimation.scan_model``): one pass instead of five (N, B) arrays."""
-    out = np.empty(len(x))
-    for i in range(len(x)):
-        c, s = math.cos(yaw[i]), math.sin(yaw[i])
-        total = 0.0
-        for j in range(len(px)):
-            total += table[_cell(x[i] + c * px[j] - s * py[j], y[i] + s * px[j] + c * py[j], x0, y0, inv_res,
-                                 width, height)]
-        out[i] = total
+    put in the map frame (``estimation.scan_model``): one pass instead of five (N, B) arrays.
+
+    The returns in the outer loop and the poses in the inner one, which the compiler vectorises (gathers from
+    the table); each pose's sum still adds its returns in their order, so the floats are the pose-major loop's.
+    """
+    n = len(x)
+    c = np.empty(n)
+    s = np.empty(n)
+    for i in range(n):
+        c[i], s[i] = math.cos(yaw[i]), math.sin(yaw[i])
+    out = np.zeros(n)
+    for j in range(len(px)):
+        pxj, pyj = px[j], py[j]
+        for i in range(n):
+            out[i] += table[_cell(x[i] + c[i] * pxj - s[i] * pyj, y[i] + s[i] * pxj + c[i] * pyj, x0, y0, inv_res,
+                                  width, height)]
     return out

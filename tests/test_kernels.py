@@ -9,7 +9,7 @@ from qrnav_prob.angles import wrap
 from qrnav_prob.estimation import modes
 from qrnav_prob.estimation.motion import MotionModelConfig, sample_motion, standard_normal
 from qrnav_prob.estimation.scan_model import ScanModel, ScanModelConfig, endpoint_cells
-from qrnav_prob.freespace import raster_flat_index
+from qrnav_prob.freespace import Corridor, raster_flat_index
 from qrnav_prob.records import Scan
 
 
@@ -55,6 +55,35 @@ def test_ray_clearances_are_the_numpy_march(any_map, seed):
             assert np.array_equal(got, reference_clearances(free, x, y, angles, max_m))
     off = free.clearances(free.x_min - 5.0, free.y_min - 5.0, angles, 3.0)  # off the raster: blocked at once
     assert np.array_equal(off, reference_clearances(free, free.x_min - 5.0, free.y_min - 5.0, angles, 3.0))
+
+
+def test_chessboard_distances_are_scipys(any_map):
+    from scipy.ndimage import distance_transform_cdt
+
+    from qrnav_prob import kernels
+
+    raster = any_map.free.raster
+    framed = np.pad(raster, 1)  # (off the raster counts as not free: scipy's transform needs the frame drawn)
+    want = distance_transform_cdt(framed, metric="chessboard")[1:-1, 1:-1]
+    assert np.array_equal(kernels.chessboard_distances(raster), want)
+    rng = np.random.default_rng(0)
+    blobs = rng.random((61, 47)) < 0.93  # ragged free space touching the edge
+    want = distance_transform_cdt(np.pad(blobs, 1), metric="chessboard")[1:-1, 1:-1]
+    assert np.array_equal(kernels.chessboard_distances(blobs), want)
+
+
+def test_ray_skips_never_jump_a_wall():
+    """Rays through ragged free space (thin walls, single cells) stop where the full march stops."""
+    from qrnav_prob.freespace import FreeSpace
+
+    rng = np.random.default_rng(3)
+    free = FreeSpace([Corridor("a", np.array([[0.0, 0.0], [6.0, 0.0], [6.0, 4.0], [0.0, 4.0]]))], 0.05)
+    holes = rng.random(free.raster.shape) < 0.01  # lone blocked cells a skip could step over
+    free.raster[holes] = False
+    free._raster_flat = free.raster.ravel()
+    angles = np.linspace(-np.pi, np.pi, 721)
+    for x, y in free.sample(40, rng):
+        assert np.array_equal(free.clearances(x, y, angles, 8.0), reference_clearances(free, x, y, angles, 8.0))
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -376,7 +405,12 @@ def test_the_scan_likelihood_kernel_sums_the_field_at_numpys_endpoint_cells(any_
     poses[:5, :2] = [[np.nan, 0.0], [1e6, -1e6], [-1e6, 1e6], [0.0, np.nan], [any_map.free.x_max, 0.0]]
     scan = Scan(-np.pi, 2 * np.pi / 90, rng.uniform(0.2, 14.0, 90), 12.0)
     px, py = model.endpoints(scan)
-    expected = model.table[endpoint_cells(any_map.free, poses, px, py)].sum(1, dtype=np.float64)
+    cells = endpoint_cells(any_map.free, poses, px, py)
+    expected = model.table[cells].sum(1, dtype=np.float64)
     got = model.log_likelihood(poses, scan) * len(px) / model.cfg.effective_beams
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
+    in_order = np.zeros(len(poses))  # each pose's returns added one after the other, as the kernel adds them
+    for j in range(cells.shape[1]):
+        in_order += model.table[cells[:, j]]
+    assert np.array_equal(model.log_likelihood(poses, scan), in_order * (model.cfg.effective_beams / len(px)))
     assert len(px) == min(beams, len(scan.points[0]))
