@@ -1,4 +1,5 @@
-"""The simulator's compiled kernels (numba): the camera's view of the signs, one frame at a time.
+"""The simulator's compiled kernels (numba): the camera's view of the signs, one frame at a time; the lidar's
+rays against the obstacles.
 
 ``SignView.in_view`` ran ~40 small numpy operations per frame over a few
 dozen signs (0.2 ms, the simulator's largest cost); the same arithmetic per
@@ -86,3 +87,23 @@ def signs_in_view(sign_xy, sign_yaw, half_sheet, x, y, yaw, reach, fx, width, he
         out[j, 2] = _wrap(sign_yaw[j] - yaw - math.pi)
         out[j, 3] = incidence
     return seen, out
+
+
+@numba.njit(cache=True)
+def obstacle_clearances(walls, x, y, cos_a, sin_a, obstacles, max_m):
+    """Each ray's free distance (``walls``: to the walls) cut at the first disc it enters: ``SimWorld.clearances``'
+    numpy arrays of (ray, disc) pairs in one loop, the same floats. ``obstacles``: (M, 4) of x, y, radius and
+    its square (Python's); discs beyond max_m of (x, y) in x or y are left out, as there."""
+    out = walls.copy()
+    for k in range(len(obstacles)):
+        r = obstacles[k, 2]
+        if not (abs(obstacles[k, 0] - x) < max_m + r and abs(obstacles[k, 1] - y) < max_m + r):
+            continue
+        ox, oy, r2 = obstacles[k, 0] - x, obstacles[k, 1] - y, obstacles[k, 3]
+        centre2 = ox**2 + oy**2
+        for i in range(len(out)):
+            along = ox * cos_a[i] + oy * sin_a[i]
+            gap = r2 - (centre2 - along**2)
+            if along > 0 and gap > 0:
+                out[i] = min(out[i], max(0.0, along - math.sqrt(gap)))
+    return out

@@ -28,6 +28,7 @@ from qrnav_prob.profiles.odometry import load_odometry_profile
 from qrnav_prob.records import OdometryIncrement, Scan
 from qrnav_prob.settings import Settings, param
 
+from . import kernels
 from .kinematics import MAX_SPEED_M_S, MAX_TURN_RAD_S, WheelOdometry, increment, unicycle_step
 from .lidar import noisy_ranges, surveyed_walls
 
@@ -188,19 +189,10 @@ class SimWorld:
         x, y = float(self.pose[0]), float(self.pose[1])
         a = self.pose[2] + np.asarray(rel_angles, float)
         d = self.walls.clearances(x, y, a, max_m)
-        near = [o for o in self.obstacles if abs(o.x - x) < max_m + o.r and abs(o.y - y) < max_m + o.r]
-        if not near:
+        if not self.obstacles:
             return d
-        obs = np.array([(o.x - x, o.y - y, o.r**2) for o in near])
-        dx, dy = np.cos(a)[:, None], np.sin(a)[:, None]
-        along = obs[None, :, 0] * dx + obs[None, :, 1] * dy
-        perp2 = (obs[:, 0] ** 2 + obs[:, 1] ** 2)[None, :] - along**2
-        gap = obs[None, :, 2] - perp2
-        hit = (along > 0) & (gap > 0)
-        if not hit.any():
-            return d
-        dist = np.where(hit, np.maximum(0.0, along - np.sqrt(np.maximum(gap, 0.0))), np.inf)
-        return np.minimum(d, dist.min(1))
+        discs = np.array([(o.x, o.y, o.r, o.r**2) for o in self.obstacles])
+        return kernels.obstacle_clearances(d, x, y, np.cos(a), np.sin(a), discs, float(max_m))
 
     def scan_due(self) -> bool:
         if self.lifted or self.t + 1e-9 < self._next_scan:

@@ -49,3 +49,39 @@ def test_a_world_scan_is_the_buildings_walls_not_the_maps(diem):
     ok = perfect < cfg.lidar_range_m
     off = np.abs(perfect[ok] - mapped[ok])  # the map's walls at half its cell: the same but at grazing rays
     assert np.median(off) < np.median(np.abs(error))
+
+
+def numpy_obstacle_clearances(world, d, rel_angles, max_m):
+    """The numpy code ``kernels.obstacle_clearances`` replaced: (ray, disc) arrays of the discs near the robot."""
+    x, y = float(world.pose[0]), float(world.pose[1])
+    a = world.pose[2] + np.asarray(rel_angles, float)
+    near = [o for o in world.obstacles if abs(o.x - x) < max_m + o.r and abs(o.y - y) < max_m + o.r]
+    if not near:
+        return d
+    obs = np.array([(o.x - x, o.y - y, o.r**2) for o in near])
+    dx, dy = np.cos(a)[:, None], np.sin(a)[:, None]
+    along = obs[None, :, 0] * dx + obs[None, :, 1] * dy
+    gap = obs[None, :, 2] - ((obs[:, 0] ** 2 + obs[:, 1] ** 2)[None, :] - along**2)
+    hit = (along > 0) & (gap > 0)
+    dist = np.where(hit, np.maximum(0.0, along - np.sqrt(np.maximum(gap, 0.0))), np.inf)
+    return np.minimum(d, dist.min(1))
+
+
+def test_the_rays_stop_at_the_obstacles_as_the_numpy_code_stopped_them(diem):
+    cfg = WorldConfig(static_obstacles=4, moving_obstacles=2)
+    rng = np.random.default_rng(7)
+    start = (*diem.approach_point("C", diem.arrival_states()[0][1]), 0.0)
+    world = SimWorld(diem, cfg, rng, start)
+    angles = np.linspace(-np.pi, np.pi, 361, endpoint=False)
+    blocked = 0
+    for ox, oy in diem.free.sample(60, rng):  # the robot beside each obstacle in turn, and anywhere
+        o = world.obstacles[int(rng.integers(len(world.obstacles)))]
+        world.pose = np.array([o.x + rng.uniform(-1.5, 1.5), o.y + rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)])
+        for pose in (world.pose.copy(), np.array([ox, oy, 0.3])):
+            world.pose = pose
+            for max_m in (3.0, 12.0):
+                walls = world.walls.clearances(float(pose[0]), float(pose[1]), pose[2] + angles, max_m)
+                got = world.clearances(angles, max_m)
+                assert np.array_equal(got, numpy_obstacle_clearances(world, walls, angles, max_m))
+                blocked += int((got < walls).sum())
+    assert blocked > 1000  # the discs cut many rays
