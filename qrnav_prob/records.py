@@ -9,6 +9,7 @@ camera, positive = its face turned to the camera's left).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -142,6 +143,16 @@ class Sighting:
         return None if self.sign_yaw_rad is None else wrap(2.0 * self.bearing_rad - self.sign_yaw_rad)
 
 
+@functools.lru_cache(maxsize=16)
+def _beam_directions(angle_min: float, angle_increment: float, beams: int):
+    """A scan's beam angles (wrapped) and their cos and sin, read-only: a lidar sends the same ones every scan."""
+    angles = wrap(angle_min + angle_increment * np.arange(beams))
+    out = (angles, np.cos(angles), np.sin(angles))
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
 @dataclass(frozen=True)
 class Scan:
     """A planar lidar scan in the robot frame (base_link): beam i at ``angle_min + i * angle_increment``, left
@@ -164,11 +175,10 @@ class Scan:
         r = np.where(np.isinf(r) | (r > self.max_range_m), self.max_range_m, r)
         r = np.where(r < 0, np.nan, r)
         object.__setattr__(self, "ranges", r)
-        angles = wrap(self.angle_min + self.angle_increment * np.arange(len(r)))
+        angles, cos, sin = _beam_directions(float(self.angle_min), float(self.angle_increment), len(r))
         object.__setattr__(self, "_angles", angles)
         ok = np.isfinite(r) & (r < self.max_range_m)  # the returns, as points in the robot frame
-        object.__setattr__(self, "_points", (np.ascontiguousarray(r[ok] * np.cos(angles[ok])),
-                                             np.ascontiguousarray(r[ok] * np.sin(angles[ok]))))
+        object.__setattr__(self, "_points", (r[ok] * cos[ok], r[ok] * sin[ok]))
 
     def clearances(self, rel_angles, half_width: float = 0.06) -> np.ndarray:
         """The nearest return within +-half_width of each angle (robot frame), max_range_m where there is none."""

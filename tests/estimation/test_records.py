@@ -57,3 +57,25 @@ def test_every_estimators_belief_is_strict_json(grid3, name):
 
     d = make_estimator(name, grid3, np.random.default_rng(0)).belief().as_dict()
     assert json.loads(json.dumps(d, allow_nan=False)) == d
+
+
+def test_a_scans_points_are_its_returns_at_their_own_beam_angles():
+    """The beam directions are shared between scans of the same layout (cached); each scan's points are still
+    its ranges at those angles, and one scan cannot change another's."""
+    from qrnav_prob.angles import wrap
+    from qrnav_prob.records import Scan
+
+    rng = np.random.default_rng(0)
+    for beams, start, step in ((180, -math.pi, 2 * math.pi / 180), (7, 0.3, 0.11), (180, -math.pi, 2 * math.pi / 180)):
+        ranges = rng.uniform(0.1, 14.0, beams)
+        ranges[rng.random(beams) < 0.2] = np.inf
+        ranges[rng.random(beams) < 0.1] = np.nan
+        scan = Scan(start, step, ranges, 12.0)
+        angles = wrap(start + step * np.arange(beams))
+        ok = np.isfinite(scan.ranges) & (scan.ranges < 12.0)
+        px, py = scan.points
+        assert np.array_equal(scan._angles, angles)
+        assert np.array_equal(px, scan.ranges[ok] * np.cos(angles[ok]))
+        assert np.array_equal(py, scan.ranges[ok] * np.sin(angles[ok]))
+        with pytest.raises(ValueError):
+            scan._angles[0] = 1.0  # (shared: read-only)
