@@ -97,7 +97,7 @@ def restore_moments(poses, weights, targets, c, old_mean, old_chol, is_compact, 
     slot = np.full(k, -1)
     slot[modes] = np.arange(len(modes))
     j = slot[c]  # targets are exactly the particles of compact modes
-    sub = poses[targets]
+    sub = np.take(poses, targets, axis=0)
     if current is None:
         _, _, mean, cov = moments(sub, weights[targets], j, len(modes))
     else:

@@ -331,13 +331,13 @@ class ParticleFilter(Estimator):
         if self.settling is not None:
             self.settling.strata = None
         old_poses, old_w = self.poses, self.weights
-        self.poses = self.poses[keep]
+        self.poses = np.take(self.poses, keep, axis=0)  # (rows by take: a third of fancy indexing's time)
         self.weights = np.full(self.n, 1.0 / self.n) if new_w is None else new_w
         self._ranks = ranks_within(groups_of(states[keep], self.map.n_states))
         if self.scales is not None:  # the scales follow their particles, with a random walk to keep up
             walk = self.config.motion.scale_walk * np.sqrt(self._moved)
-            steps = self.rng.standard_normal((int(self._ranks.max()) + 1, 2))[self._ranks]
-            self.scales = self.scales[keep] + walk * steps
+            steps = np.take(self.rng.standard_normal((int(self._ranks.max()) + 1, 2)), self._ranks, axis=0)
+            self.scales = np.take(self.scales, keep, axis=0) + walk * steps
             self._moved = 0.0
         self.rivals.reindex(keep)
         if self.pf.regularise:

@@ -47,6 +47,9 @@ class GatedPairs:
     incidence: np.ndarray | None = None  # soft gates only: angle between the sign's normal and the line of sight
 
 
+MAX_CACHED_SIGN_SETS = 4096  # gate arguments kept per set of candidate signs (a few dozen in a mission)
+
+
 class SignVisibility:
     """The estimators' visibility model of the map's signs (vectorised over poses and signs)."""
 
@@ -64,6 +67,7 @@ class SignVisibility:
         self._tan_half_fov = math.tan(self.half_fov)
         self._cos_readable_sq = math.cos(self.readable) ** 2
         self.los = model.index.line_of_sight(self.max_range)
+        self._gate_args: dict[bytes, tuple] = {}
 
     def line_of_sight(self, sign_idx, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Whether sign sign_idx (one index, or one per point) is in line of sight from each point."""
@@ -101,12 +105,23 @@ class SignVisibility:
         return kernels.signs_near_box(x, y, sx, sy, reach_sq)
 
     def gate_args(self, signs: np.ndarray) -> tuple:
-        """The compiled gates' arguments after the poses (``kernels.gate_pairs``) for these signs (map indices)."""
-        los = self.los
-        return (self._sign_xy32[signs, 0], self._sign_xy32[signs, 1], self._sign_normal32[signs, 0],
-                self._sign_normal32[signs, 1], signs, self.max_range**2, self._tan_half_fov, self._cos_readable_sq,
-                los.x0, los.y0, los.resolution, los.width, los.height, los.origin_x, los.origin_y, los.size,
-                los.windows)
+        """The compiled gates' arguments after the poses (``kernels.gate_pairs``) for these signs (map indices).
+
+        Kept per set of signs (a filter asks for the same few at every sighting of a sign), so the kernels only
+        read them (writable arrays still: a read-only one is another type to numba, compiled once more)."""
+        key = np.asarray(signs, np.int64).tobytes()
+        found = self._gate_args.get(key)
+        if found is None:
+            if len(self._gate_args) >= MAX_CACHED_SIGN_SETS:
+                self._gate_args.clear()
+            ids = np.array(signs, np.int64)
+            los = self.los
+            parts = (self._sign_xy32[ids, 0], self._sign_xy32[ids, 1], self._sign_normal32[ids, 0],
+                     self._sign_normal32[ids, 1], ids)
+            found = self._gate_args[key] = (*parts, self.max_range**2, self._tan_half_fov, self._cos_readable_sq,
+                                            los.x0, los.y0, los.resolution, los.width, los.height, los.origin_x,
+                                            los.origin_y, los.size, los.windows)
+        return found
 
     def gated_pairs(self, x: np.ndarray, y: np.ndarray, t: np.ndarray, idx: np.ndarray,
                     soft_reach: float | None = None) -> GatedPairs | None:
