@@ -198,11 +198,17 @@ def _window_cell(x, y, x0, y0, inv_res, width, height, origin_x, origin_y, size)
 
 
 @numba.njit(cache=True, inline="always")
+def _window_sees(windows, sign, lx, ly, inside):
+    """Whether the sign's window marks its cell (lx, ly) as in sight of it (nothing outside the window is)."""
+    return inside and windows[sign, ly, lx]
+
+
+@numba.njit(cache=True, inline="always")
 def _in_sight(x, y, sign, x0, y0, inv_res, width, height, origin_x, origin_y, size, windows):
     """Line of sight from (x, y) to a sign: its window of the map index. A loop over the poses of one sign takes
-    the sign's origin and window out of the loop (``_window_cell``): a third of the time of this per-pair look."""
+    the sign's origin out of the loop (``_window_cell``): a third of the time of this per-pair look."""
     lx, ly, inside = _window_cell(x, y, x0, y0, inv_res, width, height, origin_x[sign], origin_y[sign], size)
-    return inside and windows[sign, ly, lx]
+    return _window_sees(windows, sign, lx, ly, inside)
 
 
 @numba.njit(cache=True)
@@ -363,12 +369,13 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
         sxj, syj, nxj, nyj, caj, saj = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j]
         _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
                           cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error)
-        o_x, o_y, window = los_origin_x[sign_ids[j]], los_origin_y[sign_ids[j]], los_windows[sign_ids[j]]
+        sid = sign_ids[j]
+        o_x, o_y = los_origin_x[sid], los_origin_y[sid]
         for i in range(n):
             if not ok[i]:
                 continue
             lx, ly, inside = _window_cell(x[i], y[i], los_x0, los_y0, inv, los_width, los_height, o_x, o_y, los_size)
-            if inside and window[ly, lx]:
+            if _window_sees(los_windows, sid, lx, ly, inside):
                 total[i] += _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped)
     for i in range(n):
         out[i] += peak * total[i]
@@ -454,12 +461,13 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
         sxj, syj, nxj, nyj, caj, saj, c = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j], columns[j]
         _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
                           cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error)
-        o_x, o_y, window = los_origin_x[sign_ids[j]], los_origin_y[sign_ids[j]], los_windows[sign_ids[j]]
+        sid = sign_ids[j]
+        o_x, o_y = los_origin_x[sid], los_origin_y[sid]
         for i in range(n):
             if not ok[i]:
                 continue
             lx, ly, inside = _window_cell(x[i], y[i], los_x0, los_y0, inv, los_width, los_height, o_x, o_y, los_size)
-            if inside and window[ly, lx]:
+            if _window_sees(los_windows, sid, lx, ly, inside):
                 lik[i, c] = _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped) * peak
     p = np.zeros(n_columns)
     p_near = np.zeros(n_columns)
