@@ -677,20 +677,13 @@ def state_index(x, y, yaw, north_yaw, labels_flat, x0, y0, inv_res, width, heigh
 @numba.njit(cache=True)
 def scan_log_likelihood(x, y, yaw, px, py, table, x0, y0, inv_res, width, height):
     """Per pose, the sum over returns (px, py: robot frame) of the likelihood field's table at each endpoint
-    put in the map frame (``estimation.scan_model``): one pass instead of five (N, B) arrays.
-
-    The returns in the outer loop and the poses in the inner one, which the compiler vectorises (gathers from
-    the table); each pose's sum still adds its returns in their order, so the floats are the pose-major loop's.
-    """
-    n = len(x)
-    c = np.empty(n)
-    s = np.empty(n)
-    for i in range(n):
-        c[i], s[i] = math.cos(yaw[i]), math.sin(yaw[i])
-    out = np.zeros(n)
-    for j in range(len(px)):
-        pxj, pyj = px[j], py[j]
-        for i in range(n):
-            out[i] += table[_cell(x[i] + c[i] * pxj - s[i] * pyj, y[i] + s[i] * pxj + c[i] * pyj, x0, y0, inv_res,
-                                  width, height)]
+    put in the map frame (``estimation.scan_model``): one pass instead of five (N, B) arrays."""
+    out = np.empty(len(x))
+    for i in range(len(x)):
+        c, s = math.cos(yaw[i]), math.sin(yaw[i])
+        total = 0.0
+        for j in range(len(px)):
+            total += table[_cell(x[i] + c * px[j] - s * py[j], y[i] + s * px[j] + c * py[j], x0, y0, inv_res,
+                                 width, height)]
+        out[i] = total
     return out

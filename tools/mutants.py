@@ -80,7 +80,7 @@ MUTANTS = [
     Mutant("lidar-through-obstacles", "sim/kernels.py", "out[i] = min(out[i], max(0.0, along - math.sqrt(gap)))",
            "pass", (f"{S}/test_lidar.py",)),
     Mutant("scan-endpoints-not-turned", "qrnav_prob/kernels.py",
-           "x[i] + c[i] * pxj - s[i] * pyj, y[i] + s[i] * pxj + c[i] * pyj", "x[i] + pxj, y[i] + pyj",
+           "x[i] + c * px[j] - s * py[j], y[i] + s * px[j] + c * py[j]", "x[i] + px[j], y[i] + py[j]",
            (f"{E}/test_scan_model.py",)),
     Mutant("scan-fused-while-still", "qrnav_prob/estimation/base.py",
            "if self._since_scan is not None and self._since_scan[0] < cfg.min_d and self._since_scan[1] < cfg.min_a:",
