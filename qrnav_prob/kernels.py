@@ -39,45 +39,6 @@ def _cell(x, y, x0, y0, inv_res, width, height):
 
 
 @numba.njit(cache=True)
-def chessboard_distances(raster):
-    """Per cell of a boolean raster, the chessboard (L-infinity) distance in cells from its centre to the nearest
-    False cell's (0 on False cells; off the raster counts as False): two chamfer passes, exact for this metric
-    (``scipy.ndimage.distance_transform_cdt(..., "chessboard")``, a test holds them equal)."""
-    h, w = raster.shape
-    d = np.empty((h, w), np.int32)
-    for iy in range(h):
-        for ix in range(w):
-            if not raster[iy, ix]:
-                d[iy, ix] = 0
-                continue
-            best = min(iy, ix, h - 1 - iy, w - 1 - ix) + 1  # (the raster's edge)
-            if iy > 0:
-                best = min(best, d[iy - 1, ix] + 1)
-                if ix > 0:
-                    best = min(best, d[iy - 1, ix - 1] + 1)
-                if ix < w - 1:
-                    best = min(best, d[iy - 1, ix + 1] + 1)
-            if ix > 0:
-                best = min(best, d[iy, ix - 1] + 1)
-            d[iy, ix] = best
-    for iy in range(h - 1, -1, -1):
-        for ix in range(w - 1, -1, -1):
-            best = d[iy, ix]
-            if best == 0:
-                continue
-            if iy < h - 1:
-                best = min(best, d[iy + 1, ix] + 1)
-                if ix > 0:
-                    best = min(best, d[iy + 1, ix - 1] + 1)
-                if ix < w - 1:
-                    best = min(best, d[iy + 1, ix + 1] + 1)
-            if ix < w - 1:
-                best = min(best, d[iy, ix + 1] + 1)
-            d[iy, ix] = best
-    return d
-
-
-@numba.njit(cache=True)
 def ray_clearances(skips_flat, width, height, x0, y0, res, x, y, angles, max_m):
     """Free distance from (x, y) along each angle, sampled every ``res`` from 0 (``FreeSpace.clearances``).
 

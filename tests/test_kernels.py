@@ -57,19 +57,15 @@ def test_ray_clearances_are_the_numpy_march(any_map, seed):
     assert np.array_equal(off, reference_clearances(free, free.x_min - 5.0, free.y_min - 5.0, angles, 3.0))
 
 
-def test_chessboard_distances_are_scipys(any_map):
+def test_ray_skips_are_the_chessboard_distance_less_one(any_map):
+    """FreeSpace.ray_skips: scipy's chessboard transform (off the raster not free), D - 1 clipped to 1..255 on
+    free cells, 0 on the others."""
     from scipy.ndimage import distance_transform_cdt
 
-    from qrnav_prob import kernels
-
-    raster = any_map.free.raster
-    framed = np.pad(raster, 1)  # (off the raster counts as not free: scipy's transform needs the frame drawn)
-    want = distance_transform_cdt(framed, metric="chessboard")[1:-1, 1:-1]
-    assert np.array_equal(kernels.chessboard_distances(raster), want)
-    rng = np.random.default_rng(0)
-    blobs = rng.random((61, 47)) < 0.93  # ragged free space touching the edge
-    want = distance_transform_cdt(np.pad(blobs, 1), metric="chessboard")[1:-1, 1:-1]
-    assert np.array_equal(kernels.chessboard_distances(blobs), want)
+    free = any_map.free
+    d = distance_transform_cdt(np.pad(free.raster, 1), metric="chessboard")[1:-1, 1:-1]
+    want = np.where(free.raster, np.clip(d - 1, 1, 255), 0).ravel()
+    assert free.ray_skips.dtype == np.uint8 and np.array_equal(free.ray_skips, want) and want.max() > 10
 
 
 def test_ray_skips_never_jump_a_wall():
