@@ -95,6 +95,29 @@ def free_along(px, py, angles, half_width, max_range):
     return out
 
 
+@numba.njit(cache=True)
+def scan_returns(ranges, max_range, cos_beam, sin_beam):
+    """A scan's ranges as ``Scan`` keeps them (infinite or beyond max_range: max_range; negative: NaN) and its
+    returns (finite, short of max_range) as x and y in the robot frame: the numpy masks' values in one pass."""
+    n = len(ranges)
+    out = np.empty(n)
+    px = np.empty(n)
+    py = np.empty(n)
+    m = 0
+    for i in range(n):
+        r = ranges[i]
+        if math.isinf(r) or r > max_range:
+            r = max_range
+        elif r < 0.0:
+            r = math.nan
+        out[i] = r
+        if math.isfinite(r) and r < max_range:
+            px[m] = r * cos_beam[i]
+            py[m] = r * sin_beam[i]
+            m += 1
+    return out, px[:m], py[:m]
+
+
 @numba.njit(cache=True, inline="always")
 def _segment(axis, v):
     """searchsorted(axis, v, 'right') - 1, clipped to [0, len - 2]: the interval of v on an ascending axis."""

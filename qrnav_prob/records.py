@@ -172,13 +172,11 @@ class Scan:
             raise InputError("scan", f"{len(r)} beams (1 to {MAX_SCAN_BEAMS} accepted)")
         if not 0 < self.max_range_m <= 100.0 or not 0 < abs(self.angle_increment) <= math.pi:
             raise InputError("scan", f"max range {self.max_range_m} m / increment {self.angle_increment} rad")
-        r = np.where(np.isinf(r) | (r > self.max_range_m), self.max_range_m, r)
-        r = np.where(r < 0, np.nan, r)
-        object.__setattr__(self, "ranges", r)
         angles, cos, sin = _beam_directions(float(self.angle_min), float(self.angle_increment), len(r))
+        r, px, py = kernels.scan_returns(r, float(self.max_range_m), cos, sin)  # (inf: max range; < 0: NaN)
+        object.__setattr__(self, "ranges", r)
         object.__setattr__(self, "_angles", angles)
-        ok = np.isfinite(r) & (r < self.max_range_m)  # the returns, as points in the robot frame
-        object.__setattr__(self, "_points", (r[ok] * cos[ok], r[ok] * sin[ok]))
+        object.__setattr__(self, "_points", (px, py))  # the returns, as points in the robot frame
 
     def clearances(self, rel_angles, half_width: float = 0.06) -> np.ndarray:
         """The nearest return within +-half_width of each angle (robot frame), max_range_m where there is none."""

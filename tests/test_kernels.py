@@ -110,6 +110,26 @@ def test_free_along_is_the_numpy_band(seed):
     assert np.array_equal(empty.free_along(angles, 0.2), np.full(16, 12.0))
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_a_scans_ranges_and_returns_are_the_numpy_masks(seed):
+    """Scan keeps inf and beyond-range beams as max range and negative ones as NaN, and its returns (finite,
+    short of max range) as points: the numpy masks it used, value for value (``kernels.scan_returns``)."""
+    rng = np.random.default_rng(seed)
+    raw = rng.uniform(-1.0, 14.0, 360)
+    for value, share in ((np.inf, 0.1), (-np.inf, 0.02), (np.nan, 0.05), (12.0, 0.02)):
+        raw[rng.random(360) < share] = value
+    before = raw.copy()
+    scan = Scan(-np.pi, 2 * np.pi / 360, raw, 12.0)
+    assert np.array_equal(raw, before, equal_nan=True)  # (the caller's array is left as it was)
+    r = np.where(np.isinf(raw) | (raw > 12.0), 12.0, raw)
+    r = np.where(r < 0, np.nan, r)
+    ok = np.isfinite(r) & (r < 12.0)
+    angles = wrap(-np.pi + 2 * np.pi / 360 * np.arange(360))
+    assert np.array_equal(scan.ranges, r, equal_nan=True) and np.isnan(scan.ranges).sum() > 10
+    assert np.array_equal(scan.points[0], r[ok] * np.cos(angles)[ok])
+    assert np.array_equal(scan.points[1], r[ok] * np.sin(angles)[ok])
+
+
 def reference_moments(poses, weights, groups, k):
     """estimation.modes.moments as numpy computed it before the kernel."""
     from qrnav_prob.angles import wrap
