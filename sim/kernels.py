@@ -1,5 +1,5 @@
 """The simulator's compiled kernels (numba): the camera's view of the signs, one frame at a time; the lidar's
-rays against the obstacles.
+rays against the obstacles, and its noise.
 
 ``SignView.in_view`` ran ~40 small numpy operations per frame over a few
 dozen signs (0.2 ms, the simulator's largest cost); the same arithmetic per
@@ -106,4 +106,19 @@ def obstacle_clearances(walls, x, y, cos_a, sin_a, obstacles, max_m):
             gap = r2 - (centre2 - along**2)
             if along > 0 and gap > 0:
                 out[i] = min(out[i], max(0.0, along - math.sqrt(gap)))
+    return out
+
+
+@numba.njit(cache=True)
+def lidar_noise(ranges, max_m, sigma_m, sigma_share, dropout, normals, uniforms):
+    """``lidar.noisy_ranges``' arithmetic on its draws (``normals`` then ``uniforms``, one per beam): the numpy
+    expressions' floats, beam by beam, without their temporaries."""
+    out = np.empty(len(ranges))
+    for i in range(len(ranges)):
+        r = ranges[i]
+        returned = r < max_m
+        noise = normals[i] * (sigma_m + sigma_share * (r if returned else 0.0))
+        out[i] = min(max(r + noise, 0.0), max_m) if returned else math.inf
+        if uniforms[i] < dropout:
+            out[i] = math.nan
     return out

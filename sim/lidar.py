@@ -16,6 +16,8 @@ import numpy as np
 
 from qrnav_prob.freespace import Corridor, FreeSpace
 
+from . import kernels
+
 
 def surveyed_walls(free: FreeSpace, sigma_m: float, rng: np.random.Generator) -> FreeSpace:
     """The building's free space: each corridor polygon's corners off the map's by N(0, sigma_m) in x and y,
@@ -28,9 +30,7 @@ def noisy_ranges(ranges: np.ndarray, max_range_m: float, sigma_m: float, sigma_s
                  rng: np.random.Generator) -> np.ndarray:
     """Ranges with Gaussian noise (sigma_m + sigma_share * range) and ``dropout`` of the beams unread (NaN);
     beyond max_range_m (or no return) stays inf."""
-    r = np.asarray(ranges, float)
-    returned = r < max_range_m
-    noise = rng.standard_normal(len(r)) * (sigma_m + sigma_share * np.where(returned, r, 0.0))
-    out = np.where(returned, np.clip(r + noise, 0.0, max_range_m), np.inf)
-    out[rng.random(len(r)) < dropout] = np.nan
-    return out
+    r = np.ascontiguousarray(ranges, float)
+    normals = rng.standard_normal(len(r))
+    return kernels.lidar_noise(r, float(max_range_m), float(sigma_m), float(sigma_share), float(dropout), normals,
+                               rng.random(len(r)))

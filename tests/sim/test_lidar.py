@@ -32,6 +32,20 @@ def test_ranges_carry_noise_growing_with_range_and_a_share_of_beams_without_a_re
     assert abs(near.mean() - 1.0) < 0.001 and np.all(np.isinf(r[40000:][read[40000:]]))
 
 
+def test_the_noise_kernel_gives_the_numpy_expressions_floats():
+    """sim.kernels.lidar_noise: the numpy code it replaced, on the same draws from the same seed."""
+    truth = np.random.default_rng(5).uniform(0.0, 14.0, 2000)
+    truth[::7] = np.inf
+    truth[3::11] = 0.001  # (clipped at 0 about half the time)
+    got = noisy_ranges(truth, 12.0, 0.01, 0.02, 0.1, np.random.default_rng(6))
+    rng = np.random.default_rng(6)
+    returned = truth < 12.0
+    noise = rng.standard_normal(len(truth)) * (0.01 + 0.02 * np.where(returned, truth, 0.0))
+    want = np.where(returned, np.clip(truth + noise, 0.0, 12.0), np.inf)
+    want[rng.random(len(truth)) < 0.1] = np.nan
+    assert np.array_equal(got, want, equal_nan=True) and np.isnan(want).sum() > 100 and (want == 0.0).sum() > 0
+
+
 def test_a_world_scan_is_the_buildings_walls_not_the_maps(diem):
     cfg = WorldConfig(static_obstacles=0, moving_obstacles=0)
     start = (*diem.approach_point("C", diem.arrival_states()[0][1]), 0.0)
