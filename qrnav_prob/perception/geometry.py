@@ -91,24 +91,25 @@ def geometry_from_corners(corners: np.ndarray, intrinsics: CameraIntrinsics, siz
     t = np.asarray(tvecs[best], float).ravel()
     rng = math.hypot(t[0], t[2])
     bearing = math.atan2(-t[0], t[2])
-    yaws = [_sign_yaw(rvecs[i]) for i in order]
     ambiguous = len(order) > 1 and (errs[order[1]] < AMBIGUITY_RATIO * max(errs[best], 1e-3)
                                     or errs[order[1]] - errs[best] < FLIP_MARGIN_PX)
-    per_px = _sd_per_px(obj, np.asarray(rvecs[best], float).ravel(), t, intrinsics)
-    return SignGeometry(rng, bearing, yaws[0], bool(ambiguous), float(errs[best]), *per_px)
+    rvec = np.asarray(rvecs[best], float).ravel()
+    rot, d_rot = cv2.Rodrigues(rvec)  # (the best solution's: its yaw and its noise read the same rotation)
+    per_px = _sd_per_px(obj, rvec, t, rot, d_rot, intrinsics)
+    return SignGeometry(rng, bearing, _yaw_of(rot), bool(ambiguous), float(errs[best]), *per_px)
 
 
-def _sd_per_px(obj, rvec, tvec, intrinsics: CameraIntrinsics) -> tuple[float, float, float]:
+def _sd_per_px(obj, rvec, tvec, rot, d_rot, intrinsics: CameraIntrinsics) -> tuple[float, float, float]:
     """(range m, bearing rad, sign yaw rad) 1-sigma per pixel of isotropic corner noise: the pose covariance
     (J^T J)^-1 of the reprojection Jacobian J (8 x 6), through the gradients of range, bearing and yaw (the yaw's
-    from Rodrigues' own Jacobian of the rotation matrix)."""
+    from Rodrigues' own Jacobian ``d_rot`` of the rotation matrix ``rot``: d_rot[i] = d(rot, row-major) / d
+    rvec_i)."""
     _, jac = cv2.projectPoints(obj, rvec, tvec, intrinsics.matrix, None)
     j = jac[:, :6]
     try:
         cov = np.linalg.inv(j.T @ j)  # (rvec, tvec)
     except np.linalg.LinAlgError:  # a degenerate view: large, not infinite, spreads
         cov = np.linalg.pinv(j.T @ j)
-    rot, d_rot = cv2.Rodrigues(rvec)  # d_rot[i]: d(rotation matrix, row-major) / d rvec_i
     f0, f2 = rot[0, 2], rot[2, 2]  # the code's normal, as _sign_yaw reads it: yaw = atan2(-f0, f2) - pi
     n2 = max(f0 * f0 + f2 * f2, 1e-12)
     tx, _, tz = tvec
@@ -123,7 +124,11 @@ def _sd_per_px(obj, rvec, tvec, intrinsics: CameraIntrinsics) -> tuple[float, fl
 
 def _sign_yaw(rvec) -> float:
     """Sign facing direction relative to the reverse optical axis (0: looking straight back)."""
-    R, _ = cv2.Rodrigues(np.asarray(rvec, float))
+    return _yaw_of(cv2.Rodrigues(np.asarray(rvec, float))[0])
+
+
+def _yaw_of(R: np.ndarray) -> float:
+    """``_sign_yaw`` of a rotation matrix."""
     f = R[:, 2]  # the object's z axis (x right, y up on the print) points out of the printed face
     alpha = math.atan2(-f[0], f[2])  # facing direction relative to the camera's heading (left positive)
     return (alpha - math.pi + math.pi) % (2 * math.pi) - math.pi
