@@ -38,6 +38,9 @@ def _cell(x, y, x0, y0, inv_res, width, height):
     return iy * width + ix
 
 
+RAY_LANES = 8  # rays marched together (``ray_clearances``)
+
+
 @numba.njit(cache=True)
 def ray_clearances(skips_flat, width, height, x0, y0, res, x, y, angles, max_m):
     """Free distance from (x, y) along each angle, sampled every ``res`` from 0 (``FreeSpace.clearances``).
@@ -45,22 +48,36 @@ def ray_clearances(skips_flat, width, height, x0, y0, res, x, y, angles, max_m):
     ``skips_flat`` (``FreeSpace.ray_skips``): 0 on a cell that is not free; on a free one, how many samples a
     ray moves on from it, the ones in between sure to be free. A ray down a corridor tests a few samples, not
     every cell; the first sample not free, and so the distance, are those of the march that tests them all.
-    One byte a cell, so the look-ups stay in cache (a second array beside the raster cost its gain).
+    One byte a cell, so the look-ups stay in cache (a second array beside the raster cost its gain). Rays go
+    RAY_LANES at a time, a sample of each in turn: a ray's next look-up waits on its last, and between scans
+    the raster is mostly out of cache, so one ray alone would wait on memory at every sample; eight in turn
+    wait together.
     """
-    out = np.empty(len(angles))
+    n = len(angles)
+    out = np.full(n, max_m)
     inv = 1.0 / res
     steps = int(math.ceil(max_m / res - 1e-12))
-    for i in range(len(angles)):
-        c, s = math.cos(angles[i]), math.sin(angles[i])
-        out[i] = max_m
-        k = 0
-        while k < steps:
-            d = k * res
-            skip = skips_flat[_cell(x + c * d, y + s * d, x0, y0, inv, width, height)]
-            if skip == 0:
-                out[i] = d
-                break
-            k += skip
+    c = np.empty(RAY_LANES)
+    s = np.empty(RAY_LANES)
+    k = np.empty(RAY_LANES, np.int64)
+    ray = np.empty(RAY_LANES, np.int64)
+    for first in range(0, n, RAY_LANES):
+        lanes = min(RAY_LANES, n - first)
+        for j in range(lanes):
+            c[j], s[j], k[j], ray[j] = math.cos(angles[first + j]), math.sin(angles[first + j]), 0, first + j
+        while lanes > 0:
+            j = 0
+            while j < lanes:
+                d = k[j] * res
+                skip = skips_flat[_cell(x + c[j] * d, y + s[j] * d, x0, y0, inv, width, height)]
+                if skip == 0:
+                    out[ray[j]] = d
+                elif k[j] + skip < steps:
+                    k[j] += skip
+                    j += 1
+                    continue
+                lanes -= 1  # this ray is done: the last lane takes its place
+                c[j], s[j], k[j], ray[j] = c[lanes], s[lanes], k[lanes], ray[lanes]
     return out
 
 
