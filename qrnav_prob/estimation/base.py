@@ -394,6 +394,7 @@ def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
     x, y, t = poses.T
     t32 = t.astype(np.float32)  # float32 sin / cos: SIMD; the circular mean needs no more
     myaw = math.atan2(float(w @ np.sin(t32)), float(w @ np.cos(t32)))
-    d = np.array([x - w @ x, y - w @ y, wrap(t - myaw)])  # (3, N)
+    mx, my = w @ x, w @ y
+    d = np.array([x - mx, y - my, wrap(t - myaw)])  # (3, N)
     cov = (d * w) @ d.T
-    return np.array([w @ x, w @ y, myaw]), cov
+    return np.array([mx, my, myaw]), cov

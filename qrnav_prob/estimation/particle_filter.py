@@ -350,8 +350,11 @@ class ParticleFilter(Estimator):
 
     # -- belief ------------------------------------------------------------------------------
     def _distribution(self, s: np.ndarray) -> np.ndarray:
-        ok = s >= 0
-        dist = np.bincount(s[ok], weights=self.weights[ok], minlength=self.map.n_states)
+        if len(s) and s.min() >= 0:  # (every particle in a state, nearly always: no mask to build)
+            dist = np.bincount(s, weights=self.weights, minlength=self.map.n_states)
+        else:
+            ok = s >= 0
+            dist = np.bincount(s[ok], weights=self.weights[ok], minlength=self.map.n_states)
         total = dist.sum()
         return dist / total if total > 0 else np.full(self.map.n_states, 1.0 / self.map.n_states)
 
@@ -363,9 +366,12 @@ class ParticleFilter(Estimator):
         dist = self._distribution(s)
         best = int(np.argmax(dist))
         sel = np.flatnonzero(s == best)
-        w = self.weights[sel]
-        if len(sel) >= 2 and w.sum() > 0:  # (take: a third of a mask's time on these columns, the same rows)
-            mean, cov = weighted_pose_stats(np.take(self.poses, sel, axis=0), w)
+        whole = len(sel) == len(s)  # the whole cloud in one state (tracking): its rows as they are
+        w = self.weights if whole else self.weights[sel]
+        if len(sel) >= 2 and w.sum() > 0:  # (take: a third of a mask's time on these columns, the same rows; row-
+            # major either way, as the dot products below have always read them)
+            rows = np.ascontiguousarray(self.poses) if whole else np.take(self.poses, sel, axis=0)
+            mean, cov = weighted_pose_stats(rows, w)
         else:
             mean, cov = weighted_pose_stats(self.poses, self.weights + 1e-300)
         return self._belief_from(dist, mean, cov, effective_sample_size(self.weights), self.phase == Phase.GLOBAL)
