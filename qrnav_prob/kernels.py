@@ -440,6 +440,19 @@ def pairwise_sum(a, lo, n):
     return value
 
 
+@numba.njit(cache=True, inline="always")
+def _within(dx, dy, radius):
+    """hypot(dx, dy) <= radius, by the squares where they are clear of the boundary (hypot costs ~20 ns, the
+    squares ~1; their rounding is far inside the margin), by hypot itself within 1e-9 of it."""
+    d2 = dx * dx + dy * dy
+    r2 = radius * radius
+    if d2 <= r2 * (1.0 - 1e-9):
+        return True
+    if d2 >= r2 * (1.0 + 1e-9):
+        return False
+    return math.hypot(dx, dy) <= radius
+
+
 @numba.njit(cache=True)
 def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_sq, tan_half_fov, cos_readable_sq,
                           los_x0, los_y0, los_res, los_width, los_height, los_origin_x, los_origin_y, los_size,
@@ -474,12 +487,22 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
     p_near = np.zeros(n_columns)
     column = np.empty(n) if n_columns == 1 else np.empty(0)  # numpy sums an (N, 1) array's column pairwise
     column_near = np.empty(n) if n_columns == 1 else np.empty(0)
-    for i in range(n):
-        row = lik[i]
-        denominator = pairwise_sum(row, 0, n_columns) + floor
+    for i in range(n):  # (no row views: a view per pose cost more than the sums)
+        if n_columns < 8:  # pairwise_block_sum's running sum, in place
+            denominator = 0.0
+            for c in range(n_columns):
+                denominator += lik[i, c]
+        else:
+            denominator = pairwise_sum(lik[i], 0, n_columns)
+        if denominator == 0.0 and floor > 0.0:  # a pose that sees none: every responsibility 0 (adds nothing)
+            if n_columns == 1:
+                column[i] = 0.0
+                column_near[i] = 0.0
+            continue
+        denominator += floor
         for c in range(n_columns):
-            r = weights[i] * row[c] / denominator
-            r_near = r if r != 0.0 and math.hypot(px[i] - centre_x[c], py[i] - centre_y[c]) <= radius else 0.0
+            r = weights[i] * lik[i, c] / denominator
+            r_near = r if r != 0.0 and _within(px[i] - centre_x[c], py[i] - centre_y[c], radius) else 0.0
             if n_columns == 1:
                 column[i] = r
                 column_near[i] = r_near

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -411,6 +413,25 @@ def test_sign_responsibilities_are_the_pair_arrays_sums_bit_for_bit(any_map, yaw
     p, p_near = sensor.responsibilities(poses, w, z, signs, centres, any_map.node_radius_m)
     assert (lik > 0).sum() > 500 and (single or len(signs) >= 2) and 0 < p_near.sum() < p.sum()
     assert np.array_equal(p, resp.sum(0)) and np.array_equal(p_near, (resp * near).sum(0))
+
+
+def test_within_radius_is_hypots_answer_at_the_boundary_too():
+    """kernels._within (the squares, hypot only near the boundary) answers as the compiled hypot(dx, dy) <=
+    radius it replaced (libm's, as numpy's: Python's own hypot rounds differently), on and around the circle to
+    the last bit."""
+    import numba
+
+    from qrnav_prob.kernels import _within
+
+    hypot_within = numba.njit(lambda dx, dy, radius: math.hypot(dx, dy) <= radius)
+
+    rng = np.random.default_rng(2)
+    for radius in (0.05, 1.5, 3.0, 40.0):
+        for a in rng.uniform(-np.pi, np.pi, 200):
+            for d in (radius * (1 - 1e-6), np.nextafter(radius, 0), radius, np.nextafter(radius, 9e9),
+                      radius * (1 + 1e-6), radius * 0.3, radius * 3):
+                dx, dy = d * np.cos(a), d * np.sin(a)
+                assert _within(dx, dy, radius) == hypot_within(dx, dy, radius) == (np.hypot(dx, dy) <= radius)
 
 
 @pytest.mark.parametrize("beams", [1, 7, 36])
