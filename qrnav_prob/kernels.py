@@ -701,13 +701,19 @@ def state_index(x, y, yaw, north_yaw, labels_flat, x0, y0, inv_res, width, heigh
 @numba.njit(cache=True)
 def scan_log_likelihood(x, y, yaw, px, py, table, x0, y0, inv_res, width, height):
     """Per pose, the sum over returns (px, py: robot frame) of the likelihood field's table at each endpoint
-    put in the map frame (``estimation.scan_model``): one pass instead of five (N, B) arrays."""
-    out = np.empty(len(x))
-    for i in range(len(x)):
+    put in the map frame (``estimation.scan_model``): one pass instead of five (N, B) arrays. Per pose its
+    endpoints' cells first, then their values added in return order: with no sum in it, the cells' loop is
+    vectorised (half the time of one loop that did both)."""
+    n, m = len(x), len(px)
+    out = np.empty(n)
+    cells = np.empty(m, np.int64)
+    for i in range(n):
         c, s = math.cos(yaw[i]), math.sin(yaw[i])
+        xi, yi = x[i], y[i]
+        for j in range(m):
+            cells[j] = _cell(xi + c * px[j] - s * py[j], yi + s * px[j] + c * py[j], x0, y0, inv_res, width, height)
         total = 0.0
-        for j in range(len(px)):
-            total += table[_cell(x[i] + c * px[j] - s * py[j], y[i] + s * px[j] + c * py[j], x0, y0, inv_res,
-                                 width, height)]
+        for j in range(m):
+            total += table[cells[j]]
         out[i] = total
     return out
