@@ -177,6 +177,7 @@ class Scan:
         object.__setattr__(self, "ranges", r)
         object.__setattr__(self, "_angles", angles)
         object.__setattr__(self, "_points", (px, py))  # the returns, as points in the robot frame
+        object.__setattr__(self, "_free_along", {})
 
     def clearances(self, rel_angles, half_width: float = 0.06) -> np.ndarray:
         """The nearest return within +-half_width of each angle (robot frame), max_range_m where there is none."""
@@ -197,10 +198,19 @@ class Scan:
 
     def free_along(self, rel_angles, half_width_m: float) -> np.ndarray:
         """How far the robot can drive along each direction (robot frame): the nearest return inside the band
-        of +-half_width_m around that line, ahead of the robot; max_range_m where there is none."""
+        of +-half_width_m around that line, ahead of the robot; max_range_m where there is none (read-only:
+        kept per question)."""
         a = np.ascontiguousarray(np.atleast_1d(np.asarray(rel_angles, float)))
-        px, py = self.points
-        return kernels.free_along(px, py, a, float(half_width_m), float(self.max_range_m))
+        key = (a.tobytes(), float(half_width_m))  # (the executor asks a scan the same few questions every step)
+        found = self._free_along.get(key)
+        if found is None:
+            if len(self._free_along) >= 32:
+                self._free_along.clear()
+            px, py = self.points
+            found = kernels.free_along(px, py, a, float(half_width_m), float(self.max_range_m))
+            found.flags.writeable = False
+            self._free_along[key] = found
+        return found
 
 
 @dataclass(frozen=True)

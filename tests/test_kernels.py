@@ -108,6 +108,11 @@ def test_free_along_is_the_numpy_band(seed):
     angles = rng.uniform(-np.pi, np.pi, 16)
     for half_width in (0.05, 0.22, 1.0):
         assert np.array_equal(scan.free_along(angles, half_width), reference_free_along(scan, angles, half_width))
+    for half_width in (0.05, 0.22, 1.0):  # asked again: the answers kept per question, read-only, not mixed up
+        again = scan.free_along(angles, half_width)
+        assert np.array_equal(again, reference_free_along(scan, angles, half_width)) and not again.flags.writeable
+        assert np.array_equal(scan.free_along(angles[:3], half_width), reference_free_along(scan, angles[:3],
+                                                                                            half_width))
     empty = Scan(0.0, 0.1, np.full(10, np.inf), 12.0)
     assert np.array_equal(empty.free_along(angles, 0.2), np.full(16, 12.0))
 
