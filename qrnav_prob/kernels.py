@@ -205,6 +205,27 @@ def _window_sees(windows, sign, lx, ly, inside):
 
 
 @numba.njit(cache=True, inline="always")
+def _raster_cells(x, y, x0, y0, inv_res, width, height):
+    """Every pose's column and row (``_column_row``) in one loop with no branch (vectorised): the line-of-sight
+    look-ups of the pair loops then cost an integer subtraction, where each pose's clamped float-to-int
+    conversion among their branches had cost more than the gates of every pose."""
+    n = len(x)
+    ix = np.empty(n, np.int64)
+    iy = np.empty(n, np.int64)
+    for i in range(n):
+        ix[i], iy[i] = _column_row(x[i], y[i], x0, y0, inv_res, width, height)
+    return ix, iy
+
+
+@numba.njit(cache=True, inline="always")
+def _window_sees_cell(windows, sign, ix, iy, origin_x, origin_y, size):
+    """``_window_sees`` of a raster cell (``_raster_cells``) and the sign's window origin."""
+    lx = ix - origin_x
+    ly = iy - origin_y
+    return 0 <= lx < size and 0 <= ly < size and windows[sign, ly, lx]
+
+
+@numba.njit(cache=True, inline="always")
 def _in_sight(x, y, sign, x0, y0, inv_res, width, height, origin_x, origin_y, size, windows):
     """Line of sight from (x, y) to a sign: its window of the map index. A loop over the poses of one sign takes
     the sign's origin out of the loop (``_window_cell``): a third of the time of this per-pair look."""
@@ -355,8 +376,9 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
     there).
 
     Two passes per sign: the gates and errors of every pose, with no call and no branch (vectorised: half the
-    time of one pass that called exp per pose), then the line of sight and the exps of the poses that pass.
-    The same float operations per pose, summed over the signs in the same order, as that one pass.
+    time of one pass that called exp per pose), then the line of sight and the exps of the poses that pass
+    (the poses' raster cells taken once before: ``_raster_cells``). The same float operations per pose, summed
+    over the signs in the same order, as that one pass.
     """
     range_read, inv_sr, inv_sb, cos_b, sin_b, use_yaw, inv_sy, flip, straight, flipped = density
     n, k = len(x), len(sx)
@@ -366,6 +388,7 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
     e = np.empty(n)
     yaw_error = np.empty(n)
     ok = np.empty(n, np.bool_)
+    ix, iy = _raster_cells(x, y, los_x0, los_y0, inv, los_width, los_height)
     for j in range(k):
         sxj, syj, nxj, nyj, caj, saj = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j]
         _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
@@ -375,8 +398,7 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
         for i in range(n):
             if not ok[i]:
                 continue
-            lx, ly, inside = _window_cell(x[i], y[i], los_x0, los_y0, inv, los_width, los_height, o_x, o_y, los_size)
-            if _window_sees(los_windows, sid, lx, ly, inside):
+            if _window_sees_cell(los_windows, sid, ix[i], iy[i], o_x, o_y, los_size):
                 total[i] += _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped)
     for i in range(n):
         out[i] += peak * total[i]
@@ -471,6 +493,7 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
     e = np.empty(n)
     yaw_error = np.empty(n)
     ok = np.empty(n, np.bool_)
+    ix, iy = _raster_cells(x, y, los_x0, los_y0, inv, los_width, los_height)
     for j in range(k):
         sxj, syj, nxj, nyj, caj, saj, c = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j], columns[j]
         _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
@@ -480,8 +503,7 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
         for i in range(n):
             if not ok[i]:
                 continue
-            lx, ly, inside = _window_cell(x[i], y[i], los_x0, los_y0, inv, los_width, los_height, o_x, o_y, los_size)
-            if _window_sees(los_windows, sid, lx, ly, inside):
+            if _window_sees_cell(los_windows, sid, ix[i], iy[i], o_x, o_y, los_size):
                 lik[i, c] = _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped) * peak
     p = np.zeros(n_columns)
     p_near = np.zeros(n_columns)
