@@ -538,6 +538,21 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
 
 
 @numba.njit(cache=True)
+def pose_deviations(x, y, t, mx, my, myaw, w, d, dw):
+    """Into ``d`` (3, N) each pose's deviation from the mean (x, y, and the yaw wrapped as ``angles.wrap``
+    wraps it), into ``dw`` the same times the weights: ``weighted_pose_stats``' numpy rows, the same floats,
+    in one pass with no temporaries."""
+    for i in range(len(x)):
+        a = t[i] - myaw
+        d[0, i] = x[i] - mx
+        d[1, i] = y[i] - my
+        d[2, i] = a - TWO_PI * math.floor((a + math.pi) * (1.0 / TWO_PI))
+        dw[0, i] = d[0, i] * w[i]
+        dw[1, i] = d[1, i] * w[i]
+        dw[2, i] = d[2, i] * w[i]
+
+
+@numba.njit(cache=True)
 def group_moments(x, y, t, sin_t, cos_t, weights, groups, k):
     """Per group: weighted mass, count, mean (circular in yaw from the given sin / cos) and covariance (yaw
     residuals wrapped) in two passes over the particles (``estimation.modes.moments``)."""

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..angles import wrap
+from .. import kernels
 from ..errors import InputError
 from ..mapmodel import MapModel
 from ..payload import parse_payload
@@ -389,12 +389,13 @@ def checked_pose_prior(model: MapModel, pose: Pose2D, covariance) -> np.ndarray:
 
 
 def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted mean (circular in yaw) and covariance of (N, 3) poses."""
+    """Weighted mean (circular in yaw) and covariance of (N, 3) float poses."""
     w = w / w.sum()
-    x, y, t = poses.T
+    x, y, t = np.asarray(poses, float).T
     t32 = t.astype(np.float32)  # float32 sin / cos: SIMD; the circular mean needs no more
     myaw = math.atan2(float(w @ np.sin(t32)), float(w @ np.cos(t32)))
-    mx, my = w @ x, w @ y
-    d = np.array([x - mx, y - my, wrap(t - myaw)])  # (3, N)
-    cov = (d * w) @ d.T
+    mx, my = float(w @ x), float(w @ y)
+    d, dw = np.empty((3, len(w))), np.empty((3, len(w)))  # (3, N): the deviations, and them weighted
+    kernels.pose_deviations(x, y, t, mx, my, myaw, w, d, dw)
+    cov = dw @ d.T
     return np.array([mx, my, myaw]), cov

@@ -1,5 +1,7 @@
 """What every estimator shares (``estimation/base.py``): the update gates."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -33,3 +35,24 @@ def test_a_sign_is_fused_again_only_after_the_robot_has_moved_or_turned_enough(d
     assert est.update(z) == SightingOutcome.REPEATED
     move(turn=0.1)
     assert est.update(z) == SightingOutcome.USED
+
+
+@pytest.mark.parametrize("yaw", [0.3, 3.1], ids=["inside", "across pi"])
+def test_weighted_pose_stats_are_the_numpy_rows_bit_for_bit(yaw):
+    """The compiled deviations (``kernels.pose_deviations``) give the floats of the numpy rows they replaced:
+    [x - mx, y - my, wrap(yaw - mean yaw)], weighted, times their transpose."""
+    from qrnav_prob.angles import wrap
+    from qrnav_prob.estimation.base import weighted_pose_stats
+
+    rng = np.random.default_rng(4)
+    poses = np.column_stack([rng.normal(2.0, 0.3, 3000), rng.normal(-1.0, 0.2, 3000), rng.normal(yaw, 0.1, 3000)])
+    poses[:, 2] = wrap(poses[:, 2])
+    w = rng.random(3000)
+    mean, cov = weighted_pose_stats(poses, w)
+    ww = w / w.sum()
+    x, y, t = poses.T
+    t32 = t.astype(np.float32)
+    myaw = math.atan2(float(ww @ np.sin(t32)), float(ww @ np.cos(t32)))
+    d = np.array([x - ww @ x, y - ww @ y, wrap(t - myaw)])
+    assert np.array_equal(mean, [ww @ x, ww @ y, myaw]) and np.array_equal(cov, (d * ww) @ d.T)
+    assert abs(mean[2]) > 3.0 if yaw > 3 else abs(mean[2] - 0.3) < 0.01
