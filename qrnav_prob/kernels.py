@@ -38,7 +38,7 @@ def _cell(x, y, x0, y0, inv_res, width, height):
     return iy * width + ix
 
 
-RAY_LANES = 8  # rays marched together (``ray_clearances``)
+RAY_LANES = 16  # rays marched together (``ray_clearances``)
 
 
 @numba.njit(cache=True)
@@ -49,9 +49,9 @@ def ray_clearances(skips_flat, width, height, x0, y0, res, x, y, angles, max_m):
     ray moves on from it, the ones in between sure to be free. A ray down a corridor tests a few samples, not
     every cell; the first sample not free, and so the distance, are those of the march that tests them all.
     One byte a cell, so the look-ups stay in cache (a second array beside the raster cost its gain). Rays go
-    RAY_LANES at a time, a sample of each in turn: a ray's next look-up waits on its last, and between scans
-    the raster is mostly out of cache, so one ray alone would wait on memory at every sample; eight in turn
-    wait together.
+    RAY_LANES at a time (a finished ray's lane starts the next), a sample of each in turn: a ray's next look-up
+    waits on its last, and between scans the raster is mostly out of cache, so one ray alone would wait on
+    memory at every sample; sixteen in turn wait together.
     """
     n = len(angles)
     out = np.full(n, max_m)
@@ -61,22 +61,26 @@ def ray_clearances(skips_flat, width, height, x0, y0, res, x, y, angles, max_m):
     s = np.empty(RAY_LANES)
     k = np.empty(RAY_LANES, np.int64)
     ray = np.empty(RAY_LANES, np.int64)
-    for first in range(0, n, RAY_LANES):
-        lanes = min(RAY_LANES, n - first)
-        for j in range(lanes):
-            c[j], s[j], k[j], ray[j] = math.cos(angles[first + j]), math.sin(angles[first + j]), 0, first + j
-        while lanes > 0:
-            j = 0
-            while j < lanes:
-                d = k[j] * res
-                skip = skips_flat[_cell(x + c[j] * d, y + s[j] * d, x0, y0, inv, width, height)]
-                if skip == 0:
-                    out[ray[j]] = d
-                elif k[j] + skip < steps:
-                    k[j] += skip
-                    j += 1
-                    continue
-                lanes -= 1  # this ray is done: the last lane takes its place
+    lanes = min(RAY_LANES, n)
+    for j in range(lanes):
+        c[j], s[j], k[j], ray[j] = math.cos(angles[j]), math.sin(angles[j]), 0, j
+    following = lanes  # the next ray to start
+    while lanes > 0:
+        j = 0
+        while j < lanes:
+            d = k[j] * res
+            skip = skips_flat[_cell(x + c[j] * d, y + s[j] * d, x0, y0, inv, width, height)]
+            if skip == 0:
+                out[ray[j]] = d
+            elif k[j] + skip < steps:
+                k[j] += skip
+                j += 1
+                continue
+            if following < n:  # this ray is done: the next one takes its lane
+                c[j], s[j], k[j], ray[j] = math.cos(angles[following]), math.sin(angles[following]), 0, following
+                following += 1
+            else:  # ... or, at the end, the last lane
+                lanes -= 1
                 c[j], s[j], k[j], ray[j] = c[lanes], s[lanes], k[lanes], ray[lanes]
     return out
 
