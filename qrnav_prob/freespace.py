@@ -56,9 +56,14 @@ class FreeSpace:
             cv2.fillPoly(raster, [cells.reshape(-1, 1, 2)], 1)
         self.raster = raster.astype(bool)  # raster[row=iy, col=ix]
         self._raster_flat = self.raster.ravel()
+        self.area_m2 = float(np.count_nonzero(self.raster)) * self.resolution**2
+
+    @functools.cached_property
+    def _free_cells(self) -> np.ndarray:
+        """(K, 2) column and row of every free cell, row-major (``sample``'s; built on first use: a simulated
+        lidar's raster, built per trial, never samples)."""
         iy, ix = np.nonzero(self.raster)
-        self._free_cells = np.stack([ix, iy], 1)
-        self.area_m2 = float(len(ix)) * self.resolution**2
+        return np.stack([ix, iy], 1)
 
     # -- indexing ----------------------------------------------------------------
     def flat_index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -21,9 +21,22 @@ from . import kernels
 
 def surveyed_walls(free: FreeSpace, sigma_m: float, rng: np.random.Generator) -> FreeSpace:
     """The building's free space: each corridor polygon's corners off the map's by N(0, sigma_m) in x and y,
-    at half the map's resolution."""
+    at half the map's resolution. The same corners give the same (shared, read-only) raster: a trial's runs,
+    ours and the original's, draw the same building, and rasterising it took a fifth of a short run's CPU."""
     corridors = [Corridor(c.name, c.polygon + rng.normal(0.0, sigma_m, c.polygon.shape)) for c in free.corridors]
-    return FreeSpace(corridors, resolution_m=free.resolution / 2)
+    key = (free.resolution / 2, tuple((c.name, c.polygon.shape, c.polygon.tobytes()) for c in corridors))
+    walls = _RECENT_WALLS.get(key)
+    if walls is None:
+        walls = FreeSpace(corridors, resolution_m=free.resolution / 2)
+        walls.raster.flags.writeable = False
+        if len(_RECENT_WALLS) >= RECENT_WALLS:
+            del _RECENT_WALLS[next(iter(_RECENT_WALLS))]
+        _RECENT_WALLS[key] = walls
+    return walls
+
+
+RECENT_WALLS = 2  # buildings kept (per process): a trial's runs come one after the other
+_RECENT_WALLS: dict = {}
 
 
 def noisy_ranges(ranges: np.ndarray, max_range_m: float, sigma_m: float, sigma_share: float, dropout: float,

@@ -99,3 +99,15 @@ def test_the_rays_stop_at_the_obstacles_as_the_numpy_code_stopped_them(diem):
                 assert np.array_equal(got, numpy_obstacle_clearances(world, walls, angles, max_m))
                 blocked += int((got < walls).sum())
     assert blocked > 1000  # the discs cut many rays
+
+
+def test_the_same_building_is_rasterised_once_and_its_draws_still_taken(diem):
+    """A trial's two runs (ours, the original's) draw the same walls from the same seed: the second gets the
+    first's raster, read-only, and its generator moves on exactly as if it had built its own."""
+    a_rng, b_rng = np.random.default_rng(11), np.random.default_rng(11)
+    a = surveyed_walls(diem.free, 0.03, a_rng)
+    b = surveyed_walls(diem.free, 0.03, b_rng)
+    assert b is a and not a.raster.flags.writeable
+    assert a_rng.bit_generator.state == b_rng.bit_generator.state
+    other = surveyed_walls(diem.free, 0.03, np.random.default_rng(12))
+    assert other is not a and not np.array_equal(other.raster, a.raster)
