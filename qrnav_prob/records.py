@@ -31,8 +31,11 @@ MAX_SCAN_BEAMS = 8192
 
 
 def _finite(where: str, **values: float) -> None:
-    if all(isinstance(v, float) and math.isfinite(v) for v in values.values()):
-        return  # the common case, checked first: every record passes here at sensor rate
+    for v in values.values():  # the common case, checked first: every record passes here at sensor rate
+        if not (isinstance(v, float) and math.isfinite(v)):
+            break
+    else:
+        return
     for name, v in values.items():
         if v is None or not isinstance(v, int | float | np.floating | np.integer) or not math.isfinite(v):
             raise InputError(where, f"{name}={v!r} is not a finite number")
@@ -200,10 +203,13 @@ class Scan:
         """How far the robot can drive along each direction (robot frame): the nearest return inside the band
         of +-half_width_m around that line, ahead of the robot; max_range_m where there is none (read-only:
         kept per question)."""
-        a = np.ascontiguousarray(np.atleast_1d(np.asarray(rel_angles, float)))
-        key = (a.tobytes(), float(half_width_m))  # (the executor asks a scan the same few questions every step)
+        # the executor asks each scan the same few questions every step, most often one angle (straight ahead)
+        one = isinstance(rel_angles, float | int)
+        a = None if one else np.ascontiguousarray(np.atleast_1d(np.asarray(rel_angles, float)))
+        key = (float(rel_angles) if one else a.tobytes(), float(half_width_m))
         found = self._free_along.get(key)
         if found is None:
+            a = np.array([float(rel_angles)]) if one else a
             if len(self._free_along) >= 32:
                 self._free_along.clear()
             px, py = self.points
