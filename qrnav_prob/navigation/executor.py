@@ -268,11 +268,12 @@ class Executor:
             return self._backing_off(t, a, odom, local)
         if self.cfg.motion in ("nav2", "goal_pose") and not local:
             return self._drive_to_nav2(t, a, pose)
-        length = sum(math.dist(u, v) for u, v in zip(a.waypoints, a.waypoints[1:], strict=False))
-        length += math.dist(pose[:2], a.waypoints[0]) if len(pose) >= 2 else 0.0
-        limit = max(self.cfg.goal_timeout_margin_s,
-                    self.cfg.goal_timeout_factor * length / self.cfg.cruise_speed_m_s + self.cfg.goal_timeout_margin_s)
-        limit = p.setdefault("limit_s", limit)
+        if "limit_s" not in p:  # the goal's time limit, from its length when it starts
+            length = sum(math.dist(u, v) for u, v in zip(a.waypoints, a.waypoints[1:], strict=False))
+            length += math.dist(pose[:2], a.waypoints[0]) if len(pose) >= 2 else 0.0
+            p["limit_s"] = max(self.cfg.goal_timeout_margin_s, self.cfg.goal_timeout_factor * length /
+                               self.cfg.cruise_speed_m_s + self.cfg.goal_timeout_margin_s)
+        limit = p["limit_s"]
         p.setdefault("deadline", t + limit)
         if t > p["deadline"]:
             return self._fail(t, f"no arrival at ({a.waypoints[-1][0]:.2f}, {a.waypoints[-1][1]:.2f}) in "
