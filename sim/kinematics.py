@@ -42,20 +42,22 @@ class WheelOdometry:
 
     def measure(self, true_before: np.ndarray, true_after: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The odometry (before, after) for a true motion step."""
-        dx, dy = true_after[0] - true_before[0], true_after[1] - true_before[1]
-        c, s = math.cos(true_before[2]), math.sin(true_before[2])
+        x0, y0, t0 = (float(v) for v in true_before)  # (Python floats: the same doubles, faster arithmetic)
+        x1, y1, t1 = (float(v) for v in true_after)
+        dx, dy = x1 - x0, y1 - y0
+        c, s = math.cos(t0), math.sin(t0)
         fwd, lat = c * dx + s * dy, -s * dx + c * dy
-        dth = wrap(true_after[2] - true_before[2])
+        dth = wrap(t1 - t0)
         dist = math.hypot(fwd, lat)
         p = self.profile
-        n = self.rng.standard_normal(3)
-        fwd = fwd * self.scale + p.trans_walk * math.sqrt(dist) * math.copysign(1.0, fwd) * n[0]
+        n0, n1, n2 = self.rng.standard_normal(3).tolist()
+        fwd = fwd * self.scale + p.trans_walk * math.sqrt(dist) * math.copysign(1.0, fwd) * n0
         lat *= self.scale
-        dth = dth * self.turn_scale + p.turn_walk * math.sqrt(abs(dth)) * n[1] + p.heading_walk * math.sqrt(dist) * n[2]
+        dth = dth * self.turn_scale + p.turn_walk * math.sqrt(abs(dth)) * n1 + p.heading_walk * math.sqrt(dist) * n2
         before = self.pose.copy()
-        c2, s2 = math.cos(before[2]), math.sin(before[2])
-        self.pose = np.array([before[0] + c2 * fwd - s2 * lat, before[1] + s2 * fwd + c2 * lat,
-                              wrap(before[2] + dth)])
+        bx, by, bt = before.tolist()
+        c2, s2 = math.cos(bt), math.sin(bt)
+        self.pose = np.array([bx + c2 * fwd - s2 * lat, by + s2 * fwd + c2 * lat, wrap(bt + dth)])
         return before, self.pose.copy()
 
 
