@@ -57,6 +57,11 @@ class Reading:
     sign: int  # index of the map sign truly read
 
 
+_NONE_IN_VIEW = (np.zeros(0, np.int64), *(np.zeros(0) for _ in range(4)))
+for _a in _NONE_IN_VIEW:
+    _a.flags.writeable = False
+
+
 class SignView:
     """The world's geometry of the map's signs for one camera profile (vectorised over signs)."""
 
@@ -71,6 +76,10 @@ class SignView:
         self.modules = np.array([code_modules(s.payload) for s in model.signs])
         self.half_sheet = self.size / 2 * (self.modules + 2 * QUIET_MODULES) / self.modules
         self.cam_h = profile.mount_height_m
+        free = model.free
+        self._camera_and_raster = (float(self.fx), float(self.w), float(self.h), float(self.cam_h),
+                                   SIGN_CENTRE_HEIGHT_M, MAX_INCIDENCE_RAD, free.raster_flat, free.width,
+                                   free.height, free.x_min, free.y_min, free.resolution, LOS_STEP_M)
 
     def in_view(self, pose: np.ndarray, discs, reach_m: float):
         """(sign indices, range, bearing, relative yaw, incidence) of the signs the camera sees whole.
@@ -80,13 +89,12 @@ class SignView:
         camera (incidence under MAX_INCIDENCE_RAD), and the segment from the
         camera to it stays in free space and misses every disc (obstacle).
         """
-        free = self.map.free
         disc_array = np.asarray(discs, float).reshape(-1, 3)
-        seen, geometry = kernels.signs_in_view(
-            self.xy, self.yaw, self.half_sheet, float(pose[0]), float(pose[1]), float(pose[2]), float(reach_m),
-            float(self.fx), float(self.w), float(self.h), float(self.cam_h), SIGN_CENTRE_HEIGHT_M, MAX_INCIDENCE_RAD,
-            free._raster_flat, free.width, free.height, free.x_min, free.y_min, free.resolution, LOS_STEP_M,
-            disc_array)
+        x, y, yaw = (float(v) for v in pose)
+        seen, geometry = kernels.signs_in_view(self.xy, self.yaw, self.half_sheet, x, y, yaw, float(reach_m),
+                                               *self._camera_and_raster, disc_array)
+        if not seen.any():  # (most frames)
+            return _NONE_IN_VIEW
         idx = np.nonzero(seen)[0]
         g = geometry[idx]
         return idx, g[:, 0], g[:, 1], g[:, 2], g[:, 3]
