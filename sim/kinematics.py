@@ -62,4 +62,5 @@ class WheelOdometry:
 
 
 def increment(before: np.ndarray, after: np.ndarray, t0: float, t1: float) -> OdometryIncrement:
-    return OdometryIncrement(Pose2D(*before), Pose2D(*after), t0, t1)
+    """The odometry message of a step, its poses in Python floats (as a ROS message's; the same doubles)."""
+    return OdometryIncrement(Pose2D(*before.tolist()), Pose2D(*after.tolist()), t0, t1)
