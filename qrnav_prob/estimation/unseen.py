@@ -137,7 +137,7 @@ class ViewWindows:
         self._frames = 0  # frames at the current (last applied) pose
         self._reach = math.inf  # the least reach among them (turn rate)
         self._since = (math.inf, math.inf)  # travel and turn since the last window
-        self._pose = np.zeros(3)  # dead reckoning from the increments
+        self._pose = (0.0, 0.0, 0.0)  # dead reckoning from the increments (Python floats: per odometry message)
         self._views = np.zeros((0, 3))  # where windows were taken
 
     def moved(self, rot1: float, trans: float, rot2: float) -> None:
@@ -146,7 +146,7 @@ class ViewWindows:
         self._since = (d + abs(trans), a + abs(rot1) + abs(rot2))
         x, y, yaw = self._pose
         yaw += rot1
-        self._pose = np.array([x + trans * math.cos(yaw), y + trans * math.sin(yaw), wrap(yaw + rot2)])
+        self._pose = (x + trans * math.cos(yaw), y + trans * math.sin(yaw), wrap(yaw + rot2))
 
     def applied(self) -> None:
         """The estimator applied its pending motion: the frames so far were taken elsewhere."""
@@ -191,6 +191,6 @@ class ViewWindows:
 
     def seen_views(self) -> np.ndarray:
         """(K, 3) the views windows were taken at, relative to the robot now (x ahead, y left, yaw)."""
-        d = self._views - self._pose
+        d = self._views - np.array(self._pose)
         c, s = math.cos(self._pose[2]), math.sin(self._pose[2])
         return np.column_stack([d[:, 0] * c + d[:, 1] * s, d[:, 1] * c - d[:, 0] * s, wrap(d[:, 2])])
