@@ -397,5 +397,4 @@ def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
     mx, my = float(w @ x), float(w @ y)
     d, dw = np.empty((3, len(w))), np.empty((3, len(w)))  # (3, N): the deviations, and them weighted
     kernels.pose_deviations(x, y, t, mx, my, myaw, w, d, dw)
-    cov = dw @ d.T
-    return np.array([mx, my, myaw]), cov
+    return np.array([mx, my, myaw]), dw @ d.T

@@ -349,21 +349,12 @@ class ParticleFilter(Estimator):
             self.injected += self.recovery.inject(self, z, idx)
 
     # -- belief ------------------------------------------------------------------------------
-    def _distribution(self, s: np.ndarray) -> np.ndarray:
-        if len(s) and s.min() >= 0:  # (every particle in a state, nearly always: no mask to build)
-            dist = np.bincount(s, weights=self.weights, minlength=self.map.n_states)
-        else:
-            ok = s >= 0
-            dist = np.bincount(s[ok], weights=self.weights[ok], minlength=self.map.n_states)
-        total = dist.sum()
-        return dist / total if total > 0 else np.full(self.map.n_states, 1.0 / self.map.n_states)
-
     def weighted_poses(self) -> tuple[np.ndarray, np.ndarray]:
         return self.poses, self.weights
 
     def belief(self) -> Belief:
         s = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
-        dist = self._distribution(s)
+        dist = state_distribution(s, self.weights, self.map.n_states)
         best = int(np.argmax(dist))
         sel = np.flatnonzero(s == best)
         whole = len(sel) == len(s)  # the whole cloud in one state (tracking): its rows as they are
@@ -375,3 +366,15 @@ class ParticleFilter(Estimator):
         else:
             mean, cov = weighted_pose_stats(self.poses, self.weights + 1e-300)
         return self._belief_from(dist, mean, cov, effective_sample_size(self.weights), self.phase == Phase.GLOBAL)
+
+
+def state_distribution(states: np.ndarray, weights: np.ndarray, n_states: int) -> np.ndarray:
+    """The belief over (node, heading) states: the particles' weights summed per state (-1, outside free space,
+    left out), normalised; uniform when nothing is left."""
+    if len(states) and states.min() >= 0:  # (every particle in a state, nearly always: no mask to build)
+        dist = np.bincount(states, weights=weights, minlength=n_states)
+    else:
+        ok = states >= 0
+        dist = np.bincount(states[ok], weights=weights[ok], minlength=n_states)
+    total = dist.sum()
+    return dist / total if total > 0 else np.full(n_states, 1.0 / n_states)
