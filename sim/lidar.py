@@ -22,7 +22,7 @@ from . import kernels
 def surveyed_walls(free: FreeSpace, sigma_m: float, rng: np.random.Generator) -> FreeSpace:
     """The building's free space: each corridor polygon's corners off the map's by N(0, sigma_m) in x and y,
     at half the map's resolution. The same corners give the same (shared, read-only) raster: a trial's runs,
-    ours and the original's, draw the same building, and rasterising it took a fifth of a short run's CPU."""
+    ours and the original's, draw the same building, and its raster and ray skips take ~20 ms to build."""
     corridors = [Corridor(c.name, c.polygon + rng.normal(0.0, sigma_m, c.polygon.shape)) for c in free.corridors]
     key = (free.resolution / 2, tuple((c.name, c.polygon.shape, c.polygon.tobytes()) for c in corridors))
     walls = _RECENT_WALLS.get(key)
