@@ -193,22 +193,6 @@ def _view_gate(xi, yi, cos_ti, sin_ti, sxj, syj, nxj, nyj, max_range_sq, tan_hal
 
 
 @numba.njit(cache=True, inline="always")
-def _window_cell(x, y, x0, y0, inv_res, width, height, origin_x, origin_y, size):
-    """(x, y)'s column and row in a sign's line-of-sight window (``mapindex.SignLineOfSight``), and whether it is
-    inside the window."""
-    ix, iy = _column_row(x, y, x0, y0, inv_res, width, height)  # (not a flat cell's // and %: ~20 ns a pose)
-    lx = ix - origin_x
-    ly = iy - origin_y
-    return lx, ly, 0 <= lx < size and 0 <= ly < size
-
-
-@numba.njit(cache=True, inline="always")
-def _window_sees(windows, sign, lx, ly, inside):
-    """Whether the sign's window marks its cell (lx, ly) as in sight of it (nothing outside the window is)."""
-    return inside and windows[sign, ly, lx]
-
-
-@numba.njit(cache=True, inline="always")
 def _raster_cells(x, y, x0, y0, inv_res, width, height):
     """Every pose's column and row (``_column_row``) in one loop with no branch (vectorised): the line-of-sight
     look-ups of the pair loops then cost an integer subtraction, where each pose's clamped float-to-int
@@ -223,7 +207,8 @@ def _raster_cells(x, y, x0, y0, inv_res, width, height):
 
 @numba.njit(cache=True, inline="always")
 def _window_sees_cell(windows, sign, ix, iy, origin_x, origin_y, size):
-    """``_window_sees`` of a raster cell (``_raster_cells``) and the sign's window origin."""
+    """Whether the sign's line-of-sight window (``mapindex.SignLineOfSight``, its corner at the sign's origin)
+    marks raster cell (ix, iy) as in sight of it (nothing outside the window is)."""
     lx = ix - origin_x
     ly = iy - origin_y
     return 0 <= lx < size and 0 <= ly < size and windows[sign, ly, lx]
@@ -232,9 +217,10 @@ def _window_sees_cell(windows, sign, ix, iy, origin_x, origin_y, size):
 @numba.njit(cache=True, inline="always")
 def _in_sight(x, y, sign, x0, y0, inv_res, width, height, origin_x, origin_y, size, windows):
     """Line of sight from (x, y) to a sign: its window of the map index. A loop over the poses of one sign takes
-    the sign's origin out of the loop (``_window_cell``): a third of the time of this per-pair look."""
-    lx, ly, inside = _window_cell(x, y, x0, y0, inv_res, width, height, origin_x[sign], origin_y[sign], size)
-    return _window_sees(windows, sign, lx, ly, inside)
+    the poses' cells out of the loop (``_raster_cells``, ``_window_sees_cell``): a third of the time of this
+    per-pair look."""
+    ix, iy = _column_row(x, y, x0, y0, inv_res, width, height)
+    return _window_sees_cell(windows, sign, ix, iy, origin_x[sign], origin_y[sign], size)
 
 
 @numba.njit(cache=True)
