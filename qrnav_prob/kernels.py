@@ -15,8 +15,115 @@ import math
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.extending import intrinsic
 
 TWO_PI = 2.0 * math.pi
+LOG2_E = 1.4426950408889634
+LN2_HIGH = 6.93147180369123816490e-01  # ln 2 in two parts (Cody-Waite): k * LN2_HIGH is exact for |k| < 2**11
+LN2_LOW = 1.90821492927058770002e-10
+
+
+@intrinsic
+def _float_of_bits(typingctx, bits):
+    """The float64 whose IEEE bits are the int64 ``bits`` (a register reinterpretation, which vectorises)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+    return types.float64(types.int64), codegen
+
+
+@intrinsic
+def _bits_of_float(typingctx, value):
+    """The int64 IEEE bits of the float64 ``value`` (``_float_of_bits`` the other way)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.int64))
+    return types.int64(types.float64), codegen
+
+
+@numba.njit(cache=True, inline="always")
+def _exp(x):
+    """exp(x) within one ulp of libm's (equal to it for ~90% of arguments), 0 below -708 (libm's subnormals):
+    2**k e**r with |r| <= ln2 / 2, e**r by its Taylor series to r**13 (truncation < 1e-17). A loop of these
+    vectorises (no call, no branch), ~1.5 ns against libm's ~8 ns; and, IEEE operations only, it gives the
+    same floats on every x86 machine, whatever its vector width."""
+    xc = min(max(x, -708.0), 709.0)
+    k = math.floor(xc * LOG2_E + 0.5)
+    r = (xc - k * LN2_HIGH) - k * LN2_LOW
+    p = 1.0 / 6227020800.0
+    p = p * r + 1.0 / 479001600.0
+    p = p * r + 1.0 / 39916800.0
+    p = p * r + 1.0 / 3628800.0
+    p = p * r + 1.0 / 362880.0
+    p = p * r + 1.0 / 40320.0
+    p = p * r + 1.0 / 5040.0
+    p = p * r + 1.0 / 720.0
+    p = p * r + 1.0 / 120.0
+    p = p * r + 1.0 / 24.0
+    p = p * r + 1.0 / 6.0
+    p = p * r + 0.5
+    p = p * r + 1.0
+    p = p * r + 1.0
+    scaled = p * _float_of_bits((int(k) + 1023) << 52)
+    return scaled if x >= -708.0 else 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _log_unit(v):
+    """log(v) for v in (0, 1], to ~1e-14: v = m 2**k with m in [sqrt(1/2), sqrt(2)) by its bits, log m =
+    2 atanh(s), s = (m - 1) / (m + 1) (|s| <= 0.172), by its series to s**15. 1 / (m + 1) by Newton from a
+    linear guess (a division stops the loop vectorising). No call, no branch: it vectorises, ~1.4 ns a value."""
+    bits = _bits_of_float(v)
+    k = (bits - 0x3FE6A09E667F3BCD) >> 52  # (the bits of sqrt(1/2))
+    m = _float_of_bits(bits - (k << 52))
+    d = m + 1.0  # in [1.707, 2.415): the guess is within 3%; four steps take that to 1e-3, 1e-6, 1e-12, 1e-16
+    r = 0.8284271247461901 - 0.1716 * d
+    r = r * (2.0 - d * r)
+    r = r * (2.0 - d * r)
+    r = r * (2.0 - d * r)
+    r = r * (2.0 - d * r)
+    s = (m - 1.0) * r
+    s2 = s * s
+    p = 1.0 / 15.0
+    p = p * s2 + 1.0 / 13.0
+    p = p * s2 + 1.0 / 11.0
+    p = p * s2 + 1.0 / 9.0
+    p = p * s2 + 1.0 / 7.0
+    p = p * s2 + 1.0 / 5.0
+    p = p * s2 + 1.0 / 3.0
+    p = p * s2 + 1.0
+    return float(k) * 0.6931471805599453 + 2.0 * s * p
+
+
+@numba.njit(cache=True, inline="always")
+def _cos_sin_turns(t):
+    """(cos, sin) of 2 pi t for t in [0, 1), to ~1e-15: the nearest quarter turn q / 4 out, Taylor series of
+    the rest (|x| <= pi / 4) to x**16 / x**17, then the quarter-turn rotation by arithmetic on q (selects stop
+    the loop vectorising): cos = flip (c or -s), sin = flip (s or c), flip = -1 for q = 2, 3."""
+    q = math.floor(4.0 * t + 0.5)
+    x = (t - 0.25 * q) * TWO_PI
+    x2 = x * x
+    c = 1.0 / 20922789888000.0
+    c = c * x2 - 1.0 / 87178291200.0
+    c = c * x2 + 1.0 / 479001600.0
+    c = c * x2 - 1.0 / 3628800.0
+    c = c * x2 + 1.0 / 40320.0
+    c = c * x2 - 1.0 / 720.0
+    c = c * x2 + 1.0 / 24.0
+    c = c * x2 - 0.5
+    c = c * x2 + 1.0
+    s = 1.0 / 355687428096000.0
+    s = s * x2 - 1.0 / 1307674368000.0
+    s = s * x2 + 1.0 / 6227020800.0
+    s = s * x2 - 1.0 / 39916800.0
+    s = s * x2 + 1.0 / 362880.0
+    s = s * x2 - 1.0 / 5040.0
+    s = s * x2 + 1.0 / 120.0
+    s = s * x2 - 1.0 / 6.0
+    s = (s * x2 + 1.0) * x
+    half = math.floor(q * 0.5)
+    odd = q - 2.0 * half  # q mod 2
+    flip = 1.0 - 2.0 * (half - 2.0 * math.floor(q * 0.25))  # (q = 4, a whole turn: as q = 0)
+    return flip * (c - odd * (c + s)), flip * (s + odd * (c - s))
 
 
 @numba.njit(cache=True, inline="always")
@@ -313,17 +420,19 @@ def _sighting_errors(r, u, v, cos_t, sin_t, cos_a, sin_a, range_read, inv_sr, in
 
 
 @numba.njit(cache=True, inline="always")
-def _term_of_errors(e, yaw_error, use_yaw, inv_sy, flip, straight, flipped):
-    """exp(-e/2) of a pair's Gaussian range / bearing (/ sign yaw, with its planar flip: ``flip`` = the yaw
-    read - its flip, ``straight`` / ``flipped`` the two solutions' weights) error."""
-    if use_yaw == 0.0:
-        return math.exp(-0.5 * e)
-    term = straight * math.exp(-0.5 * (e + (yaw_error * inv_sy) ** 2))
-    if flipped > 0.0:  # the other planar solution: the error against the yaw read's flip
-        a = yaw_error + flip
-        other = a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
-        term += flipped * math.exp(-0.5 * (e + (other * inv_sy) ** 2))
-    return term
+def _straight_term(e, yaw_error, inv_sy, straight):
+    """exp(-e/2) of a pair's Gaussian range / bearing (/ sign yaw) error, weighted by the straight solution's
+    ``straight`` (without a yaw: 1, with ``inv_sy`` 0); by ``_exp``, so that a loop of these vectorises."""
+    return straight * _exp(-0.5 * (e + (yaw_error * inv_sy) ** 2))
+
+
+@numba.njit(cache=True, inline="always")
+def _flipped_term(e, yaw_error, inv_sy, flip, flipped):
+    """The other planar solution's term: the sign-yaw error against the yaw read's flip (``flip`` = the yaw
+    read - its flip), weighted by ``flipped`` (0 for a yaw the reader decided, or none)."""
+    a = yaw_error + flip
+    other = a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
+    return flipped * _exp(-0.5 * (e + (other * inv_sy) ** 2))
 
 
 @numba.njit(cache=True)
@@ -331,30 +440,71 @@ def sighting_terms(d2, u, v, cos_t, sin_t, kj, cos_a, sin_a, density):
     """The Gaussian term of each gated pair (``SightingModel.pair_likelihoods``): kj indexes cos_a / sin_a.
 
     ``density``: (range read, 1/range sigma, 1/bearing sigma, cos and sin of the bearing read, 1 to use the yaw,
-    1/yaw sigma, the yaw read - its planar flip, the straight and the flipped solution's weights).
+    1/yaw sigma (0 without one), the yaw read - its planar flip, the straight and the flipped solution's
+    weights (1 and 0 without a yaw)).
     """
-    range_read, inv_sr, inv_sb, cos_b, sin_b, use_yaw, inv_sy, flip, straight, flipped = density
+    range_read, inv_sr, inv_sb, cos_b, sin_b, _, inv_sy, flip, straight, flipped = density
     out = np.empty(len(d2))
     for m in range(len(d2)):
         e, yaw_error = _sighting_errors(math.sqrt(d2[m]), u[m], v[m], cos_t[m], sin_t[m], cos_a[kj[m]],
                                         sin_a[kj[m]], range_read, inv_sr, inv_sb, cos_b, sin_b)
-        out[m] = _term_of_errors(e, yaw_error, use_yaw, inv_sy, flip, straight, flipped)
+        out[m] = _straight_term(e, yaw_error, inv_sy, straight) + _flipped_term(e, yaw_error, inv_sy, flip, flipped)
     return out
 
 
 @numba.njit(cache=True, inline="always")
-def _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov, cos_readable_sq,
-                      range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error):
-    """The first pass over poses for one sign: its view gates and Gaussian errors at every pose (no call and no
-    branch: vectorised), into ``ok``, ``e`` and ``yaw_error``."""
+def _seen_from(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, max_range_sq, tan_half_fov, cos_readable_sq, ix, iy, windows,
+               sign, origin_x, origin_y, size, ok, seen):
+    """The poses that pass one sign's view gates and have it in sight, into ``seen``; returns how many.
+
+    The gates of every pose first, in a loop with no branch (vectorised, ~1 ns a pose), then the line of sight
+    (``_window_sees_cell``, on the poses' raster cells ``ix`` / ``iy``) of those that pass. Most poses of a
+    cloud near several signs see one of them at most: the terms are then computed for the few that do.
+    """
     for i in range(len(x)):
-        passed, d2, u, v, _ = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sxj, syj, nxj, nyj, max_range_sq,
-                                         tan_half_fov, cos_readable_sq)
-        ei, yi = _sighting_errors(math.sqrt(d2), u, v, cos_t[i], sin_t[i], caj, saj, range_read, inv_sr, inv_sb,
-                                  cos_b, sin_b)
-        ok[i] = passed
-        e[i] = ei
-        yaw_error[i] = yi
+        ok[i] = _view_gate(x[i], y[i], cos_t[i], sin_t[i], sxj, syj, nxj, nyj, max_range_sq, tan_half_fov,
+                           cos_readable_sq)[0]
+    m = 0
+    for i in range(len(x)):
+        if ok[i] and _window_sees_cell(windows, sign, ix[i], iy[i], origin_x, origin_y, size):
+            seen[m] = i
+            m += 1
+    return m
+
+
+@numba.njit(cache=True, inline="always")
+def _errors_from(xi, yi, cos_ti, sin_ti, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov, cos_readable_sq,
+                 range_read, inv_sr, inv_sb, cos_b, sin_b):
+    """One pose's errors for one sign (``_view_gate``'s geometry, then ``_sighting_errors``); scalars only, as
+    there."""
+    _, d2, u, v, _ = _view_gate(xi, yi, cos_ti, sin_ti, sxj, syj, nxj, nyj, max_range_sq, tan_half_fov,
+                                cos_readable_sq)
+    return _sighting_errors(math.sqrt(d2), u, v, cos_ti, sin_ti, caj, saj, range_read, inv_sr, inv_sb, cos_b, sin_b)
+
+
+@numba.njit(cache=True, inline="always")
+def _terms_of(seen, m, x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
+              cos_readable_sq, density, gathered, term):
+    """The Gaussian terms (``density`` as in ``sighting_terms``) of poses ``seen[:m]`` for one sign, into
+    ``term[:m]``. Their columns are gathered first into ``gathered`` (4, n): a loop over gathered rows
+    vectorises, exps and all (no call and no branch: a loop for a decided yaw, one term, another for an
+    ambiguous one, two), where indexing through ``seen`` would not, at ~5x the time."""
+    range_read, inv_sr, inv_sb, cos_b, sin_b, _, inv_sy, flip, straight, flipped = density
+    gx, gy, gc, gs = gathered[0], gathered[1], gathered[2], gathered[3]
+    for q in range(m):
+        i = seen[q]
+        gx[q], gy[q], gc[q], gs[q] = x[i], y[i], cos_t[i], sin_t[i]
+    if flipped > 0.0:
+        for q in range(m):
+            e, yaw_error = _errors_from(gx[q], gy[q], gc[q], gs[q], sxj, syj, nxj, nyj, caj, saj, max_range_sq,
+                                        tan_half_fov, cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b)
+            term[q] = _straight_term(e, yaw_error, inv_sy, straight) + _flipped_term(e, yaw_error, inv_sy, flip,
+                                                                                     flipped)
+    else:  # (the flipped term would add 0)
+        for q in range(m):
+            e, yaw_error = _errors_from(gx[q], gy[q], gc[q], gs[q], sxj, syj, nxj, nyj, caj, saj, max_range_sq,
+                                        tan_half_fov, cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b)
+            term[q] = _straight_term(e, yaw_error, inv_sy, straight)
 
 
 @numba.njit(cache=True)
@@ -365,31 +515,28 @@ def sighting_likelihood(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_range_
     candidate sign, summed (``gate_pairs`` then ``sighting_terms`` without the pair arrays; ``density`` as
     there).
 
-    Two passes per sign: the gates and errors of every pose, with no call and no branch (vectorised: half the
-    time of one pass that called exp per pose), then the line of sight and the exps of the poses that pass
-    (the poses' raster cells taken once before: ``_raster_cells``). The same float operations per pose, summed
-    over the signs in the same order, as that one pass.
+    Per sign: the poses that see it (``_seen_from``: the gates, then the line of sight on the poses' raster
+    cells, taken once before by ``_raster_cells``), then their terms (``_terms_of``, vectorised: a fifth of the
+    time of libm's exp per pose). The same float operations per pose, summed over the signs in the same order,
+    as one pass over the pairs.
     """
-    range_read, inv_sr, inv_sb, cos_b, sin_b, use_yaw, inv_sy, flip, straight, flipped = density
     n, k = len(x), len(sx)
     out = np.full(n, floor)
     inv = 1.0 / los_res
     total = np.zeros(n)
-    e = np.empty(n)
-    yaw_error = np.empty(n)
+    term = np.empty(n)
     ok = np.empty(n, np.bool_)
+    seen = np.empty(n, np.int64)
+    gathered = np.empty((4, n), x.dtype)
     ix, iy = _raster_cells(x, y, los_x0, los_y0, inv, los_width, los_height)
     for j in range(k):
-        sxj, syj, nxj, nyj, caj, saj = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j]
-        _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
-                          cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error)
         sid = sign_ids[j]
-        o_x, o_y = los_origin_x[sid], los_origin_y[sid]
-        for i in range(n):
-            if not ok[i]:
-                continue
-            if _window_sees_cell(los_windows, sid, ix[i], iy[i], o_x, o_y, los_size):
-                total[i] += _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped)
+        m = _seen_from(x, y, cos_t, sin_t, sx[j], sy[j], nx[j], ny[j], max_range_sq, tan_half_fov, cos_readable_sq,
+                       ix, iy, los_windows, sid, los_origin_x[sid], los_origin_y[sid], los_size, ok, seen)
+        _terms_of(seen, m, x, y, cos_t, sin_t, sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j], max_range_sq,
+                  tan_half_fov, cos_readable_sq, density, gathered, term)
+        for q in range(m):
+            total[seen[q]] += term[q]
     for i in range(n):
         out[i] += peak * total[i]
     return out
@@ -476,25 +623,22 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
     S candidates) and numpy's order of sums (pairwise along a row; down the columns row after row, or pairwise
     when there is one), so the floats are the ones the (N, S) pair arrays gave. ``px`` / ``py``: the poses in
     float64, for the node radius."""
-    range_read, inv_sr, inv_sb, cos_b, sin_b, use_yaw, inv_sy, flip, straight, flipped = density
     n, k = len(x), len(sx)
     inv = 1.0 / los_res
     lik = np.zeros((n, n_columns))
-    e = np.empty(n)
-    yaw_error = np.empty(n)
+    term = np.empty(n)
     ok = np.empty(n, np.bool_)
+    seen = np.empty(n, np.int64)
+    gathered = np.empty((4, n), x.dtype)
     ix, iy = _raster_cells(x, y, los_x0, los_y0, inv, los_width, los_height)
     for j in range(k):
-        sxj, syj, nxj, nyj, caj, saj, c = sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j], columns[j]
-        _gates_and_errors(x, y, cos_t, sin_t, sxj, syj, nxj, nyj, caj, saj, max_range_sq, tan_half_fov,
-                          cos_readable_sq, range_read, inv_sr, inv_sb, cos_b, sin_b, ok, e, yaw_error)
-        sid = sign_ids[j]
-        o_x, o_y = los_origin_x[sid], los_origin_y[sid]
-        for i in range(n):
-            if not ok[i]:
-                continue
-            if _window_sees_cell(los_windows, sid, ix[i], iy[i], o_x, o_y, los_size):
-                lik[i, c] = _term_of_errors(e[i], yaw_error[i], use_yaw, inv_sy, flip, straight, flipped) * peak
+        sid, c = sign_ids[j], columns[j]
+        m = _seen_from(x, y, cos_t, sin_t, sx[j], sy[j], nx[j], ny[j], max_range_sq, tan_half_fov, cos_readable_sq,
+                       ix, iy, los_windows, sid, los_origin_x[sid], los_origin_y[sid], los_size, ok, seen)
+        _terms_of(seen, m, x, y, cos_t, sin_t, sx[j], sy[j], nx[j], ny[j], cos_a[j], sin_a[j], max_range_sq,
+                  tan_half_fov, cos_readable_sq, density, gathered, term)
+        for q in range(m):
+            lik[seen[q], c] = term[q] * peak
     p = np.zeros(n_columns)
     p_near = np.zeros(n_columns)
     column = np.empty(n) if n_columns == 1 else np.empty(0)  # numpy sums an (N, 1) array's column pairwise
@@ -525,6 +669,48 @@ def sign_responsibilities(x, y, cos_t, sin_t, sx, sy, nx, ny, sign_ids, max_rang
         p[0] = pairwise_sum(column, 0, n)
         p_near[0] = pairwise_sum(column_near, 0, n)
     return p, p_near
+
+
+@numba.njit(cache=True)
+def pose_choleskys(cov, jitter):
+    """Lower Cholesky factors of each (3, 3) ``cov[k] + jitter * I`` (its lower triangle, as numpy's), and
+    whether every one is positive definite: numpy's gufunc costs ~15 us a call, even for one matrix."""
+    out = np.zeros_like(cov)
+    for g in range(cov.shape[0]):
+        a00 = cov[g, 0, 0] + jitter
+        a11 = cov[g, 1, 1] + jitter
+        a22 = cov[g, 2, 2] + jitter
+        if not a00 > 0.0:
+            return out, False
+        l00 = math.sqrt(a00)
+        l10 = cov[g, 1, 0] / l00
+        l20 = cov[g, 2, 0] / l00
+        d1 = a11 - l10 * l10
+        if not d1 > 0.0:
+            return out, False
+        l11 = math.sqrt(d1)
+        l21 = (cov[g, 2, 1] - l20 * l10) / l11
+        d2 = a22 - l20 * l20 - l21 * l21
+        if not d2 > 0.0:
+            return out, False
+        out[g, 0, 0], out[g, 1, 0], out[g, 2, 0] = l00, l10, l20
+        out[g, 1, 1], out[g, 2, 1], out[g, 2, 2] = l11, l21, math.sqrt(d2)
+    return out, True
+
+
+@numba.njit(cache=True)
+def position_variances(x, y, w):
+    """The weighted variances of x and y (weights summing to 1), E[x^2] - E[x]^2 as ``rivals`` tests them: one
+    pass, where four dot products and two squared columns had cost ~5x as much."""
+    mx = my = mxx = myy = 0.0
+    for i in range(len(x)):
+        wx = w[i] * x[i]
+        wy = w[i] * y[i]
+        mx += wx
+        my += wy
+        mxx += wx * x[i]
+        myy += wy * y[i]
+    return mxx - mx * mx, myy - my * my
 
 
 @numba.njit(cache=True)
@@ -585,6 +771,30 @@ def group_moments(x, y, t, sin_t, cos_t, weights, groups, k):
                 cov[g, a, b] *= inv
                 cov[g, b, a] = cov[g, a, b]
     return mass, count, mean, cov
+
+
+@numba.njit(cache=True)
+def box_muller(raw, rows, cols):
+    """(rows, cols) float32 standard normals from PCG64's raw 64-bit draws, by Box-Muller, in one pass.
+
+    Each draw gives two 24-bit uniforms (its low 32-bit half, then its high, each >> 8, as numpy's float32
+    uniforms; so draws stay whole for the next caller); the first half of them u give the radii
+    sqrt(-2 log(1 - u)), the second the angles. float64 inside, float32 out; ``_log_unit`` and
+    ``_cos_sin_turns`` vectorise where libm's log / cos / sin would be a call per value.
+    """
+    half = len(raw)
+    u = np.empty(2 * half)
+    scale = 1.0 / 16777216.0
+    for i in range(half):
+        u[2 * i] = ((raw[i] & np.uint64(0xFFFFFFFF)) >> np.uint64(8)) * scale
+        u[2 * i + 1] = (raw[i] >> np.uint64(40)) * scale
+    out = np.empty(2 * half, np.float32)
+    for i in range(half):
+        radius = math.sqrt(-2.0 * _log_unit(1.0 - u[i]))  # u < 1: the log is finite
+        c, s = _cos_sin_turns(u[half + i])
+        out[i] = radius * c
+        out[half + i] = radius * s
+    return out[: rows * cols].reshape(rows, cols)
 
 
 @numba.njit(cache=True)

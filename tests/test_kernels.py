@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 
+from qrnav_prob import kernels
 from qrnav_prob.angles import wrap
 from qrnav_prob.estimation import modes
 from qrnav_prob.estimation.motion import MotionModelConfig, sample_motion, standard_normal
@@ -269,7 +271,7 @@ def reference_jitter_modes(poses, weights, old_poses, old_w, old_states, new_sta
         return
     n_eff = bandwidth_n * count / len(old_states) if bandwidth_n else np.bincount(new_c, minlength=k)
     h = (4.0 / (np.maximum(n_eff, 1.0) * 5.0)) ** (1.0 / 7.0)
-    chol = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
+    chol = modes.cholesky(cov)  # (held to numpy's by its own test)
     targets = np.nonzero(is_compact[new_c])[0]
     c = new_c[targets]
     if ranks is None:
@@ -285,7 +287,7 @@ def reference_jitter_modes(poses, weights, old_poses, old_w, old_states, new_sta
         j = slot[c]
         sub = poses[targets]
         _, _, now_mean, now_cov = modes.moments(sub, weights[targets], j, len(live))
-        gain = chol[live] @ np.linalg.inv(np.linalg.cholesky(now_cov + 1e-10 * np.eye(3)))
+        gain = chol[live] @ np.linalg.inv(modes.cholesky(now_cov))
         d = (sub[:, 0] - now_mean[j, 0], sub[:, 1] - now_mean[j, 1], wrap(sub[:, 2] - now_mean[j, 2]))
         reference_move_in_free(poses, targets, reference_affine(mean[live], gain, j, d), free)
 
@@ -456,3 +458,81 @@ def test_the_scan_likelihood_kernel_sums_the_field_at_numpys_endpoint_cells(any_
         in_order += model.table[cells[:, j]]
     assert np.array_equal(model.log_likelihood(poses, scan), in_order * (model.cfg.effective_beams / len(px)))
     assert len(px) == min(beams, len(scan.points[0]))
+
+
+@numba.njit
+def _exps(x):
+    out = np.empty_like(x)
+    for i in range(len(x)):
+        out[i] = kernels._exp(x[i])
+    return out
+
+
+@numba.njit
+def _logs_and_turns(v):
+    log, cos, sin = np.empty_like(v), np.empty_like(v), np.empty_like(v)
+    for i in range(len(v)):
+        log[i] = kernels._log_unit(v[i])
+        cos[i], sin[i] = kernels._cos_sin_turns(v[i])
+    return log, cos, sin
+
+
+def test_the_vectorised_exp_is_within_one_ulp_of_libm_and_zero_below_its_subnormals():
+    r = np.random.default_rng(0)
+    x = np.concatenate([-r.random(200000) * 708.0, -r.random(200000) * 5.0, r.random(20000) * 700.0,
+                        [0.0, -0.0, -1e-300, 1e-300, -708.0, 709.0, math.log(2.0), -math.log(2.0)]])
+    got, want = _exps(x), np.array([math.exp(v) for v in x])
+    assert np.all(np.abs(got - want) <= np.spacing(want))
+    assert np.mean(got == want) > 0.8
+    assert _exps(np.array([-708.5, -745.0, -1e6, -np.inf])).tolist() == [0.0, 0.0, 0.0, 0.0]
+
+
+def test_the_vectorised_log_and_turns_are_libms_to_1e_13():
+    r = np.random.default_rng(1)
+    v = np.concatenate([r.random(100000), [1.0, 0.5, 0.25, 2.0**-24, math.sqrt(0.5), 1.0 - 2.0**-24, 0.75]])
+    log, cos, sin = _logs_and_turns(v)
+    assert np.allclose(log, np.log(v), rtol=1e-13, atol=1e-15)
+    assert np.max(np.abs(cos - np.cos(2.0 * np.pi * v))) < 1e-14
+    assert np.max(np.abs(sin - np.sin(2.0 * np.pi * v))) < 1e-14
+
+
+def test_box_muller_normals_are_numpys_float64_box_muller_on_the_same_uniforms():
+    """The same numbers as numpy's float64 Box-Muller on numpy's float32 uniforms of the same raw draws, and
+    standard normal: the PCG64 draws are whole (the next caller's stream is numpy's)."""
+    r = np.random.default_rng(3)
+    z = standard_normal(r, 3, 40001)
+    u = np.random.default_rng(3).random((2, (3 * 40001 + 1) // 2), dtype=np.float32).astype(float)
+    radius = np.sqrt(-2.0 * np.log1p(-u[0]))
+    want = np.concatenate([radius * np.cos(2.0 * np.pi * u[1]), radius * np.sin(2.0 * np.pi * u[1])])
+    assert z.dtype == np.float32 and z.shape == (3, 40001)
+    assert np.max(np.abs(z.ravel() - want[: z.size].astype(np.float32))) <= 1e-6
+    flat = z.ravel().astype(float)
+    assert abs(flat.mean()) < 0.01 and abs(flat.var() - 1.0) < 0.01
+    assert np.mean(np.abs(flat) > 1.96) == pytest.approx(0.05, abs=0.004)
+    # the stream goes on as numpy's: both generators have consumed the same raw draws
+    skipped = np.random.default_rng(3)
+    skipped.bit_generator.random_raw((3 * 40001 + 1) // 2)
+    assert r.random() == skipped.random()
+
+
+def test_pose_choleskys_are_numpys_and_refuse_what_numpy_refuses():
+    r = np.random.default_rng(4)
+    a = r.normal(size=(500, 3, 3)) * r.uniform(0.01, 1.0, (500, 1, 1))
+    cov = a @ a.transpose(0, 2, 1)
+    cov[::9] = 0.0  # empty modes: the 1e-10 ridge alone
+    want = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
+    scale = np.abs(want).max(axis=(1, 2), keepdims=True)  # (an ill-conditioned matrix's last pivot cancels)
+    assert np.all(np.abs(modes.cholesky(cov) - want) <= 1e-9 * scale)
+    bad = cov.copy()
+    bad[7] = -np.eye(3)
+    with pytest.raises(np.linalg.LinAlgError):
+        modes.cholesky(bad)
+
+
+def test_position_variances_are_the_weighted_moments():
+    r = np.random.default_rng(5)
+    x, y, w = r.normal(3.0, 0.4, 2000), r.normal(-1.0, 0.1, 2000), r.random(2000)
+    w /= w.sum()
+    var_x, var_y = kernels.position_variances(x, y, w)
+    assert var_x == pytest.approx(w @ (x * x) - (w @ x) ** 2, rel=1e-9)
+    assert var_y == pytest.approx(w @ (y * y) - (w @ y) ** 2, rel=1e-9)

@@ -69,6 +69,7 @@ class SightingModel:
         self.sign_yaw = self.visibility.sign_yaw
         self._index = {s.key: i for i, s in enumerate(self.signs)}
         self._matching: dict[tuple, np.ndarray] = {}
+        self._last_density: tuple | None = None  # (sighting, signs, inflate, ``_density``'s answer)
         # density of a uniform misread over (range, bearing[, yaw]) space
         floor = cfg.misread_probability / (cfg.max_range_m * 2 * self.half_fov)
         self._floor_no_yaw = floor
@@ -186,7 +187,16 @@ class SightingModel:
     def _density(self, z: Sighting, signs: np.ndarray, inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)):
         """The compiled Gaussian terms' arguments (``kernels._sighting_errors``, ``kernels._term_of_errors``) for a
         sighting and candidate signs (map indices): per-sign cos / sin of sign yaw - pi - yaw read, the density
-        vector, and the peak density."""
+        vector, and the peak density. The last answer is kept: a sighting's filter update, its rivals' moments and
+        its sign association ask for the same one (the kernels only read it)."""
+        last = self._last_density
+        if last is not None and last[0] is z and last[2] == inflate and np.array_equal(last[1], signs):
+            return last[3]
+        found = self._compute_density(z, signs, inflate)
+        self._last_density = (z, np.array(signs), inflate, found)
+        return found
+
+    def _compute_density(self, z: Sighting, signs: np.ndarray, inflate: tuple[float, float, float]):
         sr, sb, sy = self.sigmas(z, inflate)
         peak = 1.0 / (TWO_PI * sr * sb)
         if self.uses_yaw(z):

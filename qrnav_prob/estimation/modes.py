@@ -21,6 +21,18 @@ COMPACT_STD_M = 0.5  # a mode this compact (position and heading std) gets its o
 COMPACT_STD_RAD = 0.25
 
 
+def take_rows(poses: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """poses[index] for an (N, 3) pose array, column-major out (the filter's layout): numpy's take along rows
+    of a column-major array copies it whole first (~15x the time for 16000 rows); along its (3, N) transpose
+    it does not."""
+    return np.take(poses.T, index, axis=1).T
+
+
+def repeat_rows(poses: np.ndarray, k: int) -> np.ndarray:
+    """np.repeat(poses, k, axis=0), column-major out (``take_rows``'s reason: ~20x less for 16000 rows)."""
+    return np.repeat(poses.T, k, axis=1).T
+
+
 def groups_of(states: np.ndarray, n_states: int) -> np.ndarray:
     """Mode index per particle: its (node, heading) state, and state -1 (outside free space) last."""
     return np.where(states >= 0, states, n_states)
@@ -53,6 +65,14 @@ def compact(count, cov) -> np.ndarray:
             & (cov[:, 1, 1] <= COMPACT_STD_M**2) & (cov[:, 2, 2] <= COMPACT_STD_RAD**2))
 
 
+def cholesky(cov: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factors of (k, 3, 3) pose covariances, each + 1e-10 I (``kernels.pose_choleskys``);
+    numpy's LinAlgError for one that is not positive definite."""
+    cov = np.ascontiguousarray(cov, float)
+    factors, ok = kernels.pose_choleskys(cov, 1e-10)
+    return factors if ok else np.linalg.cholesky(cov + 1e-10 * np.eye(3))
+
+
 def jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_states: int, bandwidth_n: int | None,
                  free, rng: np.random.Generator, ranks: np.ndarray | None = None) -> None:
     """Gaussian kernel jitter of ``poses`` (copies of old particles), per compact mode, in place.
@@ -72,7 +92,7 @@ def jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_sta
     n_new = np.bincount(new_c, minlength=k)
     n_eff = bandwidth_n * count / len(old_states) if bandwidth_n else n_new
     h = (4.0 / (np.maximum(n_eff, 1.0) * 5.0)) ** (1.0 / 7.0)
-    chol = np.linalg.cholesky(cov + 1e-10 * np.eye(3))
+    chol = cholesky(cov)
     targets = np.nonzero(is_compact[new_c])[0]
     c = new_c[targets]
     columns = np.arange(len(targets)) if ranks is None else ranks[targets]
@@ -97,12 +117,12 @@ def restore_moments(poses, weights, targets, c, old_mean, old_chol, is_compact, 
     slot = np.full(k, -1)
     slot[modes] = np.arange(len(modes))
     j = slot[c]  # targets are exactly the particles of compact modes
-    sub = np.take(poses, targets, axis=0)
+    sub = take_rows(poses, targets)
     if current is None:
         _, _, mean, cov = moments(sub, weights[targets], j, len(modes))
     else:
         mean, cov = current[0][modes], current[1][modes]
-    gain = old_chol[modes] @ np.linalg.inv(np.linalg.cholesky(cov + 1e-10 * np.eye(3)))
+    gain = old_chol[modes] @ np.linalg.inv(cholesky(cov))
     d = np.stack((sub[:, 0] - mean[j, 0], sub[:, 1] - mean[j, 1], wrap(sub[:, 2] - mean[j, 2])))
     _affine_in_free(poses, targets, j, np.ascontiguousarray(old_mean[modes]), gain, d, np.arange(len(targets)), free)
 

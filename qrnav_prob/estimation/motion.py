@@ -71,19 +71,18 @@ def motion_config_for(profile: OdometryProfile, base: MotionModelConfig | None =
 
 
 def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
-    """(rows, n) standard normal draws in float32, by Box-Muller from ``rng``'s uniforms.
+    """(rows, n) standard normal draws in float32, by Box-Muller from ``rng``'s raw 64-bit draws.
 
-    The particle filter's motion and kernel noise: numpy's ziggurat costs ~15 ns
-    a draw here, four float32 uniforms-and-SIMD-transcendentals ~5 ns. float32
-    uniforms (24 bits) cut the tails at 5.8 sigma, irrelevant for motion noise.
+    The particle filter's motion and kernel noise: numpy's ziggurat costs ~15 ns a draw here, one compiled
+    pass over raw draws (``kernels.box_muller``) ~1. 24-bit uniforms cut the tails at 5.8 sigma, irrelevant
+    for motion noise. A bit generator other than PCG64 goes by numpy's float32 uniforms and float64 math.
     """
     half = (rows * n + 1) // 2
-    u = rng.random((2, half), dtype=np.float32)
-    radius = np.sqrt(-2.0 * np.log1p(-u[0]))  # u < 1, so log1p(-u) is finite
-    angle = np.multiply(u[1], np.float32(TWO_PI), out=u[1])
-    out = np.empty(2 * half, np.float32)
-    np.multiply(radius, np.cos(angle), out=out[:half])
-    np.multiply(radius, np.sin(angle, out=angle), out=out[half:])
+    if type(rng.bit_generator) is np.random.PCG64:
+        return kernels.box_muller(rng.bit_generator.random_raw(half), rows, n)
+    u = rng.random((2, half))
+    out = np.concatenate([np.sqrt(-2.0 * np.log1p(-u[0])) * np.cos(TWO_PI * u[1]),
+                          np.sqrt(-2.0 * np.log1p(-u[0])) * np.sin(TWO_PI * u[1])]).astype(np.float32)
     return out[: rows * n].reshape(rows, n)
 
 

@@ -28,7 +28,7 @@ from ..config import require
 from ..records import Belief, Sighting
 from ..settings import Settings, param, section
 from .base import Estimator, EstimatorConfig, weighted_pose_stats
-from .modes import groups_of, jitter_modes, ranks_within
+from .modes import groups_of, jitter_modes, ranks_within, repeat_rows, take_rows
 from .motion import draw_scales, sample_motion
 from .putdown import PutDown, PutDownConfig, SettlingCloud, first_sighting_cloud, operator_cloud, sample_prior
 from .recovery import AugmentedMCL
@@ -282,7 +282,7 @@ class ParticleFilter(Estimator):
         """
         k = self.pf.refine_factor
         old_poses, old_w = self.poses, self.weights
-        self.poses = np.repeat(old_poses, k, axis=0)
+        self.poses = repeat_rows(old_poses, k)
         self.weights = np.repeat(old_w, k) / k
         if self.scales is not None:
             self.scales = np.repeat(self.scales, k, axis=0)
@@ -331,7 +331,7 @@ class ParticleFilter(Estimator):
         if self.settling is not None:
             self.settling.strata = None
         old_poses, old_w = self.poses, self.weights
-        self.poses = np.take(self.poses, keep, axis=0)  # (rows by take: a third of fancy indexing's time)
+        self.poses = take_rows(self.poses, keep)
         self.weights = np.full(self.n, 1.0 / self.n) if new_w is None else new_w
         self._ranks = ranks_within(groups_of(states[keep], self.map.n_states))
         if self.scales is not None:  # the scales follow their particles, with a random walk to keep up

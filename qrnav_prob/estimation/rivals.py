@@ -26,10 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels
 from ..angles import wrap
 from ..records import Sighting
 from ..settings import Settings, param
-from .modes import MIN_MODE_PARTICLES, compact, groups_of, moments, restore_moments
+from .modes import MIN_MODE_PARTICLES, cholesky, compact, groups_of, moments, restore_moments
 from .motion import MotionModelConfig, move_gaussians
 from .quasi_random import normal_points
 
@@ -141,7 +142,7 @@ class RivalTracker:
             return None
         groups, k, modes, prior_mass, mean, cov = found
         m = self.cfg.points
-        chol = np.linalg.cholesky(cov[modes] + 1e-10 * np.eye(3))
+        chol = cholesky(cov[modes])
         points = mean[modes][:, None, :] + normal_points(m, 3, rng) @ chol.transpose(0, 2, 1)  # (K, m, 3)
         flat = points.reshape(-1, 3)  # yaw unwrapped around each mode's mean: the likelihood takes cos / sin
         lik = self.sensor.likelihood(flat, z, idx) * self.free.contains(flat[:, 0], flat[:, 1])
@@ -159,7 +160,7 @@ class RivalTracker:
         is_compact[modes] = True
         mean[modes] = post_mean[resolved]
         post_chol = np.zeros((k, 3, 3))
-        post_chol[modes] = np.linalg.cholesky(post_cov[resolved] + 1e-10 * np.eye(3))
+        post_chol[modes] = cholesky(post_cov[resolved])
         return RivalPosteriors(groups, mean, post_chol, is_compact, k, evidence)
 
     def take(self, found: RivalPosteriors, poses, weights, prior, norm: float) -> np.ndarray:
@@ -208,9 +209,9 @@ class RivalTracker:
     # -- which modes are rivals ----------------------------------------------------------------------
     def _rival_gaussians(self, poses, weights):
         """(groups, k, rival modes, mass, mean, covariance) of compact modes that compete, or None without two."""
-        x, y, w = poses[:, 0], poses[:, 1], weights
-        mx, my = float(w @ x), float(w @ y)  # the weights sum to 1
-        if float(w @ (x * x)) - mx * mx < RIVAL_SPREAD_M**2 and float(w @ (y * y)) - my * my < RIVAL_SPREAD_M**2:
+        x, y = np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1])
+        var_x, var_y = kernels.position_variances(x, y, np.ascontiguousarray(weights, float))
+        if var_x < RIVAL_SPREAD_M**2 and var_y < RIVAL_SPREAD_M**2:
             return None  # one mode (with at most a few stray particles): the common case, not worth the moments
         states = self.sensor.map.state_index(x, y, poses[:, 2])
         k = self.n_states + 1
