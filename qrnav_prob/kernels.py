@@ -728,48 +728,65 @@ def pose_deviations(x, y, t, mx, my, myaw, w, d, dw):
         dw[2, i] = d[2, i] * w[i]
 
 
+MOMENT_LANES = 4  # partial sums per group in ``group_moments``
+
+
 @numba.njit(cache=True)
 def group_moments(x, y, t, sin_t, cos_t, weights, groups, k):
     """Per group: weighted mass, count, mean (circular in yaw from the given sin / cos) and covariance (yaw
-    residuals wrapped) in two passes over the particles (``estimation.modes.moments``)."""
-    mass = np.zeros(k)
+    residuals wrapped) in two passes over the particles (``estimation.modes.moments``).
+
+    Each group's sums are kept in MOMENT_LANES partial sums, particle i adding to lane i % MOMENT_LANES, then
+    added up: a cloud mostly in one group would otherwise wait, at every particle, on the add before (a
+    store, a load and an add per sum; ~3x the time).
+    """
+    lanes = MOMENT_LANES
+    acc = np.zeros((k, lanes, 6))  # mass, x, y, sin, cos; then (pass 2) the six covariance terms
     count = np.zeros(k, np.int64)
-    sx, sy, ss, sc = np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k)
     for i in range(len(x)):
-        g = groups[i]
+        g, lane = groups[i], i % lanes
         w = weights[i] + 1e-300
-        mass[g] += w
         count[g] += 1
-        sx[g] += w * x[i]
-        sy[g] += w * y[i]
-        ss[g] += w * sin_t[i]
-        sc[g] += w * cos_t[i]
+        acc[g, lane, 0] += w
+        acc[g, lane, 1] += w * x[i]
+        acc[g, lane, 2] += w * y[i]
+        acc[g, lane, 3] += w * sin_t[i]
+        acc[g, lane, 4] += w * cos_t[i]
+    mass = np.zeros(k)
     mean = np.zeros((k, 3))
     for g in range(k):
-        inv = 1.0 / max(mass[g], 1e-300)
-        mean[g, 0] = sx[g] * inv
-        mean[g, 1] = sy[g] * inv
-        mean[g, 2] = math.atan2(ss[g], sc[g])
-    cov = np.zeros((k, 3, 3))
+        total = np.zeros(5)
+        for lane in range(lanes):
+            for c in range(5):
+                total[c] += acc[g, lane, c]
+        mass[g] = total[0]
+        inv = 1.0 / max(total[0], 1e-300)
+        mean[g, 0] = total[1] * inv
+        mean[g, 1] = total[2] * inv
+        mean[g, 2] = math.atan2(total[3], total[4])
+    acc[:] = 0.0
     for i in range(len(x)):
-        g = groups[i]
+        g, lane = groups[i], i % lanes
         w = weights[i] + 1e-300
         d0 = x[i] - mean[g, 0]
         d1 = y[i] - mean[g, 1]
         a = t[i] - mean[g, 2]
         d2 = a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
-        cov[g, 0, 0] += w * d0 * d0
-        cov[g, 0, 1] += w * d0 * d1
-        cov[g, 0, 2] += w * d0 * d2
-        cov[g, 1, 1] += w * d1 * d1
-        cov[g, 1, 2] += w * d1 * d2
-        cov[g, 2, 2] += w * d2 * d2
+        acc[g, lane, 0] += w * d0 * d0
+        acc[g, lane, 1] += w * d0 * d1
+        acc[g, lane, 2] += w * d0 * d2
+        acc[g, lane, 3] += w * d1 * d1
+        acc[g, lane, 4] += w * d1 * d2
+        acc[g, lane, 5] += w * d2 * d2
+    cov = np.zeros((k, 3, 3))
     for g in range(k):
         inv = 1.0 / max(mass[g], 1e-300)
-        for a in range(3):
-            for b in range(a, 3):
-                cov[g, a, b] *= inv
-                cov[g, b, a] = cov[g, a, b]
+        terms = np.zeros(6)
+        for lane in range(lanes):
+            for c in range(6):
+                terms[c] += acc[g, lane, c]
+        for c, (a, b) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+            cov[g, a, b] = cov[g, b, a] = terms[c] * inv
     return mass, count, mean, cov
 
 
@@ -847,26 +864,48 @@ def odometry_positions(poses, dist, cos_d, sin_d, final, single, out):
 
 
 @numba.njit(cache=True)
-def affine_in_free(poses, targets, modes, offsets, factors, used, v, columns, raster_flat, width, height, x0, y0,
-                   res):
+def compact_targets(new_states, n_states, is_compact, ranks):
+    """The particles ``modes.jitter_modes`` moves, those whose mode (its state; -1 as the last) is compact: their
+    indices, modes and noise columns (their ``ranks``, or 0, 1, ... with none given), and every mode's count,
+    in one pass (five numpy calls had cost ~3x as much)."""
+    n = len(new_states)
+    count = np.zeros(n_states + 1, np.int64)
+    targets = np.empty(n, np.int64)
+    modes = np.empty(n, np.int64)
+    columns = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):
+        g = new_states[i] if new_states[i] >= 0 else n_states
+        count[g] += 1
+        if is_compact[g]:
+            targets[m] = i
+            modes[m] = g
+            columns[m] = ranks[i] if len(ranks) else m
+            m += 1
+    return targets[:m], modes[:m], columns[:m], count
+
+
+@numba.njit(cache=True)
+def affine_in_free(poses, targets, modes, offsets, factors, v, columns, raster_flat, width, height, x0, y0, res):
     """Per-mode affine moves of ``modes.jitter_modes`` and ``modes.restore_moments``, in place: pose ``targets[t]``
     goes to offset + ``factors[modes[t]]`` (3 x 3) times ``v[:, columns[t]]`` where that stays in free space, then
     every yaw is wrapped. The offset is the pose itself (``offsets`` empty: the kernel's jitter) or
-    ``offsets[modes[t]]``. ``used``: the (3, 3) coefficients any mode has (the others are skipped, as the numpy
-    code skipped them), so that the sums are the same float operations in the same order."""
+    ``offsets[modes[t]]``. Each row's sum is offset + f0 v0 + f1 v1 + f2 v2 in that order, a zero coefficient
+    adding 0 (a loop over rows and columns with a test per coefficient took ~2x the time)."""
     inv = 1.0 / res
-    moved = np.empty(3)
     own = len(offsets) == 0
     for t in range(len(targets)):
         i, g, q = targets[t], modes[t], columns[t]
-        for a in range(3):
-            acc = poses[i, a] if own else offsets[g, a]
-            for b in range(3):
-                if used[a, b]:
-                    acc += factors[g, a, b] * v[b, q]
-            moved[a] = acc
-        if raster_flat[_cell(moved[0], moved[1], x0, y0, inv, width, height)]:
-            poses[i, 0], poses[i, 1], poses[i, 2] = moved[0], moved[1], moved[2]
+        v0, v1, v2 = v[0, q], v[1, q], v[2, q]
+        if own:
+            o0, o1, o2 = poses[i, 0], poses[i, 1], poses[i, 2]
+        else:
+            o0, o1, o2 = offsets[g, 0], offsets[g, 1], offsets[g, 2]
+        m0 = o0 + factors[g, 0, 0] * v0 + factors[g, 0, 1] * v1 + factors[g, 0, 2] * v2
+        m1 = o1 + factors[g, 1, 0] * v0 + factors[g, 1, 1] * v1 + factors[g, 1, 2] * v2
+        m2 = o2 + factors[g, 2, 0] * v0 + factors[g, 2, 1] * v1 + factors[g, 2, 2] * v2
+        if raster_flat[_cell(m0, m1, x0, y0, inv, width, height)]:
+            poses[i, 0], poses[i, 1], poses[i, 2] = m0, m1, m2
     for i in range(len(poses)):
         a = poses[i, 2]
         poses[i, 2] = a - TWO_PI * math.floor((a + math.pi) * (1.0 / TWO_PI))

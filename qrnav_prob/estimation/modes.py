@@ -84,18 +84,15 @@ def jitter_modes(poses, weights, old_poses, old_w, old_states, new_states, n_sta
     common random numbers (``ranks_within``) for the kernel's draws.
     """
     k = n_states + 1  # state -1 (outside free space) becomes the last group
-    old_c, new_c = groups_of(old_states, n_states), groups_of(new_states, n_states)
-    _, count, mean, cov = moments(old_poses, old_w, old_c, k)
+    _, count, mean, cov = moments(old_poses, old_w, groups_of(old_states, n_states), k)
     is_compact = compact(count, cov)
     if not is_compact.any():
         return
-    n_new = np.bincount(new_c, minlength=k)
+    targets, c, columns, n_new = kernels.compact_targets(np.ascontiguousarray(new_states, np.int64), n_states,
+                                                         is_compact, _NO_RANKS if ranks is None else ranks)
     n_eff = bandwidth_n * count / len(old_states) if bandwidth_n else n_new
     h = (4.0 / (np.maximum(n_eff, 1.0) * 5.0)) ** (1.0 / 7.0)
     chol = cholesky(cov)
-    targets = np.nonzero(is_compact[new_c])[0]
-    c = new_c[targets]
-    columns = np.arange(len(targets)) if ranks is None else ranks[targets]
     noise = standard_normal(rng, 3, len(targets) if ranks is None else int(ranks.max()) + 1)
     factors = chol * h[:, None, None]
     _affine_in_free(poses, targets, c, _OWN_POSES, factors, noise, columns, free)
@@ -128,9 +125,10 @@ def restore_moments(poses, weights, targets, c, old_mean, old_chol, is_compact, 
 
 
 _OWN_POSES = np.zeros((0, 3))
+_NO_RANKS = np.zeros(0, np.int64)  # (``kernels.compact_targets``: each target its own noise column)
 
 
 def _affine_in_free(poses, targets, modes, offsets, factors, v, columns, free) -> None:
     """``kernels.affine_in_free`` on a free space's raster (one pass: the move, the free-space test, the wrap)."""
-    kernels.affine_in_free(poses, targets, modes, offsets, factors, factors.any(axis=0), v, columns,
+    kernels.affine_in_free(poses, targets, modes, offsets, factors, v, columns,
                            free.raster_flat, free.width, free.height, free.x_min, free.y_min, free.resolution)

@@ -29,7 +29,7 @@ from ..records import Belief, Sighting
 from ..settings import Settings, param, section
 from .base import Estimator, EstimatorConfig, weighted_pose_stats
 from .modes import groups_of, jitter_modes, ranks_within, repeat_rows, take_rows
-from .motion import draw_scales, sample_motion
+from .motion import draw_scales, sample_motion, standard_normal
 from .putdown import PutDown, PutDownConfig, SettlingCloud, first_sighting_cloud, operator_cloud, sample_prior
 from .recovery import AugmentedMCL
 from .resampling import RESAMPLERS, effective_sample_size, state_stratified_resample
@@ -336,7 +336,8 @@ class ParticleFilter(Estimator):
         self._ranks = ranks_within(groups_of(states[keep], self.map.n_states))
         if self.scales is not None:  # the scales follow their particles, with a random walk to keep up
             walk = self.config.motion.scale_walk * np.sqrt(self._moved)
-            steps = np.take(self.rng.standard_normal((int(self._ranks.max()) + 1, 2)), self._ranks, axis=0)
+            draws = standard_normal(self.rng, 2, int(self._ranks.max()) + 1)  # (Box-Muller: a fifth of the ziggurat)
+            steps = np.take(draws, self._ranks, axis=1).T.astype(float)
             self.scales = np.take(self.scales, keep, axis=0) + walk * steps
             self._moved = 0.0
         self.rivals.reindex(keep)
