@@ -67,62 +67,71 @@ def _exp(x):
     return scaled if x >= -708.0 else 0.0
 
 
+@intrinsic
+def _float32_of_bits(typingctx, bits):
+    """The float32 whose IEEE bits are the int32 ``bits``."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.float32))
+    return types.float32(types.int32), codegen
+
+
+@intrinsic
+def _bits_of_float32(typingctx, value):
+    """The int32 IEEE bits of the float32 ``value``."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.int32))
+    return types.int32(types.float32), codegen
+
+
+F32 = np.float32  # (numba keeps float32 arithmetic float32 only where every constant is one)
+
+
 @numba.njit(cache=True, inline="always")
-def _log_unit(v):
-    """log(v) for v in (0, 1], to ~1e-14: v = m 2**k with m in [sqrt(1/2), sqrt(2)) by its bits, log m =
-    2 atanh(s), s = (m - 1) / (m + 1) (|s| <= 0.172), by its series to s**15. 1 / (m + 1) by Newton from a
-    linear guess (a division stops the loop vectorising). No call, no branch: it vectorises, ~1.4 ns a value."""
-    bits = _bits_of_float(v)
-    k = (bits - 0x3FE6A09E667F3BCD) >> 52  # (the bits of sqrt(1/2))
-    m = _float_of_bits(bits - (k << 52))
-    d = m + 1.0  # in [1.707, 2.415): the guess is within 3%; four steps take that to 1e-3, 1e-6, 1e-12, 1e-16
-    r = 0.8284271247461901 - 0.1716 * d
-    r = r * (2.0 - d * r)
-    r = r * (2.0 - d * r)
-    r = r * (2.0 - d * r)
-    r = r * (2.0 - d * r)
-    s = (m - 1.0) * r
+def _log_unit32(v):
+    """log(v) for float32 v in (0, 1], to ~3 float32 ulps: v = m 2**k with m in [sqrt(1/2), sqrt(2)) by its bits,
+    log m = 2 atanh(s), s = (m - 1) / (m + 1) (|s| <= 0.172), by its series to s**9. 1 / (m + 1) by Newton from a
+    linear guess (a division stops the loop vectorising). No call, no branch: it vectorises, 16 to a register."""
+    bits = _bits_of_float32(v)
+    k = (bits - np.int32(0x3F3504F3)) >> np.int32(23)  # (the bits of sqrt(1/2))
+    m = _float32_of_bits(bits - (k << np.int32(23)))
+    d = m + F32(1.0)  # in [1.707, 2.415): the guess is within 3%; three steps take that to 1e-3, 1e-6, 1e-12
+    r = F32(0.8284271) - F32(0.1716) * d
+    r = r * (F32(2.0) - d * r)
+    r = r * (F32(2.0) - d * r)
+    r = r * (F32(2.0) - d * r)
+    s = (m - F32(1.0)) * r
     s2 = s * s
-    p = 1.0 / 15.0
-    p = p * s2 + 1.0 / 13.0
-    p = p * s2 + 1.0 / 11.0
-    p = p * s2 + 1.0 / 9.0
-    p = p * s2 + 1.0 / 7.0
-    p = p * s2 + 1.0 / 5.0
-    p = p * s2 + 1.0 / 3.0
-    p = p * s2 + 1.0
-    return float(k) * 0.6931471805599453 + 2.0 * s * p
+    p = F32(1.0 / 9.0)
+    p = p * s2 + F32(1.0 / 7.0)
+    p = p * s2 + F32(1.0 / 5.0)
+    p = p * s2 + F32(1.0 / 3.0)
+    p = p * s2 + F32(1.0)
+    return F32(k) * F32(0.6931471805599453) + F32(2.0) * s * p
 
 
 @numba.njit(cache=True, inline="always")
-def _cos_sin_turns(t):
-    """(cos, sin) of 2 pi t for t in [0, 1), to ~1e-15: the nearest quarter turn q / 4 out, Taylor series of
-    the rest (|x| <= pi / 4) to x**16 / x**17, then the quarter-turn rotation by arithmetic on q (selects stop
+def _cos_sin_turns32(t):
+    """(cos, sin) of 2 pi t for float32 t in [0, 1), to ~2e-7: the nearest quarter turn q / 4 out, Taylor series
+    of the rest (|x| <= pi / 4) to x**10 / x**11, then the quarter-turn rotation by arithmetic on q (selects stop
     the loop vectorising): cos = flip (c or -s), sin = flip (s or c), flip = -1 for q = 2, 3."""
-    q = math.floor(4.0 * t + 0.5)
-    x = (t - 0.25 * q) * TWO_PI
+    q = F32(math.floor(F32(4.0) * t + F32(0.5)))
+    x = (t - F32(0.25) * q) * F32(TWO_PI)
     x2 = x * x
-    c = 1.0 / 20922789888000.0
-    c = c * x2 - 1.0 / 87178291200.0
-    c = c * x2 + 1.0 / 479001600.0
-    c = c * x2 - 1.0 / 3628800.0
-    c = c * x2 + 1.0 / 40320.0
-    c = c * x2 - 1.0 / 720.0
-    c = c * x2 + 1.0 / 24.0
-    c = c * x2 - 0.5
-    c = c * x2 + 1.0
-    s = 1.0 / 355687428096000.0
-    s = s * x2 - 1.0 / 1307674368000.0
-    s = s * x2 + 1.0 / 6227020800.0
-    s = s * x2 - 1.0 / 39916800.0
-    s = s * x2 + 1.0 / 362880.0
-    s = s * x2 - 1.0 / 5040.0
-    s = s * x2 + 1.0 / 120.0
-    s = s * x2 - 1.0 / 6.0
-    s = (s * x2 + 1.0) * x
-    half = math.floor(q * 0.5)
-    odd = q - 2.0 * half  # q mod 2
-    flip = 1.0 - 2.0 * (half - 2.0 * math.floor(q * 0.25))  # (q = 4, a whole turn: as q = 0)
+    c = F32(1.0 / 3628800.0)
+    c = c * x2 - F32(1.0 / 40320.0)
+    c = c * x2 + F32(1.0 / 720.0)
+    c = c * x2 - F32(1.0 / 24.0)
+    c = c * x2 + F32(0.5)
+    c = F32(1.0) - c * x2
+    s = F32(-1.0 / 39916800.0)
+    s = s * x2 + F32(1.0 / 362880.0)
+    s = s * x2 - F32(1.0 / 5040.0)
+    s = s * x2 + F32(1.0 / 120.0)
+    s = s * x2 - F32(1.0 / 6.0)
+    s = (s * x2 + F32(1.0)) * x
+    half = F32(math.floor(q * F32(0.5)))
+    odd = q - F32(2.0) * half  # q mod 2
+    flip = F32(1.0) - F32(2.0) * (half - F32(2.0) * F32(math.floor(q * F32(0.25))))  # (q = 4: as q = 0)
     return flip * (c - odd * (c + s)), flip * (s + odd * (c - s))
 
 
@@ -796,19 +805,19 @@ def box_muller(raw, rows, cols):
 
     Each draw gives two 24-bit uniforms (its low 32-bit half, then its high, each >> 8, as numpy's float32
     uniforms; so draws stay whole for the next caller); the first half of them u give the radii
-    sqrt(-2 log(1 - u)), the second the angles. float64 inside, float32 out; ``_log_unit`` and
-    ``_cos_sin_turns`` vectorise where libm's log / cos / sin would be a call per value.
+    sqrt(-2 log(1 - u)), the second the angles. float32 throughout (within a few ulps of the float64 formula);
+    ``_log_unit32`` and ``_cos_sin_turns32`` vectorise where libm's log / cos / sin would be a call per value.
     """
     half = len(raw)
-    u = np.empty(2 * half)
-    scale = 1.0 / 16777216.0
+    u = np.empty(2 * half, np.float32)
+    scale = F32(1.0 / 16777216.0)
     for i in range(half):
-        u[2 * i] = ((raw[i] & np.uint64(0xFFFFFFFF)) >> np.uint64(8)) * scale
-        u[2 * i + 1] = (raw[i] >> np.uint64(40)) * scale
+        u[2 * i] = F32((raw[i] & np.uint64(0xFFFFFFFF)) >> np.uint64(8)) * scale
+        u[2 * i + 1] = F32(raw[i] >> np.uint64(40)) * scale
     out = np.empty(2 * half, np.float32)
     for i in range(half):
-        radius = math.sqrt(-2.0 * _log_unit(1.0 - u[i]))  # u < 1: the log is finite
-        c, s = _cos_sin_turns(u[half + i])
+        radius = math.sqrt(F32(-2.0) * _log_unit32(F32(1.0) - u[i]))  # u < 1: the log is finite
+        c, s = _cos_sin_turns32(u[half + i])
         out[i] = radius * c
         out[half + i] = radius * s
     return out[: rows * cols].reshape(rows, cols)

@@ -472,8 +472,8 @@ def _exps(x):
 def _logs_and_turns(v):
     log, cos, sin = np.empty_like(v), np.empty_like(v), np.empty_like(v)
     for i in range(len(v)):
-        log[i] = kernels._log_unit(v[i])
-        cos[i], sin[i] = kernels._cos_sin_turns(v[i])
+        log[i] = kernels._log_unit32(v[i])
+        cos[i], sin[i] = kernels._cos_sin_turns32(v[i])
     return log, cos, sin
 
 
@@ -487,18 +487,20 @@ def test_the_vectorised_exp_is_within_one_ulp_of_libm_and_zero_below_its_subnorm
     assert _exps(np.array([-708.5, -745.0, -1e6, -np.inf])).tolist() == [0.0, 0.0, 0.0, 0.0]
 
 
-def test_the_vectorised_log_and_turns_are_libms_to_1e_13():
+def test_the_float32_log_and_turns_are_libms_to_a_few_ulps():
     r = np.random.default_rng(1)
-    v = np.concatenate([r.random(100000), [1.0, 0.5, 0.25, 2.0**-24, math.sqrt(0.5), 1.0 - 2.0**-24, 0.75]])
-    log, cos, sin = _logs_and_turns(v)
-    assert np.allclose(log, np.log(v), rtol=1e-13, atol=1e-15)
-    assert np.max(np.abs(cos - np.cos(2.0 * np.pi * v))) < 1e-14
-    assert np.max(np.abs(sin - np.sin(2.0 * np.pi * v))) < 1e-14
+    v = np.concatenate([r.integers(1, 2**24, 100000) / 2**24, [1.0, 0.5, 0.25, 2.0**-24, math.sqrt(0.5), 0.75]])
+    log, cos, sin = _logs_and_turns(v.astype(np.float32))
+    want = np.log(v.astype(np.float32).astype(float))
+    assert np.all(np.abs(log - want) <= 4e-7 * np.maximum(np.abs(want), 1.0))
+    turns = v.astype(np.float32).astype(float)
+    assert np.max(np.abs(cos - np.cos(2.0 * np.pi * turns))) < 3e-7
+    assert np.max(np.abs(sin - np.sin(2.0 * np.pi * turns))) < 3e-7
 
 
-def test_box_muller_normals_are_numpys_float64_box_muller_on_the_same_uniforms():
-    """The same numbers as numpy's float64 Box-Muller on numpy's float32 uniforms of the same raw draws, and
-    standard normal: the PCG64 draws are whole (the next caller's stream is numpy's)."""
+def test_box_muller_normals_are_numpys_float64_box_muller_on_the_same_uniforms_to_1e_6():
+    """Within 1e-6 of numpy's float64 Box-Muller on numpy's float32 uniforms of the same raw draws, and standard
+    normal; the PCG64 draws are whole (the next caller's stream is numpy's)."""
     r = np.random.default_rng(3)
     z = standard_normal(r, 3, 40001)
     u = np.random.default_rng(3).random((2, (3 * 40001 + 1) // 2), dtype=np.float32).astype(float)

@@ -287,7 +287,7 @@ class ParticleFilter(Estimator):
         if self.scales is not None:
             self.scales = np.repeat(self.scales, k, axis=0)
         states = self.map.state_index(old_poses[:, 0], old_poses[:, 1], old_poses[:, 2])
-        new_states = states[np.arange(len(self.poses)) // k]
+        new_states = np.repeat(states, k)
         jitter_modes(self.poses, self.weights, old_poses, old_w, states, new_states, self.map.n_states,
                      len(old_poses), self.map.free, self.rng, ranks_within(groups_of(new_states, self.map.n_states)))
         w = self._weights_after(z, idx)
