@@ -114,7 +114,7 @@ def _cos_sin_turns32(t):
     """(cos, sin) of 2 pi t for float32 t in [0, 1), to ~2e-7: the nearest quarter turn q / 4 out, Taylor series
     of the rest (|x| <= pi / 4) to x**10 / x**11, then the quarter-turn rotation by arithmetic on q (selects stop
     the loop vectorising): cos = flip (c or -s), sin = flip (s or c), flip = -1 for q = 2, 3."""
-    q = F32(math.floor(F32(4.0) * t + F32(0.5)))
+    q = np.floor(F32(4.0) * t + F32(0.5))
     x = (t - F32(0.25) * q) * F32(TWO_PI)
     x2 = x * x
     c = F32(1.0 / 3628800.0)
@@ -129,9 +129,9 @@ def _cos_sin_turns32(t):
     s = s * x2 + F32(1.0 / 120.0)
     s = s * x2 - F32(1.0 / 6.0)
     s = (s * x2 + F32(1.0)) * x
-    half = F32(math.floor(q * F32(0.5)))
+    half = np.floor(q * F32(0.5))
     odd = q - F32(2.0) * half  # q mod 2
-    flip = F32(1.0) - F32(2.0) * (half - F32(2.0) * F32(math.floor(q * F32(0.25))))  # (q = 4: as q = 0)
+    flip = F32(1.0) - F32(2.0) * (half - F32(2.0) * np.floor(q * F32(0.25)))  # (q = 4: as q = 0)
     return flip * (c - odd * (c + s)), flip * (s + odd * (c - s))
 
 
@@ -440,7 +440,7 @@ def _flipped_term(e, yaw_error, inv_sy, flip, flipped):
     """The other planar solution's term: the sign-yaw error against the yaw read's flip (``flip`` = the yaw
     read - its flip), weighted by ``flipped`` (0 for a yaw the reader decided, or none)."""
     a = yaw_error + flip
-    other = a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
+    other = a - 2.0 * math.pi * np.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
     return flipped * _exp(-0.5 * (e + (other * inv_sy) ** 2))
 
 
@@ -731,7 +731,7 @@ def pose_deviations(x, y, t, mx, my, myaw, w, d, dw):
         a = t[i] - myaw
         d[0, i] = x[i] - mx
         d[1, i] = y[i] - my
-        d[2, i] = a - TWO_PI * math.floor((a + math.pi) * (1.0 / TWO_PI))
+        d[2, i] = a - TWO_PI * np.floor((a + math.pi) * (1.0 / TWO_PI))
         dw[0, i] = d[0, i] * w[i]
         dw[1, i] = d[1, i] * w[i]
         dw[2, i] = d[2, i] * w[i]
@@ -780,7 +780,7 @@ def group_moments(x, y, t, sin_t, cos_t, weights, groups, k):
         d0 = x[i] - mean[g, 0]
         d1 = y[i] - mean[g, 1]
         a = t[i] - mean[g, 2]
-        d2 = a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
+        d2 = a - 2.0 * math.pi * np.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
         acc[g, lane, 0] += w * d0 * d0
         acc[g, lane, 1] += w * d0 * d1
         acc[g, lane, 2] += w * d0 * d2
@@ -824,19 +824,19 @@ def box_muller(raw, rows, cols):
 
 
 @numba.njit(cache=True)
-def odometry_headings(yaw, noise, strata, scales, rot1, trans, rot2, sd_rot1, sd_trans, sd_rot2):
-    """The per-pose part of ``motion.sample_motion`` before its trigonometry, in one pass: (float32 direction
-    of travel, distance, final yaw wrapped). ``noise``: (3, m) float32 draws, pose i taking column
-    ``strata[i]`` (``strata`` empty: column i); ``scales``: (N, 2) distance and turn scale errors, or (0, 2).
+def odometry_moves(poses, noise, strata, scales, rot1, trans, rot2, sd_rot1, sd_trans, sd_rot2, out):
+    """``motion.sample_motion``'s per-pose part, into ``out`` (N, 3). ``noise``: (3, m) float32 draws, pose i
+    taking column ``strata[i]`` (``strata`` empty: column i); ``scales``: (N, 2) distance and turn scale
+    errors, or (0, 2).
 
-    The same float operations, in the same order and precision, as the numpy expressions it replaces, so
-    that the filter's rows do not change: without scales numpy keeps rot + sd * noise in float32 (a Python
-    float meets a float32 array), and so does this (the distance is float32 then, held in the float64 array).
+    Without scales, rot + sd * noise stays float32 (as numpy keeps a Python float with a float32 array), the
+    distance too, and so its products with the float32 cos / sin of the direction of travel; with them, the
+    float64 of each. A first loop takes each pose's draws (through ``strata``: it does not vectorise), a
+    second the trigonometry (``_cos_sin_turns32`` of the direction in turns: it vectorises).
     """
-    n = len(yaw)
-    direction = np.empty(n, np.float32)
+    n = poses.shape[0]
+    turns = np.empty(n, np.float32)
     dist = np.empty(n)
-    final = np.empty(n)
     s1, st, s2 = np.float32(sd_rot1), np.float32(sd_trans), np.float32(sd_rot2)
     r1, tr, r2 = np.float32(rot1), np.float32(trans), np.float32(rot2)
     scaled = scales.shape[0] > 0
@@ -844,32 +844,28 @@ def odometry_headings(yaw, noise, strata, scales, rot1, trans, rot2, sd_rot1, sd
         c = strata[i] if len(strata) else i
         if scaled:
             turn = 1.0 + scales[i, 1]
-            heading = yaw[i] + (rot1 * turn + s1 * noise[0, c])
+            heading = poses[i, 2] + (rot1 * turn + s1 * noise[0, c])
             dist[i] = trans * (1.0 + scales[i, 0]) + st * noise[1, c]
             turn2 = rot2 * turn + s2 * noise[2, c]
         else:
-            heading = yaw[i] + (r1 + s1 * noise[0, c])
+            heading = poses[i, 2] + (r1 + s1 * noise[0, c])
             dist[i] = tr + st * noise[1, c]
             turn2 = r2 + s2 * noise[2, c]
-        direction[i] = np.float32(heading)
+        turn_of = np.float32(heading) * F32(1.0 / TWO_PI)
+        turns[i] = turn_of - np.floor(turn_of)
         a = heading + turn2
-        final[i] = a - TWO_PI * math.floor((a + math.pi) * (1.0 / TWO_PI))
-    return direction, dist, final
-
-
-@numba.njit(cache=True)
-def odometry_positions(poses, dist, cos_d, sin_d, final, single, out):
-    """``out`` = the moved (N, 3) poses from ``odometry_headings`` and the float32 cos / sin of its directions
-    (``single``: the distances are float32, and so are their products with cos / sin, as in numpy)."""
-    for i in range(len(dist)):
-        if single:
+        out[i, 2] = a - TWO_PI * np.floor((a + math.pi) * (1.0 / TWO_PI))
+    if scaled:  # (the test out of the loops: a branch inside stops them vectorising)
+        for i in range(n):
+            cos_d, sin_d = _cos_sin_turns32(turns[i])
+            out[i, 0] = poses[i, 0] + dist[i] * cos_d
+            out[i, 1] = poses[i, 1] + dist[i] * sin_d
+    else:
+        for i in range(n):
+            cos_d, sin_d = _cos_sin_turns32(turns[i])
             d = np.float32(dist[i])
-            out[i, 0] = poses[i, 0] + d * cos_d[i]
-            out[i, 1] = poses[i, 1] + d * sin_d[i]
-        else:
-            out[i, 0] = poses[i, 0] + dist[i] * cos_d[i]
-            out[i, 1] = poses[i, 1] + dist[i] * sin_d[i]
-        out[i, 2] = final[i]
+            out[i, 0] = poses[i, 0] + d * cos_d
+            out[i, 1] = poses[i, 1] + d * sin_d
 
 
 @numba.njit(cache=True)
@@ -917,7 +913,7 @@ def affine_in_free(poses, targets, modes, offsets, factors, v, columns, raster_f
             poses[i, 0], poses[i, 1], poses[i, 2] = m0, m1, m2
     for i in range(len(poses)):
         a = poses[i, 2]
-        poses[i, 2] = a - TWO_PI * math.floor((a + math.pi) * (1.0 / TWO_PI))
+        poses[i, 2] = a - TWO_PI * np.floor((a + math.pi) * (1.0 / TWO_PI))
 
 
 @numba.njit(cache=True)

@@ -202,7 +202,7 @@ def test_the_gates_counting_pass_counts_the_pairs_the_gates_emit(any_map, seed):
 
 
 def reference_sample_motion(poses, rot1, trans, rot2, cfg, rng, strata, scales):
-    """``motion.sample_motion`` as numpy expressions (before its two motion kernels)."""
+    """``motion.sample_motion`` as numpy expressions (before its motion kernel)."""
     sd_rot1, sd_trans, sd_rot2 = (np.sqrt(v) for v in cfg.variances(rot1, trans, rot2))
     sd_rot1, sd_trans, sd_rot2 = float(sd_rot1), float(sd_trans), float(sd_rot2)
     if strata is None:
@@ -227,8 +227,9 @@ def reference_sample_motion(poses, rot1, trans, rot2, cfg, rng, strata, scales):
 
 
 @pytest.mark.parametrize("seed", range(40))
-def test_sampled_motion_is_the_numpy_expressions_bit_for_bit(seed):
-    """Same draws, same float32 / float64 steps: the filters' seeded rows do not move with the kernels."""
+def test_sampled_motion_is_the_numpy_expressions(seed):
+    """Same draws, same float32 / float64 steps: the yaw bit for bit, the positions to the float32 trigonometry
+    (the kernel's cos / sin of the direction are within 3e-7 of numpy's)."""
     r = np.random.default_rng(seed)
     n = int(r.integers(1, 3000))
     poses = np.column_stack([r.uniform(-50, 50, n), r.uniform(-50, 50, n), r.uniform(-np.pi, np.pi, n)])
@@ -238,7 +239,9 @@ def test_sampled_motion_is_the_numpy_expressions_bit_for_bit(seed):
     cfg = MotionModelConfig(scale_sigma=0.03, turn_scale_sigma=0.02)
     got = sample_motion(poses, rot1, trans, rot2, cfg, np.random.default_rng(seed), strata, scales)
     want = reference_sample_motion(poses, rot1, trans, rot2, cfg, np.random.default_rng(seed), strata, scales)
-    assert np.array_equal(got, want)
+    assert np.array_equal(got[:, 2], want[:, 2])
+    moved = np.hypot(*(want[:, :2] - poses[:, :2]).T)
+    assert np.all(np.abs(got[:, :2] - want[:, :2]) <= 1e-6 * moved[:, None] + 2e-8)  # (float32 products: ~1 ulp)
 
 
 def reference_affine(offset, matrices, mode, v, per_particle_offset=False):

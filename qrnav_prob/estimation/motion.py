@@ -99,12 +99,10 @@ def sample_motion(poses: np.ndarray, rot1: float, trans: float, rot2: float, cfg
     sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in cfg.variances(rot1, trans, rot2))
     columns = len(poses) if strata is None else int(strata.max()) + 1
     noise = standard_normal(rng, 3, columns)
-    direction, dist, final = kernels.odometry_headings(
-        poses[:, 2], noise, _NO_STRATA if strata is None else strata, _NO_SCALES if scales is None else scales,
-        rot1, trans, rot2, sd_rot1, sd_trans, sd_rot2)
-    # float32 cos / sin of the directions: numpy's SIMD, ~5x faster than libm; ample for a step of < 1 m
     out = np.empty_like(poses)
-    kernels.odometry_positions(poses, dist, np.cos(direction), np.sin(direction), final, scales is None, out)
+    kernels.odometry_moves(poses, noise, _NO_STRATA if strata is None else strata,
+                           _NO_SCALES if scales is None else scales, rot1, trans, rot2, sd_rot1, sd_trans, sd_rot2,
+                           out)
     return out
 
 
