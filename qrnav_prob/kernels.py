@@ -3,9 +3,12 @@
 
 Each one replaces a handful of small numpy operations that a profile showed
 dominated by call overhead, not arithmetic: a lidar fan through the free-space
-raster, a segment test, the free distance along a direction in a scan. They
-compute exactly what the numpy code they replace computed (the tests hold them
-to it); ``cache=True`` keeps the compiled code on disk, so a process pays the
+raster, a segment test, the free distance along a direction in a scan. Most
+compute exactly what the numpy code they replace computed; the filter's exp,
+log, cos and sin are polynomials that vectorise (``_exp``, ``_log_unit32``,
+``_cos_sin_turns32``), within an ulp (float64) or a few (float32) of libm's.
+The tests hold each to its numpy code, bit for bit or to those bounds.
+``cache=True`` keeps the compiled code on disk, so a process pays the
 compilation once per installation.
 """
 
