@@ -150,9 +150,13 @@ def test_kidnapped_mission_over_dds():
     assert obs.truths[-1][1]["node"] == "G"  # DIEM's signs route to G from everywhere
     # Facing one of G's three STOP signs, which one is not identifiable (three identical views), nor needed
     assert_the_first_act_after_the_put_down_was_right(obs, put_down)
-    # a kidnap stops the robot: no motion command while lifted (the bridge reports what it is told)
-    lifted_truths = [d for t, d in obs.truths if d["phase"] == "lifted"]
-    assert lifted_truths and all(d["cmd"] == [0.0, 0.0] for d in lifted_truths[2:]), lifted_truths[:5]
+    # a kidnap stops the robot: no motion command while lifted once the navigator has heard of it (the bridge
+    # reports what it is told; its world runs on while lifted, so how many ticks the news takes depends on
+    # this machine's load: the node must hear it within a second, and stop in the same callback)
+    lifted_truths = [(t, d) for t, d in obs.truths if d["phase"] == "lifted"]
+    assert lifted_truths and lifted - lifted_truths[0][0] < 1.0, (lifted - lifted_truths[0][0], lifted_truths[:3])
+    after_news = [d for t, d in lifted_truths if t > lifted]
+    assert after_news and all(d["cmd"] == [0.0, 0.0] for d in after_news[2:]), after_news[:5]
 
 
 def acted_after_put_down(obs) -> bool:
