@@ -27,20 +27,20 @@ LN2_HIGH = 6.93147180369123816490e-01  # ln 2 in two parts (Cody-Waite): k * LN2
 LN2_LOW = 1.90821492927058770002e-10
 
 
-@intrinsic
-def _float_of_bits(typingctx, bits):
-    """The float64 whose IEEE bits are the int64 ``bits`` (a register reinterpretation, which vectorises)."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], context.get_value_type(types.float64))
-    return types.float64(types.int64), codegen
+def _reinterpret(source, target, name: str):
+    """A numba intrinsic reading a ``source`` scalar's IEEE bits as a ``target`` (a register reinterpretation,
+    which vectorises, where no numba or numpy scalar operation does it)."""
+    def cast(typingctx, value):
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], context.get_value_type(target))
+        return target(source), codegen
+    cast.__name__ = cast.__qualname__ = name
+    return intrinsic(cast)
 
 
-@intrinsic
-def _bits_of_float(typingctx, value):
-    """The int64 IEEE bits of the float64 ``value`` (``_float_of_bits`` the other way)."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], context.get_value_type(types.int64))
-    return types.int64(types.float64), codegen
+_float_of_bits = _reinterpret(types.int64, types.float64, "_float_of_bits")
+_float32_of_bits = _reinterpret(types.int32, types.float32, "_float32_of_bits")
+_bits_of_float32 = _reinterpret(types.float32, types.int32, "_bits_of_float32")
 
 
 @numba.njit(cache=True, inline="always")
@@ -68,22 +68,6 @@ def _exp(x):
     p = p * r + 1.0
     scaled = p * _float_of_bits((int(k) + 1023) << 52)
     return scaled if x >= -708.0 else 0.0
-
-
-@intrinsic
-def _float32_of_bits(typingctx, bits):
-    """The float32 whose IEEE bits are the int32 ``bits``."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], context.get_value_type(types.float32))
-    return types.float32(types.int32), codegen
-
-
-@intrinsic
-def _bits_of_float32(typingctx, value):
-    """The int32 IEEE bits of the float32 ``value``."""
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], context.get_value_type(types.int32))
-    return types.int32(types.float32), codegen
 
 
 F32 = np.float32  # (numba keeps float32 arithmetic float32 only where every constant is one)
