@@ -520,6 +520,15 @@ def test_box_muller_normals_are_numpys_float64_box_muller_on_the_same_uniforms_t
     assert r.random() == skipped.random()
 
 
+def test_normals_from_another_bit_generator_are_standard_normal_float32_too():
+    """A Generator on another bit generator has no PCG64 raw draws to split: numpy's uniforms, the same shape."""
+    z = standard_normal(np.random.Generator(np.random.Philox(7)), 3, 20001)
+    assert z.dtype == np.float32 and z.shape == (3, 20001)
+    flat = z.ravel().astype(float)
+    assert abs(flat.mean()) < 0.02 and abs(flat.var() - 1.0) < 0.02
+    assert np.mean(np.abs(flat) > 1.96) == pytest.approx(0.05, abs=0.005)
+
+
 def test_pose_choleskys_are_numpys_and_refuse_what_numpy_refuses():
     r = np.random.default_rng(4)
     a = r.normal(size=(500, 3, 3)) * r.uniform(0.01, 1.0, (500, 1, 1))

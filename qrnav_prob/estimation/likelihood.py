@@ -185,7 +185,7 @@ class SightingModel:
         return g.rows, g.near[g.kj], lik * (peak * vis)
 
     def _density(self, z: Sighting, signs: np.ndarray, inflate: tuple[float, float, float] = (0.0, 0.0, 0.0)):
-        """The compiled Gaussian terms' arguments (``kernels._sighting_errors``, ``kernels._term_of_errors``) for a
+        """The compiled Gaussian terms' arguments (``kernels._sighting_errors``, ``kernels._straight_term``) for a
         sighting and candidate signs (map indices): per-sign cos / sin of sign yaw - pi - yaw read, the density
         vector, and the peak density. The last answer is kept: a sighting's filter update, its rivals' moments and
         its sign association ask for the same one (the kernels only read it)."""

@@ -81,8 +81,8 @@ def standard_normal(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
     if type(rng.bit_generator) is np.random.PCG64:
         return kernels.box_muller(rng.bit_generator.random_raw(half), rows, n)
     u = rng.random((2, half))
-    out = np.concatenate([np.sqrt(-2.0 * np.log1p(-u[0])) * np.cos(TWO_PI * u[1]),
-                          np.sqrt(-2.0 * np.log1p(-u[0])) * np.sin(TWO_PI * u[1])]).astype(np.float32)
+    radius = np.sqrt(-2.0 * np.log1p(-u[0]))  # u < 1: the log is finite
+    out = np.concatenate([radius * np.cos(TWO_PI * u[1]), radius * np.sin(TWO_PI * u[1])]).astype(np.float32)
     return out[: rows * n].reshape(rows, n)
 
 
