@@ -123,6 +123,13 @@ def _cos_sin_turns32(t):
 
 
 @numba.njit(cache=True, inline="always")
+def _wrap(a):
+    """An angle wrapped into [-pi, pi), as ``angles.wrap`` wraps it (np.floor: a float, where math.floor's int64
+    round trip would stop a loop vectorising)."""
+    return a - TWO_PI * np.floor((a + math.pi) * (1.0 / TWO_PI))
+
+
+@numba.njit(cache=True, inline="always")
 def _column_row(x, y, x0, y0, inv_res, width, height):
     """The raster column and row of one point: clamped onto the raster (whose border is never free)."""
     fx = min(max((x - x0) * inv_res, 0.0), width - 0.5)
@@ -426,8 +433,7 @@ def _straight_term(e, yaw_error, inv_sy, straight):
 def _flipped_term(e, yaw_error, inv_sy, flip, flipped):
     """The other planar solution's term: the sign-yaw error against the yaw read's flip (``flip`` = the yaw
     read - its flip), weighted by ``flipped`` (0 for a yaw the reader decided, or none)."""
-    a = yaw_error + flip
-    other = a - 2.0 * math.pi * np.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
+    other = _wrap(yaw_error + flip)
     return flipped * _exp(-0.5 * (e + (other * inv_sy) ** 2))
 
 
@@ -715,10 +721,9 @@ def pose_deviations(x, y, t, mx, my, myaw, w, d, dw):
     wraps it), into ``dw`` the same times the weights: ``weighted_pose_stats``' numpy rows, the same floats,
     in one pass with no temporaries."""
     for i in range(len(x)):
-        a = t[i] - myaw
         d[0, i] = x[i] - mx
         d[1, i] = y[i] - my
-        d[2, i] = a - TWO_PI * np.floor((a + math.pi) * (1.0 / TWO_PI))
+        d[2, i] = _wrap(t[i] - myaw)
         dw[0, i] = d[0, i] * w[i]
         dw[1, i] = d[1, i] * w[i]
         dw[2, i] = d[2, i] * w[i]
@@ -766,8 +771,7 @@ def group_moments(x, y, t, sin_t, cos_t, weights, groups, k):
         w = weights[i] + 1e-300
         d0 = x[i] - mean[g, 0]
         d1 = y[i] - mean[g, 1]
-        a = t[i] - mean[g, 2]
-        d2 = a - 2.0 * math.pi * np.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
+        d2 = _wrap(t[i] - mean[g, 2])
         acc[g, lane, 0] += w * d0 * d0
         acc[g, lane, 1] += w * d0 * d1
         acc[g, lane, 2] += w * d0 * d2
@@ -840,8 +844,7 @@ def odometry_moves(poses, noise, strata, scales, rot1, trans, rot2, sd_rot1, sd_
             turn2 = r2 + s2 * noise[2, c]
         turn_of = np.float32(heading) * F32(1.0 / TWO_PI)
         turns[i] = turn_of - np.floor(turn_of)
-        a = heading + turn2
-        out[i, 2] = a - TWO_PI * np.floor((a + math.pi) * (1.0 / TWO_PI))
+        out[i, 2] = _wrap(heading + turn2)
     if scaled:  # (the test out of the loops: a branch inside stops them vectorising)
         for i in range(n):
             cos_d, sin_d = _cos_sin_turns32(turns[i])
@@ -899,8 +902,7 @@ def affine_in_free(poses, targets, modes, offsets, factors, v, columns, raster_f
         if raster_flat[_cell(m0, m1, x0, y0, inv, width, height)]:
             poses[i, 0], poses[i, 1], poses[i, 2] = m0, m1, m2
     for i in range(len(poses)):
-        a = poses[i, 2]
-        poses[i, 2] = a - TWO_PI * np.floor((a + math.pi) * (1.0 / TWO_PI))
+        poses[i, 2] = _wrap(poses[i, 2])
 
 
 @numba.njit(cache=True)

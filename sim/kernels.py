@@ -14,12 +14,7 @@ import math
 import numba
 import numpy as np
 
-from qrnav_prob.kernels import _cell
-
-
-@numba.njit(cache=True, inline="always")
-def _wrap(a):
-    return a - 2.0 * math.pi * math.floor((a + math.pi) * (1.0 / (2.0 * math.pi)))
+from qrnav_prob.kernels import _cell, _wrap
 
 
 # size: one compiled loop over the signs (numba), each gate a few lines, in the order SignView.in_view checks them
