@@ -715,21 +715,51 @@ def position_variances(x, y, w):
     return mxx - mx * mx, myy - my * my
 
 
-@numba.njit(cache=True)
-def pose_deviations(x, y, t, mx, my, myaw, w, d, dw):
-    """Into ``d`` (3, N) each pose's deviation from the mean (x, y, and the yaw wrapped as ``angles.wrap``
-    wraps it), into ``dw`` the same times the weights: ``weighted_pose_stats``' numpy rows, the same floats,
-    in one pass with no temporaries."""
-    for i in range(len(x)):
-        d[0, i] = x[i] - mx
-        d[1, i] = y[i] - my
-        d[2, i] = _wrap(t[i] - myaw)
-        dw[0, i] = d[0, i] * w[i]
-        dw[1, i] = d[1, i] * w[i]
-        dw[2, i] = d[2, i] * w[i]
-
-
 MOMENT_LANES = 4  # partial sums per group in ``group_moments``
+
+
+@numba.njit(cache=True, fastmath={"reassoc"})
+def state_pose_moments(x, y, t, w, states, state):
+    """Weighted mean (circular in yaw, from float32 sines and cosines) and covariance (yaw residuals wrapped)
+    of the poses whose ``states`` entry is ``state`` (of every pose when state < 0), and how many: the
+    estimate a belief reports, in two passes with no (N,) temporaries. Every pose is visited, the others
+    with no weight, and the sums may be reassociated: both passes vectorise (a copy of the state's rows, eight
+    columns and two matrix products had cost ~8x as much; partial sums per lane with a branch, 2-6x)."""
+    n = 0
+    s0 = s1 = s2 = s3 = s4 = 0.0
+    for i in range(len(x)):
+        inside = state < 0 or states[i] == state
+        wi = w[i] if inside else 0.0
+        n += inside
+        turns = t[i] * (1.0 / TWO_PI)
+        c, s = _cos_sin_turns32(F32(turns - np.floor(turns)))
+        s0 += wi
+        s1 += wi * x[i]
+        s2 += wi * y[i]
+        s3 += wi * s
+        s4 += wi * c
+    inv = 1.0 / s0 if s0 > 0 else 0.0
+    mx, my, myaw = s1 * inv, s2 * inv, math.atan2(s3, s4)
+    a0 = a1 = a2 = a3 = a4 = a5 = 0.0
+    for i in range(len(x)):
+        wi = w[i] if state < 0 or states[i] == state else 0.0
+        d0 = x[i] - mx
+        d1 = y[i] - my
+        d2 = _wrap(t[i] - myaw)
+        a0 += wi * d0 * d0
+        a1 += wi * d0 * d1
+        a2 += wi * d0 * d2
+        a3 += wi * d1 * d1
+        a4 += wi * d1 * d2
+        a5 += wi * d2 * d2
+    mean = np.empty(3)
+    mean[0], mean[1], mean[2] = mx, my, myaw
+    cov = np.empty((3, 3))
+    cov[0, 0], cov[1, 1], cov[2, 2] = a0 * inv, a3 * inv, a5 * inv
+    cov[0, 1] = cov[1, 0] = a1 * inv
+    cov[0, 2] = cov[2, 0] = a2 * inv
+    cov[1, 2] = cov[2, 1] = a4 * inv
+    return mean, cov, n
 
 
 @numba.njit(cache=True)
@@ -960,12 +990,30 @@ def state_index(x, y, yaw, north_yaw, labels_flat, x0, y0, inv_res, width, heigh
     """(node, heading) state per pose (``MapModel.state_index``): the heading nearest the yaw, the node label of
     the pose's cell for that heading (``raster_flat_index``'s clamping), -1 where the label says not free."""
     out = np.empty(len(x), np.int64)
-    plane = width * height
     for i in range(len(x)):
-        h = np.int64(np.floor((north_yaw - yaw[i]) * (2.0 / math.pi) + 0.5)) & 3
-        node = labels_flat[_cell(x[i], y[i], x0, y0, inv_res, width, height) + h * plane]
-        out[i] = node * 4 + h if node >= 0 else -1
+        out[i] = _state_of(x[i], y[i], yaw[i], north_yaw, labels_flat, x0, y0, inv_res, width, height)
     return out
+
+
+@numba.njit(cache=True, inline="always")
+def _state_of(x, y, yaw, north_yaw, labels_flat, x0, y0, inv_res, width, height):
+    h = np.int64(np.floor((north_yaw - yaw) * (2.0 / math.pi) + 0.5)) & 3
+    node = labels_flat[_cell(x, y, x0, y0, inv_res, width, height) + h * (width * height)]
+    return node * 4 + h if node >= 0 else -1
+
+
+@numba.njit(cache=True)
+def state_masses(x, y, yaw, w, north_yaw, labels_flat, x0, y0, inv_res, width, height, n_states):
+    """Per pose its state (``state_index``), and per state the weights of its poses summed in pose order
+    (``np.bincount``'s sums, the same floats; -1, outside free space, left out): one pass for a belief."""
+    states = np.empty(len(x), np.int64)
+    mass = np.zeros(n_states)
+    for i in range(len(x)):
+        s = _state_of(x[i], y[i], yaw[i], north_yaw, labels_flat, x0, y0, inv_res, width, height)
+        states[i] = s
+        if s >= 0:
+            mass[s] += w[i]
+    return states, mass
 
 
 @numba.njit(cache=True)

@@ -159,6 +159,13 @@ class MapModel:
                                   f.y_min, 1.0 / f.resolution, f.width, f.height)
         return out.reshape(x.shape)
 
+    def state_masses(self, x: np.ndarray, y: np.ndarray, yaw: np.ndarray, w: np.ndarray) -> tuple[np.ndarray,
+                                                                                                 np.ndarray]:
+        """``state_index`` of (N,) float poses, and per state the weights of its poses summed."""
+        f = self.free
+        return kernels.state_masses(x, y, yaw, w, self.north_yaw, self._labels_flat, f.x_min, f.y_min,
+                                    1.0 / f.resolution, f.width, f.height, self.n_states)
+
     def state_name(self, index: int) -> tuple[str, Heading]:
         return self.node_names[index // 4], Heading(index % 4)
 

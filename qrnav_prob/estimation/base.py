@@ -389,12 +389,11 @@ def checked_pose_prior(model: MapModel, pose: Pose2D, covariance) -> np.ndarray:
 
 
 def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted mean (circular in yaw) and covariance of (N, 3) float poses."""
-    w = w / w.sum()
-    x, y, t = np.asarray(poses, float).T
-    t32 = t.astype(np.float32)  # float32 sin / cos: SIMD; the circular mean needs no more
-    myaw = math.atan2(float(w @ np.sin(t32)), float(w @ np.cos(t32)))
-    mx, my = float(w @ x), float(w @ y)
-    d, dw = np.empty((3, len(w))), np.empty((3, len(w)))  # (3, N): the deviations, and them weighted
-    kernels.pose_deviations(x, y, t, mx, my, myaw, w, d, dw)
-    return np.array([mx, my, myaw]), dw @ d.T
+    """Weighted mean (circular in yaw) and covariance of (N, 3) float poses (compiled:
+    ``kernels.state_pose_moments``)."""
+    p = np.asarray(poses, float)
+    mean, cov, _ = kernels.state_pose_moments(p[:, 0], p[:, 1], p[:, 2], np.asarray(w, float), _NO_STATES, -1)
+    return mean, cov
+
+
+_NO_STATES = np.zeros(0, np.int64)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels
 from ..config import require
 from ..records import Belief, Sighting
 from ..settings import Settings, param, section
@@ -354,28 +355,17 @@ class ParticleFilter(Estimator):
         return self.poses, self.weights
 
     def belief(self) -> Belief:
-        s = self.map.state_index(self.poses[:, 0], self.poses[:, 1], self.poses[:, 2])
-        dist = state_distribution(s, self.weights, self.map.n_states)
+        p, w = self.poses, self.weights
+        states, mass = self.map.state_masses(p[:, 0], p[:, 1], p[:, 2], w)
+        dist = normalised_masses(mass)
         best = int(np.argmax(dist))
-        sel = np.flatnonzero(s == best)
-        whole = len(sel) == len(s)  # the whole cloud in one state (tracking): its rows as they are
-        w = self.weights if whole else self.weights[sel]
-        if len(sel) >= 2 and w.sum() > 0:  # (take: a third of a mask's time on these columns, the same rows; row-
-            # major either way, as the dot products below have always read them)
-            rows = np.ascontiguousarray(self.poses) if whole else np.take(self.poses, sel, axis=0)
-            mean, cov = weighted_pose_stats(rows, w)
-        else:
-            mean, cov = weighted_pose_stats(self.poses, self.weights + 1e-300)
-        return self._belief_from(dist, mean, cov, effective_sample_size(self.weights), self.phase == Phase.GLOBAL)
+        mean, cov, count = kernels.state_pose_moments(p[:, 0], p[:, 1], p[:, 2], w, states, best)
+        if count < 2 or not mass[best] > 0:  # no estimate in the best state: the whole cloud's
+            mean, cov = weighted_pose_stats(p, w + 1e-300)
+        return self._belief_from(dist, mean, cov, effective_sample_size(w), self.phase == Phase.GLOBAL)
 
-
-def state_distribution(states: np.ndarray, weights: np.ndarray, n_states: int) -> np.ndarray:
-    """The belief over (node, heading) states: the particles' weights summed per state (-1, outside free space,
-    left out), normalised; uniform when nothing is left."""
-    if len(states) and states.min() >= 0:  # (every particle in a state, nearly always: no mask to build)
-        dist = np.bincount(states, weights=weights, minlength=n_states)
-    else:
-        ok = states >= 0
-        dist = np.bincount(states[ok], weights=weights[ok], minlength=n_states)
-    total = dist.sum()
-    return dist / total if total > 0 else np.full(n_states, 1.0 / n_states)
+def normalised_masses(mass: np.ndarray) -> np.ndarray:
+    """The belief over (node, heading) states from the weights summed per state (``MapModel.state_masses``):
+    normalised; uniform when nothing is left."""
+    total = mass.sum()
+    return mass / total if total > 0 else np.full(len(mass), 1.0 / len(mass))
