@@ -1035,3 +1035,78 @@ def scan_log_likelihood(x, y, yaw, px, py, table, x0, y0, inv_res, width, height
             total += table[cells[j]]
         out[i] = total
     return out
+
+
+@numba.njit(cache=True)
+def pose_noise_per_px(obj, rot, t, f):
+    """A planar code's pose sensitivity to its corners' pixel noise (``perception.geometry``): the
+    reprojection Jacobian J (2 rows per object point) of the pose, perturbed on the right (R exp([d]x), t + dt),
+    J^T J's Cholesky factor L, and ||L^-1 g|| for the gradients g of range = hypot(tx, tz), bearing =
+    atan2(-tx, tz) and the code's yaw atan2(-R02, R22): the 1-sigma of each per pixel of isotropic noise.
+    The quadratic forms g^T (J^T J)^-1 g do not depend on how the rotation is parametrised, so these are
+    OpenCV's Rodrigues-vector Jacobian's figures, in one pass with no (8, 6) temporaries. Returns (ok, the
+    three sigmas, J^T J, the (3, 6) gradients); ok is False (and the sigmas 0) when J^T J is not positive
+    definite: the caller takes a pseudo-inverse."""
+    jtj = np.zeros((6, 6))
+    row = np.empty(6)
+    for k in range(obj.shape[0]):
+        X0, X1, X2 = obj[k, 0], obj[k, 1], obj[k, 2]
+        p0 = rot[0, 0] * X0 + rot[0, 1] * X1 + rot[0, 2] * X2 + t[0]
+        p1 = rot[1, 0] * X0 + rot[1, 1] * X1 + rot[1, 2] * X2 + t[1]
+        p2 = rot[2, 0] * X0 + rot[2, 1] * X1 + rot[2, 2] * X2 + t[2]
+        zi = 1.0 / p2
+        for axis in range(2):  # u, then v: d(pixel) / d(camera point) = f / z on the axis, -f p / z^2 on z
+            a = f * zi
+            c = -f * (p0 if axis == 0 else p1) * zi * zi
+            # d(camera point) / d(rotation d_j) = R (e_j x X); d / dt = I
+            for j in range(3):
+                e0 = 1.0 if j == 0 else 0.0
+                e1 = 1.0 if j == 1 else 0.0
+                e2 = 1.0 if j == 2 else 0.0
+                q0 = e1 * X2 - e2 * X1
+                q1 = e2 * X0 - e0 * X2
+                q2 = e0 * X1 - e1 * X0
+                dr_axis = rot[axis, 0] * q0 + rot[axis, 1] * q1 + rot[axis, 2] * q2
+                dr_z = rot[2, 0] * q0 + rot[2, 1] * q1 + rot[2, 2] * q2
+                row[j] = a * dr_axis + c * dr_z
+            row[3] = a if axis == 0 else 0.0
+            row[4] = a if axis == 1 else 0.0
+            row[5] = c
+            for i in range(6):
+                for j in range(6):
+                    jtj[i, j] += row[i] * row[j]
+    tx, tz = t[0], t[2]
+    r2 = max(tx * tx + tz * tz, 1e-12)
+    r = math.sqrt(r2)
+    f0, f2 = rot[0, 2], rot[2, 2]
+    n2 = max(f0 * f0 + f2 * f2, 1e-12)
+    grads = np.zeros((3, 6))
+    grads[0, 3], grads[0, 5] = tx / r, tz / r
+    grads[1, 3], grads[1, 5] = -tz / r2, tx / r2
+    # the code's normal (R's third column) under R exp([d]x) moves by d1 R[:, 0] - d0 R[:, 1]
+    grads[2, 0] = (f2 * rot[0, 1] - f0 * rot[2, 1]) / n2
+    grads[2, 1] = (f0 * rot[2, 0] - f2 * rot[0, 0]) / n2
+    low = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(i + 1):
+            v = jtj[i, j]
+            for m in range(j):
+                v -= low[i, m] * low[j, m]
+            if i == j:
+                if not v > 1e-300:
+                    return False, np.zeros(3), jtj, grads
+                low[i, i] = math.sqrt(v)
+            else:
+                low[i, j] = v / low[j, j]
+    sd = np.zeros(3)
+    y = np.empty(6)
+    for g in range(3):
+        total = 0.0
+        for i in range(6):
+            v = grads[g, i]
+            for m in range(i):
+                v -= low[i, m] * y[m]
+            y[i] = v / low[i, i]
+            total += y[i] * y[i]
+        sd[g] = math.sqrt(total)
+    return True, sd, jtj, grads

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .. import kernels
 from ..errors import ConfigError
 from ..profiles.camera import CameraIntrinsics
 from ..profiles.detection import DetectionModel
@@ -94,31 +95,18 @@ def geometry_from_corners(corners: np.ndarray, intrinsics: CameraIntrinsics, siz
     ambiguous = len(order) > 1 and (errs[order[1]] < AMBIGUITY_RATIO * max(errs[best], 1e-3)
                                     or errs[order[1]] - errs[best] < FLIP_MARGIN_PX)
     rvec = np.asarray(rvecs[best], float).ravel()
-    rot, d_rot = cv2.Rodrigues(rvec)  # (the best solution's: its yaw and its noise read the same rotation)
-    per_px = _sd_per_px(obj, rvec, t, rot, d_rot, intrinsics)
+    rot = cv2.Rodrigues(rvec)[0]  # (the best solution's: its yaw and its noise read the same rotation)
+    per_px = _sd_per_px(obj, rot, t, intrinsics)
     return SignGeometry(rng, bearing, _yaw_of(rot), bool(ambiguous), float(errs[best]), *per_px)
 
 
-def _sd_per_px(obj, rvec, tvec, rot, d_rot, intrinsics: CameraIntrinsics) -> tuple[float, float, float]:
+def _sd_per_px(obj, rot, tvec, intrinsics: CameraIntrinsics) -> tuple[float, float, float]:
     """(range m, bearing rad, sign yaw rad) 1-sigma per pixel of isotropic corner noise: the pose covariance
-    (J^T J)^-1 of the reprojection Jacobian J (8 x 6), through the gradients of range, bearing and yaw (the yaw's
-    from Rodrigues' own Jacobian ``d_rot`` of the rotation matrix ``rot``: d_rot[i] = d(rot, row-major) / d
-    rvec_i)."""
-    _, jac = cv2.projectPoints(obj, rvec, tvec, intrinsics.matrix, None)
-    j = jac[:, :6]
-    try:
-        cov = np.linalg.inv(j.T @ j)  # (rvec, tvec)
-    except np.linalg.LinAlgError:  # a degenerate view: large, not infinite, spreads
-        cov = np.linalg.pinv(j.T @ j)
-    f0, f2 = rot[0, 2], rot[2, 2]  # the code's normal, as _sign_yaw reads it: yaw = atan2(-f0, f2) - pi
-    n2 = max(f0 * f0 + f2 * f2, 1e-12)
-    tx, _, tz = tvec
-    r2 = max(tx * tx + tz * tz, 1e-12)
-    grads = np.zeros((3, 6))
-    grads[0, 3], grads[0, 5] = tx / math.sqrt(r2), tz / math.sqrt(r2)  # range = hypot(tx, tz)
-    grads[1, 3], grads[1, 5] = -tz / r2, tx / r2  # bearing = atan2(-tx, tz)
-    grads[2, :3] = (f0 * d_rot[:, 8] - f2 * d_rot[:, 2]) / n2
-    sd = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", grads, cov, grads), 0.0))
+    (J^T J)^-1 of the reprojection Jacobian J through the gradients of range, bearing and yaw
+    (``kernels.pose_noise_per_px``)."""
+    ok, sd, jtj, grads = kernels.pose_noise_per_px(obj, rot, tvec, float(intrinsics.fx))
+    if not ok:  # a degenerate view: large, not infinite, spreads
+        sd = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", grads, np.linalg.pinv(jtj), grads), 0.0))
     return min(float(sd[0]), 1e3), min(float(sd[1]), MAX_SIGMA_RAD), min(float(sd[2]), MAX_SIGMA_RAD)
 
 

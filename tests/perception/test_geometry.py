@@ -39,6 +39,45 @@ def test_degenerate_corners_give_nothing():
 
 
 
+def _cv2_sd_per_px(obj, rvec, tvec, k: CameraIntrinsics) -> np.ndarray:
+    """The sigmas through OpenCV's own Jacobian (d pixels / d (Rodrigues vector, t)) and Rodrigues' Jacobian of
+    the rotation, as ``geometry`` computed them before ``kernels.pose_noise_per_px``."""
+    import cv2
+
+    rot, d_rot = cv2.Rodrigues(rvec)
+    j = cv2.projectPoints(obj, rvec, tvec, k.matrix, None)[1][:, :6]
+    cov = np.linalg.inv(j.T @ j)
+    f0, f2 = rot[0, 2], rot[2, 2]
+    tx, tz = tvec[0], tvec[2]
+    r2 = tx * tx + tz * tz
+    grads = np.zeros((3, 6))
+    grads[0, 3], grads[0, 5] = tx / math.sqrt(r2), tz / math.sqrt(r2)
+    grads[1, 3], grads[1, 5] = -tz / r2, tx / r2
+    grads[2, :3] = (f0 * d_rot[:, 8] - f2 * d_rot[:, 2]) / (f0 * f0 + f2 * f2)
+    return np.sqrt(np.einsum("ij,jk,ik->i", grads, cov, grads)), rot
+
+
+def test_pose_noise_per_px_is_opencvs_jacobian_in_another_parametrisation():
+    """The compiled sensitivities (the rotation perturbed on the right) are the quadratic forms of OpenCV's
+    Rodrigues-vector Jacobian to rounding, over random views of a 20 cm code from 0.5-6 m; a view J^T J does not
+    constrain (all four corners at one point) gives finite, capped sigmas through the pseudo-inverse."""
+    from qrnav_prob import kernels
+    from qrnav_prob.perception.geometry import MAX_SIGMA_RAD, _sd_per_px
+
+    rng = np.random.default_rng(3)
+    h = 0.1
+    obj = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], float)
+    for _ in range(300):
+        rvec = rng.normal(0, 0.6, 3)
+        tvec = np.array([rng.normal(0, 0.5), rng.normal(0, 0.2), rng.uniform(0.5, 6.0)])
+        want, rot = _cv2_sd_per_px(obj, rvec, tvec, OAKD_RGB)
+        ok, sd, _, _ = kernels.pose_noise_per_px(obj, rot, tvec, float(OAKD_RGB.fx))
+        assert ok and np.allclose(sd, want, rtol=1e-9, atol=0)
+    ok, _, _, _ = kernels.pose_noise_per_px(np.zeros((4, 3)), np.eye(3), np.array([0.0, 0.0, 2.0]), 500.0)
+    sd = _sd_per_px(np.zeros((4, 3)), np.eye(3), np.array([0.0, 0.0, 2.0]), OAKD_RGB)
+    assert not ok and all(math.isfinite(v) for v in sd) and sd[1] <= MAX_SIGMA_RAD and sd[2] <= MAX_SIGMA_RAD
+
+
 def test_a_small_far_code_reports_the_yaw_it_cannot_resolve():
     """A sign read head-on from 3 m in a 640x480 frame: its yaw changes the code's outline by a fraction of a
     pixel (foreshortening is flat at 0), and the sighting says so; from 0.8 m the yaw is a measurement."""
