@@ -1110,3 +1110,24 @@ def pose_noise_per_px(obj, rot, t, f):
             total += y[i] * y[i]
         sd[g] = math.sqrt(total)
     return True, sd, jtj, grads
+
+
+@numba.njit(cache=True)
+def drive_back(x, y, t, weight, move, turn, chunks, noise, raster_flat, x0, y0, inv_res, width, height):
+    """Poses (x, y, t, in place) driven back through odometry chunks (``motion.survives_history``): chunk c's
+    row (rot1, trans, rot2, their 1-sigmas) undone last first (the caller's order), each pose with its own
+    distance and turn scale (``move``, ``turn``) and noise[c, i]; weight[i] set to 0 where pose i leaves free
+    space (as ``FreeSpace.contains`` looks it up), after any chunk."""
+    for c in range(chunks.shape[0]):
+        rot1, trans, rot2, sd_rot1, sd_trans, sd_rot2 = (chunks[c, 0], chunks[c, 1], chunks[c, 2], chunks[c, 3],
+                                                         chunks[c, 4], chunks[c, 5])
+        for i in range(len(x)):
+            r1 = rot1 * turn[i] + sd_rot1 * noise[c, i, 0]
+            tr = trans * move[i] + sd_trans * noise[c, i, 1]
+            r2 = rot2 * turn[i] + sd_rot2 * noise[c, i, 2]
+            heading = t[i] - r2
+            x[i] -= tr * math.cos(heading)
+            y[i] -= tr * math.sin(heading)
+            t[i] = heading - r1
+            if raster_flat[_cell(x[i], y[i], x0, y0, inv_res, width, height)] == 0:
+                weight[i] = 0.0

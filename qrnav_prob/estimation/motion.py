@@ -186,26 +186,21 @@ def survives_history(poses: np.ndarray, history: list, motion: MotionModelConfig
     the real odometry errs: with the random part alone, a long history driven
     back from the true pose grazes a wall and only poses beside it survive.
     """
-    weight = np.ones(len(poses))
-    p = poses.copy()
-    scales = draw_scales(motion, len(poses), rng)
-    move, turn = (1.0, 1.0) if scales is None else (1.0 + scales[:, 0], 1.0 + scales[:, 1])
+    n = len(poses)
+    weight = np.ones(n)
+    x, y, t = (np.array(poses[:, k], float) for k in range(3))
+    scales = draw_scales(motion, n, rng)
+    move, turn = (np.ones(n), np.ones(n)) if scales is None else (1.0 + scales[:, 0], 1.0 + scales[:, 1])
     for item in reversed(_runs(history)):
         if not isinstance(item, list):  # a window, at the pose the drive back has reached
             if unseen is not None:
-                weight *= unseen.factor(p, item)
+                weight *= unseen.factor(np.column_stack([x, y, t]), item)
             continue
-        for rot1, trans, rot2 in reversed(chunked(item)):
-            noise = rng.standard_normal((len(p), 3))
-            sd_rot1, sd_trans, sd_rot2 = (math.sqrt(v) for v in motion.variances(rot1, trans, rot2))
-            r1 = rot1 * turn + sd_rot1 * noise[:, 0]
-            tr = trans * move + sd_trans * noise[:, 1]
-            r2 = rot2 * turn + sd_rot2 * noise[:, 2]
-            heading = p[:, 2] - r2
-            p[:, 0] -= tr * np.cos(heading)
-            p[:, 1] -= tr * np.sin(heading)
-            p[:, 2] = heading - r1
-            weight *= free.contains(p[:, 0], p[:, 1])
+        chunks = np.array([(rot1, trans, rot2, *(math.sqrt(v) for v in motion.variances(rot1, trans, rot2)))
+                           for rot1, trans, rot2 in reversed(chunked(item))]).reshape(-1, 6)
+        noise = rng.standard_normal((len(chunks), n, 3))  # (the draws chunk after chunk, as one at a time)
+        kernels.drive_back(x, y, t, weight, move, turn, chunks, noise, free.raster_flat, free.x_min, free.y_min,
+                           1.0 / free.resolution, free.width, free.height)
     return weight
 
 

@@ -55,3 +55,31 @@ def test_a_history_is_driven_back_with_the_wheels_systematic_error_so_the_true_p
     assert survives_history(truth, history, still, grid3.free, np.random.default_rng(0)).mean() == 0.0
     share = survives_history(truth, history, biased, grid3.free, np.random.default_rng(0)).mean()
     assert 0.2 < share < 0.8
+
+
+def test_the_compiled_drive_back_is_the_numpy_drive_it_replaced(grid3):
+    """``kernels.drive_back`` (one pass per run of increments) gives the factors of the numpy loop it replaced
+    (one (N, 3) draw and six column operations per chunk, then a raster look-up), on the same random stream: a
+    noisy model, per-pose scales, a history that turns through GRID3's rows and columns."""
+    from qrnav_prob.estimation.motion import chunked, draw_scales, survives_history
+
+    cfg = dataclasses.replace(MotionModelConfig(alpha1=0.05, alpha2=0.01, alpha3=0.02, alpha4=0.005),
+                              scale_sigma=0.03, turn_scale_sigma=0.05)
+    history = [(0.0, 0.1, 0.0)] * 10 + [(0.2, 0.0, 0.0)] * 8 + [(0.0, 0.1, 0.02)] * 10
+    rng = np.random.default_rng(8)
+    poses = np.column_stack([grid3.free.sample(3000, rng), rng.uniform(-math.pi, math.pi, 3000)])
+    got = survives_history(poses, history, cfg, grid3.free, np.random.default_rng(9))
+
+    rng = np.random.default_rng(9)  # the numpy loop, written out
+    weight, p = np.ones(len(poses)), poses.copy()
+    scales = draw_scales(cfg, len(poses), rng)
+    move, turn = 1.0 + scales[:, 0], 1.0 + scales[:, 1]
+    for rot1, trans, rot2 in reversed(chunked(history)):
+        noise = rng.standard_normal((len(p), 3))
+        sd = [math.sqrt(v) for v in cfg.variances(rot1, trans, rot2)]
+        heading = p[:, 2] - (rot2 * turn + sd[2] * noise[:, 2])
+        p[:, 0] -= (trans * move + sd[1] * noise[:, 1]) * np.cos(heading)
+        p[:, 1] -= (trans * move + sd[1] * noise[:, 1]) * np.sin(heading)
+        p[:, 2] = heading - (rot1 * turn + sd[0] * noise[:, 0])
+        weight *= grid3.free.contains(p[:, 0], p[:, 1])
+    assert 0.05 < weight.mean() < 0.95 and np.array_equal(got, weight)
