@@ -1047,6 +1047,25 @@ def pose_noise_per_px(obj, rot, t, f):
     OpenCV's Rodrigues-vector Jacobian's figures, in one pass with no (8, 6) temporaries. Returns (ok, the
     three sigmas, J^T J, the (3, 6) gradients); ok is False (and the sigmas 0) when J^T J is not positive
     definite: the caller takes a pseudo-inverse."""
+    jtj = _reprojection_information(obj, rot, t, f)
+    tx, tz = t[0], t[2]
+    r2 = max(tx * tx + tz * tz, 1e-12)
+    r = math.sqrt(r2)
+    f0, f2 = rot[0, 2], rot[2, 2]
+    n2 = max(f0 * f0 + f2 * f2, 1e-12)
+    grads = np.zeros((3, 6))
+    grads[0, 3], grads[0, 5] = tx / r, tz / r
+    grads[1, 3], grads[1, 5] = -tz / r2, tx / r2
+    # the code's normal (R's third column) under R exp([d]x) moves by d1 R[:, 0] - d0 R[:, 1]
+    grads[2, 0] = (f2 * rot[0, 1] - f0 * rot[2, 1]) / n2
+    grads[2, 1] = (f0 * rot[2, 0] - f2 * rot[0, 0]) / n2
+    ok, sd = _quadratic_forms(jtj, grads)
+    return ok, sd, jtj, grads
+
+
+@numba.njit(cache=True, inline="always")
+def _reprojection_information(obj, rot, t, f):
+    """J^T J of ``pose_noise_per_px``'s reprojection Jacobian, accumulated a row at a time."""
     jtj = np.zeros((6, 6))
     row = np.empty(6)
     for k in range(obj.shape[0]):
@@ -1075,17 +1094,13 @@ def pose_noise_per_px(obj, rot, t, f):
             for i in range(6):
                 for j in range(6):
                     jtj[i, j] += row[i] * row[j]
-    tx, tz = t[0], t[2]
-    r2 = max(tx * tx + tz * tz, 1e-12)
-    r = math.sqrt(r2)
-    f0, f2 = rot[0, 2], rot[2, 2]
-    n2 = max(f0 * f0 + f2 * f2, 1e-12)
-    grads = np.zeros((3, 6))
-    grads[0, 3], grads[0, 5] = tx / r, tz / r
-    grads[1, 3], grads[1, 5] = -tz / r2, tx / r2
-    # the code's normal (R's third column) under R exp([d]x) moves by d1 R[:, 0] - d0 R[:, 1]
-    grads[2, 0] = (f2 * rot[0, 1] - f0 * rot[2, 1]) / n2
-    grads[2, 1] = (f0 * rot[2, 0] - f2 * rot[0, 0]) / n2
+    return jtj
+
+
+@numba.njit(cache=True, inline="always")
+def _quadratic_forms(jtj, grads):
+    """(ok, sqrt(g^T jtj^-1 g) per row g of grads) by jtj's Cholesky factor L: ||L^-1 g||; ok False (and zeros)
+    when jtj is not positive definite."""
     low = np.zeros((6, 6))
     for i in range(6):
         for j in range(i + 1):
@@ -1094,7 +1109,7 @@ def pose_noise_per_px(obj, rot, t, f):
                 v -= low[i, m] * low[j, m]
             if i == j:
                 if not v > 1e-300:
-                    return False, np.zeros(3), jtj, grads
+                    return False, np.zeros(3)
                 low[i, i] = math.sqrt(v)
             else:
                 low[i, j] = v / low[j, j]
@@ -1109,7 +1124,7 @@ def pose_noise_per_px(obj, rot, t, f):
             y[i] = v / low[i, i]
             total += y[i] * y[i]
         sd[g] = math.sqrt(total)
-    return True, sd, jtj, grads
+    return True, sd
 
 
 @numba.njit(cache=True)
