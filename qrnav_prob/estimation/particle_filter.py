@@ -364,6 +364,7 @@ class ParticleFilter(Estimator):
             mean, cov = weighted_pose_stats(p, w + 1e-300)
         return self._belief_from(dist, mean, cov, effective_sample_size(w), self.phase == Phase.GLOBAL)
 
+
 def normalised_masses(mass: np.ndarray) -> np.ndarray:
     """The belief over (node, heading) states from the weights summed per state (``MapModel.state_masses``):
     normalised; uniform when nothing is left."""
