@@ -110,6 +110,7 @@ class AnalyticCamera:
         self.noise = reported_noise or NoiseModel.measured(m.range_fraction, m.bearing_rad, m.sign_yaw_rad)
         self.intrinsics = profile.intrinsics
         self.projector = CameraRenderer.for_profile(model, profile)  # where a code's corners fall; no pixels
+        self._corners_3d = [self.projector.sign_corners_3d(s) for s in model.signs]
         self.certain = certain  # read every sign in view (scripted tests that want no chance in detection)
         sizes = self.view.size
         self.reach_m = float(max(self.detection.range_for(MIN_PROBABILITY, float(sz), int(m))
@@ -130,7 +131,7 @@ class AnalyticCamera:
             sign = self.map.signs[int(idx[j])]
             # the code's corners where the frame would show them, with the fitted corner noise, through the
             # reader's own pose solver: errors (and flips, and what the sighting reports) grow as the code shrinks
-            corners, _ = self.projector.project(pose, self.projector.sign_corners_3d(sign))
+            corners, _ = self.projector.project(pose, self._corners_3d[int(idx[j])])
             corners = corners + m.corner_px * rng.standard_normal(corners.shape)
             z = sighting_from_corners(sign.payload, corners, self.intrinsics, sign.size_m, self.noise, stamp=t)
             if z is not None:
