@@ -61,11 +61,6 @@ class RateTable:
         return cls(lp, inc, sp, rate)
 
     def __call__(self, px_per_module, incidence_rad, speed_rad_s) -> np.ndarray:
-        if (isinstance(px_per_module, np.ndarray) and isinstance(incidence_rad, np.ndarray)
-                and px_per_module.ndim == 1 and px_per_module.shape == incidence_rad.shape
-                and isinstance(speed_rad_s, float | int)):  # (the simulated camera's every frame: signs in view)
-            return self._rates(px_per_module.astype(float), incidence_rad.astype(float),
-                               np.full(len(px_per_module), float(speed_rad_s)))
         ppm, inc, sp = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, float))
                                              for v in (px_per_module, incidence_rad, speed_rad_s)))
         shape = np.broadcast(np.asarray(px_per_module), np.asarray(incidence_rad), np.asarray(speed_rad_s)).shape
