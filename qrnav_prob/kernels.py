@@ -1038,6 +1038,162 @@ def scan_log_likelihood(x, y, yaw, px, py, table, x0, y0, inv_res, width, height
 
 
 @numba.njit(cache=True)
+def square_poses(corners, f, cx, cy, half):
+    """Both poses of a square code of half-side ``half`` (object corners TL, TR, BR, BL at (-h, h), (h, h),
+    (h, -h), (-h, -h) on z = 0) from its four pixel corners, by IPPE's closed form (Collins and Bartoli 2014;
+    what OpenCV's SOLVEPNP_IPPE_SQUARE computes, ``perception.geometry``): the homography from the square to
+    the normalised corners, its Jacobian at the centre, the two rotations that Jacobian allows (the yaw flip),
+    each one's least-squares translation. Returns (ok, rotations (2, 3, 3), translations (2, 3), RMS
+    reprojection errors in px per coordinate (2,)); ok is False for corners no homography fits."""
+    rots = np.zeros((2, 3, 3))
+    ts = np.zeros((2, 3))
+    errs = np.full(2, np.inf)
+    x = np.empty(4)
+    y = np.empty(4)
+    for i in range(4):
+        x[i] = (corners[i, 0] - cx) / f
+        y[i] = (corners[i, 1] - cy) / f
+    ok, h = _square_homography(x, y, half)
+    if not ok:
+        return False, rots, ts, errs
+    v0, v1 = h[0, 2], h[1, 2]  # where the centre falls; the Jacobian of the homography there:
+    j00, j01 = h[0, 0] - h[2, 0] * v0, h[0, 1] - h[2, 1] * v0
+    j10, j11 = h[1, 0] - h[2, 0] * v1, h[1, 1] - h[2, 1] * v1
+    rv = _rotation_onto_ray(v0, v1)
+    b00, b01 = rv[0, 0] - v0 * rv[2, 0], rv[0, 1] - v0 * rv[2, 1]  # [I | -v] Rv[:, :2]
+    b10, b11 = rv[1, 0] - v1 * rv[2, 0], rv[1, 1] - v1 * rv[2, 1]
+    det_b = b00 * b11 - b01 * b10
+    if not abs(det_b) > 1e-300:
+        return False, rots, ts, errs
+    a00, a01 = (b11 * j00 - b01 * j10) / det_b, (b11 * j01 - b01 * j11) / det_b  # A = B^-1 J
+    a10, a11 = (b00 * j10 - b10 * j00) / det_b, (b00 * j11 - b10 * j01) / det_b
+    p, q = a00 * a00 + a01 * a01, a10 * a10 + a11 * a11
+    cross = a00 * a10 + a01 * a11
+    gamma = math.sqrt(0.5 * (p + q + math.sqrt((p - q) ** 2 + 4.0 * cross * cross)))  # A's largest singular value
+    if not gamma > 1e-300:
+        return False, rots, ts, errs
+    r00, r01, r10, r11 = a00 / gamma, a01 / gamma, a10 / gamma, a11 / gamma
+    c00 = 1.0 - r00 * r00 - r10 * r10  # I - R22^T R22 = b b^T
+    c01 = -r00 * r01 - r10 * r11
+    c11 = 1.0 - r01 * r01 - r11 * r11
+    bz0 = math.sqrt(max(c00, 0.0))
+    bz1 = math.sqrt(max(c11, 0.0)) * (1.0 if c01 >= 0.0 else -1.0)
+    for s in range(2):
+        sign = 1.0 if s == 0 else -1.0
+        col0 = (r00, r10, sign * bz0)
+        col1 = (r01, r11, sign * bz1)
+        col2 = (col0[1] * col1[2] - col0[2] * col1[1], col0[2] * col1[0] - col0[0] * col1[2],
+                col0[0] * col1[1] - col0[1] * col1[0])
+        for i in range(3):
+            rots[s, i, 0] = rv[i, 0] * col0[0] + rv[i, 1] * col0[1] + rv[i, 2] * col0[2]
+            rots[s, i, 1] = rv[i, 0] * col1[0] + rv[i, 1] * col1[1] + rv[i, 2] * col1[2]
+            rots[s, i, 2] = rv[i, 0] * col2[0] + rv[i, 1] * col2[1] + rv[i, 2] * col2[2]
+        _square_translation(rots[s], x, y, half, ts[s])
+        errs[s] = _square_reprojection_px(rots[s], ts[s], corners, f, cx, cy, half)
+    ok = np.isfinite(errs[0]) and np.isfinite(errs[1])
+    return ok, rots, ts, errs
+
+
+@numba.njit(cache=True, inline="always")
+def _square_xy(half):
+    """The square's corners (TL, TR, BR, BL) in its own plane."""
+    return (-half, half, half, -half), (half, half, -half, -half)
+
+
+@numba.njit(cache=True, inline="always")
+def _square_homography(x, y, half):
+    """(ok, H with H[2, 2] = 1) taking the square's plane to the normalised points: the unit square's projective
+    map onto the quadrilateral (Heckbert 1989) after the square's own affine map onto the unit square."""
+    sx = x[0] - x[1] + x[2] - x[3]
+    sy = y[0] - y[1] + y[2] - y[3]
+    dx1, dx2, dy1, dy2 = x[1] - x[2], x[3] - x[2], y[1] - y[2], y[3] - y[2]
+    den = dx1 * dy2 - dx2 * dy1
+    h = np.zeros((3, 3))
+    if not abs(den) > 1e-300:
+        return False, h
+    g = (sx * dy2 - dx2 * sy) / den
+    k = (dx1 * sy - sx * dy1) / den
+    unit = np.array([[x[1] - x[0] + g * x[1], x[3] - x[0] + k * x[3], x[0]],
+                     [y[1] - y[0] + g * y[1], y[3] - y[0] + k * y[3], y[0]],
+                     [g, k, 1.0]])
+    s = 0.5 / half  # (X, Y) -> (u, v) = ((X + h) / 2h, (h - Y) / 2h): TL (0, 0), TR (1, 0), BR (1, 1), BL (0, 1)
+    for i in range(3):
+        h[i, 0] = unit[i, 0] * s
+        h[i, 1] = -unit[i, 1] * s
+        h[i, 2] = 0.5 * (unit[i, 0] + unit[i, 1]) + unit[i, 2]
+    w = h[2, 2]
+    if not abs(w) > 1e-300:
+        return False, h
+    for i in range(3):
+        for j in range(3):
+            h[i, j] /= w
+    return True, h
+
+
+@numba.njit(cache=True, inline="always")
+def _rotation_onto_ray(v0, v1):
+    """A rotation taking the optical axis onto the ray through normalised point (v0, v1): about the axis
+    z x (v0, v1, 1), by the angle between them (Rodrigues)."""
+    rv = np.eye(3)
+    n = math.sqrt(v0 * v0 + v1 * v1)
+    if n < 1e-12:
+        return rv
+    s = math.sqrt(1.0 + n * n)
+    cos_t, sin_t = 1.0 / s, n / s
+    kx, ky = -v1 / n, v0 / n
+    rv[0, 0] = cos_t + (1.0 - cos_t) * kx * kx
+    rv[0, 1] = (1.0 - cos_t) * kx * ky
+    rv[0, 2] = sin_t * ky
+    rv[1, 0] = (1.0 - cos_t) * kx * ky
+    rv[1, 1] = cos_t + (1.0 - cos_t) * ky * ky
+    rv[1, 2] = -sin_t * kx
+    rv[2, 0] = -sin_t * ky
+    rv[2, 1] = sin_t * kx
+    rv[2, 2] = cos_t
+    return rv
+
+
+@numba.njit(cache=True, inline="always")
+def _square_translation(rot, x, y, half, t):
+    """t (in place) minimising the algebraic error of (R p + t) against the rays through the normalised
+    points: two rows per corner, t0 - x t2 = x (R p)_z - (R p)_x and t1 - y t2 = y (R p)_z - (R p)_y,
+    by their 3 x 3 normal equations."""
+    xs, ys = _square_xy(half)
+    m02 = m12 = m22 = q0 = q1 = q2 = 0.0
+    for i in range(4):
+        rx = rot[0, 0] * xs[i] + rot[0, 1] * ys[i]
+        ry = rot[1, 0] * xs[i] + rot[1, 1] * ys[i]
+        rz = rot[2, 0] * xs[i] + rot[2, 1] * ys[i]
+        bx, by = x[i] * rz - rx, y[i] * rz - ry
+        m02 -= x[i]
+        m12 -= y[i]
+        m22 += x[i] * x[i] + y[i] * y[i]
+        q0 += bx
+        q1 += by
+        q2 -= x[i] * bx + y[i] * by
+    m00 = m11 = 4.0
+    det = m00 * (m11 * m22 - m12 * m12) - m02 * m02 * m11
+    t[0] = ((m11 * m22 - m12 * m12) * q0 + m02 * m12 * q1 - m02 * m11 * q2) / det
+    t[1] = (m02 * m12 * q0 + (m00 * m22 - m02 * m02) * q1 - m00 * m12 * q2) / det
+    t[2] = (-m02 * m11 * q0 - m00 * m12 * q1 + m00 * m11 * q2) / det
+
+
+@numba.njit(cache=True, inline="always")
+def _square_reprojection_px(rot, t, corners, f, cx, cy, half):
+    """RMS distance per coordinate, in px, between the corners and the square projected by (R, t)."""
+    xs, ys = _square_xy(half)
+    total = 0.0
+    for i in range(4):
+        p0 = rot[0, 0] * xs[i] + rot[0, 1] * ys[i] + t[0]
+        p1 = rot[1, 0] * xs[i] + rot[1, 1] * ys[i] + t[1]
+        p2 = rot[2, 0] * xs[i] + rot[2, 1] * ys[i] + t[2]
+        du = f * p0 / p2 + cx - corners[i, 0]
+        dv = f * p1 / p2 + cy - corners[i, 1]
+        total += du * du + dv * dv
+    return math.sqrt(total / 8.0)
+
+
+@numba.njit(cache=True)
 def pose_noise_per_px(obj, rot, t, f):
     """A planar code's pose sensitivity to its corners' pixel noise (``perception.geometry``): the
     reprojection Jacobian J (2 rows per object point) of the pose, perturbed on the right (R exp([d]x), t + dt),

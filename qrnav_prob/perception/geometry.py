@@ -1,4 +1,4 @@
-"""Range, bearing and sign yaw from a code's four corners (solvePnP, IPPE_SQUARE).
+"""Range, bearing and sign yaw from a code's four corners (IPPE for a square, as OpenCV's IPPE_SQUARE).
 
 A planar square seen from one view has two poses that reproject almost
 equally well (the yaw flip). IPPE returns both; when their reprojection
@@ -77,27 +77,32 @@ class SignGeometry:
 
 
 def geometry_from_corners(corners: np.ndarray, intrinsics: CameraIntrinsics, size_m: float) -> SignGeometry | None:
-    """Pose of a square code of side size_m from its TL, TR, BR, BL pixel corners; None if degenerate."""
+    """Pose of a square code of side size_m from its TL, TR, BR, BL pixel corners; None if degenerate.
+
+    Both IPPE poses by ``kernels.square_poses`` (OpenCV's SOLVEPNP_IPPE_SQUARE to 1e-7 px and 1e-7 of a
+    rotation, 7x cheaper; ``tests/perception/test_geometry.py``)."""
     c = np.asarray(corners, np.float64).reshape(4, 2)
-    if not np.all(np.isfinite(c)) or cv2.contourArea(c.astype(np.float32)) < 4.0:
+    if not np.all(np.isfinite(c)) or _quad_area(c) < 4.0:
         return None
     h = size_m / 2
-    obj = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], np.float64)
-    ok, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, c, intrinsics.matrix, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-    if not ok or len(tvecs) == 0:
+    ok, rots, ts, errs = kernels.square_poses(c, float(intrinsics.fx), intrinsics.width / 2, intrinsics.height / 2, h)
+    if not ok:
         return None
-    errs = np.asarray(errs, float).ravel()
-    order = np.argsort(errs)
-    best = order[0]
-    t = np.asarray(tvecs[best], float).ravel()
+    best, other = (0, 1) if errs[0] <= errs[1] else (1, 0)
+    t, rot = ts[best], rots[best]  # (the best solution's: its yaw and its noise read the same rotation)
     rng = math.hypot(t[0], t[2])
     bearing = math.atan2(-t[0], t[2])
-    ambiguous = len(order) > 1 and (errs[order[1]] < AMBIGUITY_RATIO * max(errs[best], 1e-3)
-                                    or errs[order[1]] - errs[best] < FLIP_MARGIN_PX)
-    rvec = np.asarray(rvecs[best], float).ravel()
-    rot = cv2.Rodrigues(rvec)[0]  # (the best solution's: its yaw and its noise read the same rotation)
+    e_best, e_other = float(errs[best]), float(errs[other])
+    ambiguous = e_other < AMBIGUITY_RATIO * max(e_best, 1e-3) or e_other - e_best < FLIP_MARGIN_PX
+    obj = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], np.float64)
     per_px = _sd_per_px(obj, rot, t, intrinsics)
-    return SignGeometry(rng, bearing, _yaw_of(rot), bool(ambiguous), float(errs[best]), *per_px)
+    return SignGeometry(rng, bearing, _yaw_of(rot), bool(ambiguous), e_best, *per_px)
+
+
+def _quad_area(c: np.ndarray) -> float:
+    """The quadrilateral's area as cv2.contourArea computes it (float32 corners, the shoelace from the last)."""
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = c.astype(np.float32).tolist()
+    return 0.5 * abs((x3 * y0 - y3 * x0) + (x0 * y1 - y0 * x1) + (x1 * y2 - y1 * x2) + (x2 * y3 - y2 * x3))
 
 
 def _sd_per_px(obj, rot, tvec, intrinsics: CameraIntrinsics) -> tuple[float, float, float]:

@@ -173,3 +173,42 @@ def test_a_decided_flip_is_the_right_solution_on_degraded_far_frames():
                 decided += 1
                 wrong += abs(z.flipped_yaw_rad - truth[0, 0]) < abs(z.sign_yaw_rad - truth[0, 0])
     assert decided >= 3 and wrong == 0, (decided, wrong)
+
+
+def test_square_poses_are_opencvs_ippe_square():
+    """The compiled IPPE (``kernels.square_poses``) gives OpenCV's SOLVEPNP_IPPE_SQUARE poses and reprojection
+    errors to rounding (OpenCV's own rotation-vector round trip: 1e-7) over random views of codes 10-30 cm from
+    0.4-8 m, turned either way, with 0-3 px of corner noise; the readings' geometry keeps OpenCV's choice of the
+    best solution, its flip verdict and its area test (cv2.contourArea)."""
+    import cv2
+
+    from qrnav_prob import kernels
+    from qrnav_prob.perception.geometry import AMBIGUITY_RATIO, FLIP_MARGIN_PX, _quad_area
+
+    k = CameraIntrinsics(1280, 720, 66.0)
+    rng = np.random.default_rng(5)
+    for i in range(2000):
+        h = rng.uniform(0.05, 0.15)
+        obj = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], float)
+        facing = math.pi if i % 2 else 0.0  # (rotation vectors near pi: OpenCV's round trip is at its worst)
+        turn = np.array([rng.uniform(-0.3, 0.3), facing + rng.uniform(-1.4, 1.4), rng.uniform(-0.2, 0.2)])
+        rot = cv2.Rodrigues(turn)[0]
+        t = np.array([rng.uniform(-1, 1), rng.uniform(-0.3, 0.3), rng.uniform(0.4, 8.0)])
+        cam = obj @ rot.T + t
+        px = cam[:, :2] / cam[:, 2:] * k.fx + k.matrix[:2, 2] + rng.normal(0, rng.choice([0, 0.3, 1, 3]), (4, 2))
+        _, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, px, k.matrix, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+        ok, rots, ts, errs2 = kernels.square_poses(px, k.fx, k.width / 2, k.height / 2, h)
+        assert ok and len(tvecs) == 2
+        want = np.argsort(np.ravel(errs))
+        got = np.argsort(errs2)
+        for a, b in zip(want, got, strict=True):
+            assert np.abs(cv2.Rodrigues(rvecs[a])[0] - rots[b]).max() < 1e-6
+            assert np.abs(tvecs[a].ravel() - ts[b]).max() < 1e-9 * np.linalg.norm(t)
+            assert abs(float(errs[a][0]) - errs2[b]) < 1e-5
+        g = geometry_from_corners(px, k, 2 * h)
+        e = np.sort(np.ravel(errs))
+        assert g.yaw_ambiguous == bool(e[1] < AMBIGUITY_RATIO * max(e[0], 1e-3) or e[1] - e[0] < FLIP_MARGIN_PX)
+        assert _quad_area(px) == cv2.contourArea(px.astype(np.float32))
+    ok, _, _, _ = kernels.square_poses(np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0], [4.0, 4.0]]), 500.0, 320.0,
+                                       240.0, 0.1)
+    assert not ok  # collinear corners: no homography
