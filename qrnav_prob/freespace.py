@@ -131,8 +131,8 @@ class FreeSpace:
         """Per cell (flat, one byte), 0 where it is not free, else how many samples one cell apart a ray may move
         on from a point in it, every sample in between free: a point in a cell at chessboard distance D from every
         non-free cell is at least (D - 1) cells from each (two squares whose centres are D apart along an axis), so
-        the D - 2 samples after it are free (at least 1, at most 255). Built on first use (~10 ms a DIEM raster;
-        framed by one non-free cell, so that off the raster counts as not free)."""
-        framed = np.pad(self.raster, 1).astype(np.uint8)
-        d = cv2.distanceTransform(framed, cv2.DIST_C, 3)[1:-1, 1:-1].astype(np.int32)  # chessboard, exact
-        return np.clip(d - 1, 1, 255).astype(np.uint8).ravel() * self._raster_flat
+        the D - 2 samples after it are free (at least 1, at most 255). Built on first use (~12 ms the simulated
+        lidar's 2.2 M-cell DIEM raster, once per trial; framed by one non-free cell, so that off the raster counts
+        as not free)."""
+        framed = cv2.copyMakeBorder(self.raster.view(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+        return kernels.ray_skips(cv2.distanceTransform(framed, cv2.DIST_C, 3))  # (chessboard: exact)

@@ -196,6 +196,19 @@ def ray_clearances(skips_flat, width, height, x0, y0, res, x, y, angles, max_m):
 
 
 @numba.njit(cache=True)
+def ray_skips(distance):
+    """``FreeSpace.ray_skips`` from the framed raster's chessboard distance transform (0 on non-free cells): the
+    interior's D - 1 clipped to 1..255 where D > 0, else 0, flat, in one pass (numpy's clip, cast and mask took
+    3x the transform on the simulated lidar's 2.2 M cells, once per trial)."""
+    height, width = distance.shape[0] - 2, distance.shape[1] - 2
+    out = np.empty(height * width, np.uint8)
+    for i in range(height):
+        for j in range(width):
+            d = distance[i + 1, j + 1]
+            out[i * width + j] = 0 if d <= 0 else (1 if d <= 2 else (255 if d >= 256 else np.uint8(d - 1)))
+    return out
+
+@numba.njit(cache=True)
 def segments_clear(raster_flat, width, height, x0, y0, res, ax, ay, bx, by, samples):
     """Whether each segment a -> b is free at ``samples`` evenly spaced points, ends included."""
     out = np.ones(len(ax), np.bool_)

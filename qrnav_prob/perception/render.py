@@ -94,16 +94,17 @@ class CameraRenderer:
     # -- geometry ------------------------------------------------------------------------------
     def project(self, pose, points_xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel (u, v) of world points and their depth along the optical axis."""
-        x, y, yaw = pose
-        d = points_xyz[:, :2] - [x, y]
-        fwd = np.array([math.cos(yaw), math.sin(yaw)])
-        left = np.array([-math.sin(yaw), math.cos(yaw)])
-        zc = d @ fwd
-        xc = -(d @ left)
-        yc = -(points_xyz[:, 2] - self.cam_h)
+        x, y, yaw = (float(v) for v in pose)
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx, dy = points_xyz[:, 0] - x, points_xyz[:, 1] - y
+        zc = dx * c + dy * s  # ahead
+        xc = dx * s - dy * c  # to the right
+        yc = self.cam_h - points_xyz[:, 2]  # down
         f = self.k.fx
         z = np.maximum(zc, 1e-6)
-        uv = np.stack([self.k.width / 2 + f * xc / z, self.k.height / 2 + f * yc / z], 1)
+        uv = np.empty((len(zc), 2))
+        uv[:, 0] = self.k.width / 2 + f * xc / z
+        uv[:, 1] = self.k.height / 2 + f * yc / z
         return uv, zc
 
     def sign_corners_3d(self, sign: Sign, with_quiet_zone: bool = False) -> np.ndarray:
