@@ -282,6 +282,11 @@ def worker_settings() -> dict:
 
 
 WANTED_WORKER_SETTINGS = {**QUIET_WORKERS, **WORKER_MALLOC}
+# The local cluster's scheduler and nannies live in this process, beside the two busy workers: by default each
+# nanny and worker polls the worker's memory every 100 ms, and work stealing balances queues that hold one batch
+# per worker. Without these, over 40 s of a 2-worker run: this process 1.08 -> 0.48 s of CPU, each worker's event
+# loop 0.70 -> 0.21 s, the trials 76.5 -> 78.4 s of the 80 (1.02x).
+QUIET_LOCAL_CLUSTER = {"distributed.worker.memory.monitor-interval": "1s", "distributed.scheduler.work-stealing": False}
 
 
 def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, total, finished, progress,
@@ -295,7 +300,8 @@ def _run_dask(cells, seed, batches, record, out, stats, workers, scheduler, tota
         stats.backend = f"scheduler {scheduler}"
     else:
         spawn = {f"distributed.nanny.pre-spawn-environ.{name}": value for name, value in WORKER_MALLOC.items()}
-        with dask.config.set({**QUIET_WORKERS, **spawn}):  # the scheduler's here; each nanny hands its worker these
+        # (the scheduler and the nannies are here; each nanny hands its worker this configuration)
+        with dask.config.set({**QUIET_WORKERS, **spawn, **QUIET_LOCAL_CLUSTER}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=40, env={"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
         client = Client(cluster)
