@@ -93,7 +93,7 @@ class SignView:
         x, y, yaw = (float(v) for v in pose)
         seen, geometry = kernels.signs_in_view(self.xy, self.yaw, self.half_sheet, x, y, yaw, float(reach_m),
                                                *self._camera_and_raster, disc_array)
-        if not seen.any():  # (most frames)
+        if not np.count_nonzero(seen):  # (most frames)
             return _NONE_IN_VIEW
         idx = np.nonzero(seen)[0]
         g = geometry[idx]

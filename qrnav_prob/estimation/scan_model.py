@@ -73,7 +73,7 @@ class ScanModel:
         """Up to ``beams`` returns of the scan, as points in the robot frame, evenly spaced over its returns."""
         px, py = scan.points
         if len(px) > self.cfg.beams:
-            pick = np.linspace(0, len(px) - 1, self.cfg.beams).round().astype(np.int64)
+            pick = _even_pick(len(px), self.cfg.beams)
             px, py = px[pick], py[pick]
         return px, py
 
@@ -89,6 +89,13 @@ class ScanModel:
                                                f.y_min, 1.0 / f.resolution, f.width, f.height)
         return per_pose * (self.cfg.effective_beams / len(px))
 
+
+@functools.lru_cache(maxsize=64)
+def _even_pick(n: int, beams: int) -> np.ndarray:
+    """``beams`` indices evenly spaced over 0..n-1 (read-only; a scan's returns number a few dozen values)."""
+    pick = np.linspace(0, n - 1, beams).round().astype(np.int64)
+    pick.flags.writeable = False
+    return pick
 
 def endpoint_cells(free: FreeSpace, poses: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
     """(N, B) flat raster cells of the returns' endpoints at each pose: the kernel's look-ups, in numpy."""
