@@ -97,7 +97,7 @@ MUTANTS = [
     Mutant("put-down-not-global", "qrnav_prob/estimation/base.py",
            "        self._go_global(self.lift_pose if self.config.kidnap_prior_mass > 0 else None)\n",
            "        pass\n", (f"{E}/test_particle_filter.py", f"{E}/test_factor_graph.py")),
-    Mutant("ray-skips-past-walls", "qrnav_prob/freespace.py", "np.clip(d - 1, 1, 255)", "np.clip(d + 2, 1, 255)",
+    Mutant("ray-skips-past-walls", "qrnav_prob/kernels.py", "else np.uint8(d - 1)))", "else np.uint8(d + 2)))",
            ("tests/test_kernels.py",)),
     Mutant("ray-lane-restarts-wrong", "qrnav_prob/kernels.py",
            "c[j], s[j], k[j], ray[j] = math.cos(angles[following]), math.sin(angles[following]), 0, following",
