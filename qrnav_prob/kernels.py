@@ -208,6 +208,7 @@ def ray_skips(distance):
             out[i * width + j] = 0 if d <= 0 else (1 if d <= 2 else (255 if d >= 256 else np.uint8(d - 1)))
     return out
 
+
 @numba.njit(cache=True)
 def segments_clear(raster_flat, width, height, x0, y0, res, ax, ay, bx, by, samples):
     """Whether each segment a -> b is free at ``samples`` evenly spaced points, ends included."""

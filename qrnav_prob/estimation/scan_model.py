@@ -92,10 +92,12 @@ class ScanModel:
 
 @functools.lru_cache(maxsize=64)
 def _even_pick(n: int, beams: int) -> np.ndarray:
-    """``beams`` indices evenly spaced over 0..n-1 (read-only; a scan's returns number a few dozen values)."""
+    """``beams`` indices evenly spaced over 0..n-1 (read-only; cached, as a scan's count of returns takes a few
+    dozen values)."""
     pick = np.linspace(0, n - 1, beams).round().astype(np.int64)
     pick.flags.writeable = False
     return pick
+
 
 def endpoint_cells(free: FreeSpace, poses: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
     """(N, B) flat raster cells of the returns' endpoints at each pose: the kernel's look-ups, in numpy."""

@@ -79,8 +79,8 @@ class SignGeometry:
 def geometry_from_corners(corners: np.ndarray, intrinsics: CameraIntrinsics, size_m: float) -> SignGeometry | None:
     """Pose of a square code of side size_m from its TL, TR, BR, BL pixel corners; None if degenerate.
 
-    Both IPPE poses by ``kernels.square_poses`` (OpenCV's SOLVEPNP_IPPE_SQUARE to 1e-7 px and 1e-7 of a
-    rotation, 7x cheaper; ``tests/perception/test_geometry.py``)."""
+    Both IPPE poses by ``kernels.square_poses``: OpenCV's SOLVEPNP_IPPE_SQUARE, its reprojection errors to
+    4e-7 px and its rotations to 4e-8, at a seventh of its cost (``tests/perception/test_geometry.py``)."""
     c = np.asarray(corners, np.float64).reshape(4, 2)
     if not np.all(np.isfinite(c)) or _quad_area(c) < 4.0:
         return None
