@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from .. import kernels
@@ -115,13 +114,9 @@ def _sd_per_px(obj, rot, tvec, intrinsics: CameraIntrinsics) -> tuple[float, flo
     return min(float(sd[0]), 1e3), min(float(sd[1]), MAX_SIGMA_RAD), min(float(sd[2]), MAX_SIGMA_RAD)
 
 
-def _sign_yaw(rvec) -> float:
-    """Sign facing direction relative to the reverse optical axis (0: looking straight back)."""
-    return _yaw_of(cv2.Rodrigues(np.asarray(rvec, float))[0])
-
-
 def _yaw_of(R: np.ndarray) -> float:
-    """``_sign_yaw`` of a rotation matrix."""
+    """The sign's facing direction under rotation R, relative to the reverse optical axis (0: looking straight
+    back)."""
     f = R[:, 2]  # the object's z axis (x right, y up on the print) points out of the printed face
     alpha = math.atan2(-f[0], f[2])  # facing direction relative to the camera's heading (left positive)
     return (alpha - math.pi + math.pi) % (2 * math.pi) - math.pi

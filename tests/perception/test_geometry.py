@@ -128,7 +128,7 @@ def test_the_other_planar_solution_is_the_reflection_about_the_line_of_sight(dis
     camera 30 deg askew flips to 10 deg, and the estimators weighed -30."""
     import cv2
 
-    from qrnav_prob.perception.geometry import _sign_yaw
+    from qrnav_prob.perception.geometry import _yaw_of
 
     world = bench_world("GOBACK")
     renderer = CameraRenderer(world, OAKD_RGB)
@@ -140,7 +140,7 @@ def test_the_other_planar_solution_is_the_reflection_about_the_line_of_sight(dis
     h = SIGN_SIZE_M / 2
     square = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], np.float64)
     _, rvecs, _, errs = cv2.solvePnPGeneric(square, corners, OAKD_RGB.matrix, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-    yaws = [_sign_yaw(r) for r in np.array(rvecs)[np.argsort(np.ravel(errs))]]
+    yaws = [_yaw_of(cv2.Rodrigues(r)[0]) for r in np.array(rvecs)[np.argsort(np.ravel(errs))]]
     assert abs(yaws[0] - z.sign_yaw_rad) < 1e-9
     assert abs(math.degrees(yaws[1] - z.flipped_yaw_rad)) < 1.0
     assert abs(math.degrees(yaws[1] + z.sign_yaw_rad)) > 10.0  # the old model's flip is not it
